@@ -1,0 +1,82 @@
+# fgs: every command a user or CI needs. `make demo` and `make test` work on a fresh machine.
+SHELL := /bin/bash
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+FGS := $(BIN)/fgs
+STAMP := $(VENV)/.installed
+ART := artifacts
+OBJECTS := bunny plane waschmittel cup spoon milk_box
+SIZES := r1 r2
+DEMO_OBJECT ?= bunny
+DEMO_SIZE ?= r1
+DEMO_RUNS ?= 20
+HAND := barrett_bh8_282
+
+.PHONY: venv data demo test test-fast bench lint clean reproduce extract hierarchy reach plan realize eval urdf
+.DEFAULT_GOAL := demo
+
+# --- set-up -------------------------------------------------------------------------------
+venv: $(STAMP)
+$(STAMP): pyproject.toml
+	@bash .ci/system-deps
+	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $@
+
+OBJECT_FILES := data/objects/bunny.ply $(foreach o,plane waschmittel cup spoon milk_box,data/objects/$(o).stl)
+data: $(OBJECT_FILES)
+data/objects/%.ply data/objects/%.stl: | $(STAMP)
+	$(FGS) data fetch $*
+
+# --- pipeline file targets: artifacts/<object>/<size>/<stage>.h5 -------------------------
+$(ART)/hands/$(HAND).urdf: data/hands/$(HAND).yaml | $(STAMP)
+	$(FGS) hand urdf $(HAND) -o $@
+urdf: $(ART)/hands/$(HAND).urdf
+
+$(ART)/hands/$(HAND)/reach.h5: data/hands/$(HAND).yaml pipeline.yaml | $(STAMP)
+	$(FGS) reach --hand $(HAND) -o $@ --record $(@:.h5=.rrd)
+reach: $(ART)/hands/$(HAND)/reach.h5
+
+.SECONDEXPANSION:
+$(ART)/%/fingertips.h5: pipeline.yaml $$(filter data/objects/$$(firstword $$(subst /, ,$$*)).%,$(OBJECT_FILES)) | $(STAMP)
+	$(FGS) extract $(firstword $(subst /, ,$*)) --fingertip $(lastword $(subst /, ,$*)) -o $@ --record $(@:.h5=.rrd)
+
+$(ART)/%/hierarchy.h5: $(ART)/%/fingertips.h5 pipeline.yaml
+	$(FGS) hierarchy $< -o $@ --record $(@:.h5=.rrd)
+
+$(ART)/%/plans.h5: $(ART)/%/hierarchy.h5 $(ART)/hands/$(HAND)/reach.h5 pipeline.yaml
+	$(FGS) plan $< $(ART)/hands/$(HAND)/reach.h5 -o $@ --runs $(DEMO_RUNS) --record $(@:.h5=.rrd)
+
+$(ART)/%/grasps.h5: $(ART)/%/plans.h5 $(ART)/hands/$(HAND).urdf pipeline.yaml
+	$(FGS) realize $< -o $@ --record $(@:.h5=.rrd)
+
+DEMO_DIR := $(ART)/$(DEMO_OBJECT)/$(DEMO_SIZE)
+extract: $(DEMO_DIR)/fingertips.h5
+hierarchy: $(DEMO_DIR)/hierarchy.h5
+plan: $(DEMO_DIR)/plans.h5
+realize: $(DEMO_DIR)/grasps.h5
+
+# --- the two headline commands -------------------------------------------------------------
+demo: data $(DEMO_DIR)/hierarchy.h5
+	@$(BIN)/python -m fgs.demo $(DEMO_DIR)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow"
+
+# --- benchmarks, reproduction, hygiene -----------------------------------------------------
+bench: data | $(STAMP)
+	$(BIN)/python -m fgs.bench --out $(ART)/bench/bench.json
+
+reproduce: data | $(STAMP)
+	$(FGS) eval all -o $(ART)/report
+
+lint: $(STAMP)
+	$(BIN)/ruff check stages tests
+
+clean:
+	rm -rf $(ART)/* .pytest_cache .ruff_cache

@@ -1,0 +1,58 @@
+"""``fgs inspect FILE [--json]``: a human summary of any fgs artifact."""
+
+from __future__ import annotations
+
+import importlib
+import json
+from pathlib import Path
+
+import click
+
+from fgs.artifacts import KIND_MODULES
+from fgs.artifacts.core import Provenance, peek_kind
+from fgs.errors import ArtifactError
+
+
+def inspect_artifact(path: Path) -> dict:
+    """``kind``, ``schema_version``, ``provenance`` and the kind's headline figures."""
+    kind, version = peek_kind(path)
+    if kind not in KIND_MODULES:
+        raise ArtifactError(f"{path} is an fgs artifact of unknown kind '{kind}'")
+    module = importlib.import_module(KIND_MODULES[kind])
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        prov = Provenance.from_attrs(f.attrs)
+    out = {"kind": kind, "schema_version": version, "path": str(path)}
+    out.update(module.summary(path))
+    out["provenance"] = {
+        "stage": prov.stage,
+        "fgs_version": prov.fgs_version,
+        "created": prov.created,
+        "seed": prov.seed,
+        "object": dict(prov.object),
+        "inputs": [ref.__dict__ for ref in prov.inputs],
+        "config": dict(prov.config),
+    }
+    return out
+
+
+@click.command("inspect")
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+def command(file: Path, as_json: bool) -> None:
+    """Summarise any fgs artifact FILE."""
+    info = inspect_artifact(file)
+    if as_json:
+        click.echo(json.dumps(info, indent=2, default=float))
+        return
+    prov = info.pop("provenance")
+    click.echo(f"{info.pop('path')}: {info.pop('kind')} (schema v{info.pop('schema_version')})")
+    for k, v in info.items():
+        click.echo(f"  {k}: {v}")
+    click.echo(f"  written by fgs {prov['stage']} {prov['fgs_version']} at {prov['created']}, "
+               f"seed {prov['seed']}")
+    if prov["object"]:
+        click.echo(f"  object: {prov['object'].get('name', '?')} ({prov['object'].get('path', '')})")
+    for ref in prov["inputs"]:
+        click.echo(f"  input {ref['role']}: {ref['path']} (sha256 {ref['sha256'][:12]}…)")

@@ -1,0 +1,179 @@
+"""The pipeline configuration: ``pipeline.yaml`` as one typed, validated record.
+
+Layout of the file (every section optional; missing keys take the documented defaults)::
+
+    seed: 7                      # root seed; run i of a stage derives its generator from it
+    fingertips: {r1: 0.0115, r2: 0.024}      # fingertip disc radii, m
+    objects: {bunny: {path: data/objects/bunny.ply, ...}, ...}
+    extract: {...}  hierarchy: {...}  reach: {...}  quality: {...}
+    plan: {...}  realize: {...}  sensor: {...}  eval: {...}
+
+Relative paths in the file are resolved against the file's directory. ``--set a.b=v`` overrides
+one value (``v`` parsed as YAML) before validation, so overrides are checked like the file.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from fgs.configtypes import build, param, to_dict
+from fgs.errors import ConfigError
+from fgs.eval.config import EvalConfig
+from fgs.extract.config import ExtractConfig
+from fgs.hierarchy.config import HierarchyConfig
+from fgs.plan.config import PlanConfig
+from fgs.quality.config import QualityConfig
+from fgs.reach.config import ReachConfig
+from fgs.realize.config import RealizeConfig
+from fgs.sensor.config import SensorConfig
+
+#: The project root when running from a clone (stages/ sits directly below it).
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_CONFIG_NAME = "pipeline.yaml"
+
+
+@dataclass(frozen=True)
+class ObjectEntry:
+    """One object of the catalogue."""
+
+    path: str = param(doc="mesh or cloud file, relative to the config file's directory")
+    description: str = param("", "what the object is and where it comes from")
+    scale: float = param(1.0, "factor applied to the file's coordinates to get metres", gt=0)
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Everything a run of fgs depends on."""
+
+    seed: int = param(7, "root seed of every stage's random generators", ge=0)
+    fingertips: dict[str, float] = param(
+        default_factory=lambda: {"r1": 0.0115, "r2": 0.024},
+        doc="named fingertip disc radii, m (r1: pad centre to long edge, r2: to short edge)",
+    )
+    objects: dict[str, ObjectEntry] = param(default_factory=dict, doc="the object catalogue")
+    extract: ExtractConfig = param(default_factory=ExtractConfig, doc="fgs extract")
+    hierarchy: HierarchyConfig = param(default_factory=HierarchyConfig, doc="fgs hierarchy")
+    reach: ReachConfig = param(default_factory=ReachConfig, doc="fgs reach")
+    quality: QualityConfig = param(default_factory=QualityConfig, doc="grasp quality Q")
+    plan: PlanConfig = param(default_factory=PlanConfig, doc="fgs plan")
+    realize: RealizeConfig = param(default_factory=RealizeConfig, doc="fgs realize")
+    sensor: SensorConfig = param(default_factory=SensorConfig, doc="virtual depth sensor")
+    eval: EvalConfig = param(default_factory=EvalConfig, doc="fgs eval")
+    #: Directory that relative paths are resolved against (not a file key).
+    base_dir: str = param(".", "directory relative paths are resolved against (set by the loader)")
+
+    def validate(self) -> str | None:
+        for name, r in self.fingertips.items():
+            if not r > 0:
+                return f"fingertips.{name} = {r} must be > 0"
+        if self.extract.fingertip not in self.fingertips:
+            return f"extract.fingertip = {self.extract.fingertip!r} is not a key of fingertips"
+        return None
+
+    def resolve(self, path: str | Path) -> Path:
+        """A path from the config, made absolute against the config file's directory."""
+        p = Path(path).expanduser()
+        return p if p.is_absolute() else Path(self.base_dir) / p
+
+    def fingertip_radius(self, name_or_metres: str | float | None) -> tuple[str, float]:
+        """``(label, radius m)`` for a fingertip size given as a name (r1, r2) or in metres."""
+        if name_or_metres is None:
+            name_or_metres = self.extract.fingertip
+        if isinstance(name_or_metres, str) and name_or_metres in self.fingertips:
+            return name_or_metres, float(self.fingertips[name_or_metres])
+        try:
+            r = float(name_or_metres)
+        except (TypeError, ValueError):
+            known = ", ".join(sorted(self.fingertips))
+            raise ConfigError(
+                f"fingertip size {name_or_metres!r} is neither a known size ({known}) nor a radius in m"
+            ) from None
+        if not 0 < r < 1:
+            raise ConfigError(f"fingertip radius {r} m is out of range (expected 0 < r < 1)")
+        return f"{r:g}m", r
+
+    def section(self, name: str) -> dict[str, Any]:
+        """One section as plain data, for provenance."""
+        return to_dict(getattr(self, name))
+
+
+def _parse_override(item: str) -> tuple[list[str], Any]:
+    if "=" not in item:
+        raise ConfigError(f"--set {item!r}: expected section.key=value")
+    key, raw = item.split("=", 1)
+    parts = [p for p in key.strip().split(".") if p]
+    if not parts:
+        raise ConfigError(f"--set {item!r}: empty key")
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        value = raw
+    return parts, value
+
+
+def find_config(path: str | Path | None = None) -> Path | None:
+    """The config file to use: ``path``, else ./pipeline.yaml, else the project's own."""
+    if path is not None:
+        p = Path(path)
+        if not p.is_file():
+            raise ConfigError(f"config file {p} does not exist (expected a pipeline.yaml)")
+        return p
+    for candidate in (Path.cwd() / DEFAULT_CONFIG_NAME, PROJECT_ROOT / DEFAULT_CONFIG_NAME):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def load_config(
+    path: str | Path | None = None, overrides: tuple[str, ...] | list[str] = ()
+) -> PipelineConfig:
+    """Load, override and validate the pipeline configuration."""
+    cfg_path = find_config(path)
+    data: dict[str, Any] = {}
+    source = "defaults"
+    if cfg_path is not None:
+        source = cfg_path.name
+        try:
+            loaded = yaml.safe_load(cfg_path.read_text())
+        except yaml.YAMLError as exc:
+            line = getattr(getattr(exc, "problem_mark", None), "line", None)
+            where = f" at line {line + 1}" if line is not None else ""
+            raise ConfigError(f"{cfg_path}: not valid YAML{where}") from None
+        if loaded is not None and not isinstance(loaded, dict):
+            raise ConfigError(f"{cfg_path}: expected a mapping of sections at the top level")
+        data = loaded or {}
+    for item in overrides:
+        parts, value = _parse_override(item)
+        node = data
+        for p in parts[:-1]:
+            nxt = node.setdefault(p, {})
+            if not isinstance(nxt, dict):
+                raise ConfigError(f"--set {item!r}: {p} is not a section")
+            node = nxt
+        node[parts[-1]] = value
+        source = f"{source} (with --set)"
+    if "base_dir" in data:
+        raise ConfigError(f"{source}: unknown key base_dir")
+    data["base_dir"] = str(cfg_path.parent.resolve()) if cfg_path else str(PROJECT_ROOT)
+    return build(PipelineConfig, data, "", source)
+
+
+def replace_section(cfg: PipelineConfig, name: str, **changes: Any) -> PipelineConfig:
+    """A copy of ``cfg`` with fields of one section changed (validated again)."""
+    data = to_dict(cfg)
+    data[name].update(changes)
+    return build(PipelineConfig, data, "", "config")
+
+
+__all__ = [
+    "PipelineConfig",
+    "ObjectEntry",
+    "load_config",
+    "find_config",
+    "replace_section",
+    "PROJECT_ROOT",
+]

@@ -1,0 +1,19 @@
+"""Configuration of ``fgs realize`` (the ``realize`` section of pipeline.yaml)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from fgs.configtypes import param
+
+
+@dataclass(frozen=True)
+class RealizeConfig:
+    """Realization of planned grasps in pybullet (SPEC.md §7)."""
+
+    open_steps: int = param(10, "proportional steps used to open colliding fingers", ge=1)
+    close_step_deg: float = param(1.0, "proximal increment per closing step, degrees", gt=0)
+    descent_iters: int = param(50, "gradient-descent iterations on palm pose and joints", ge=0)
+    descent_step: float = param(0.5, "gradient-descent step size", gt=0)
+    contact_distance: float = param(0.001, "a link closer than this to the object (m) touches it", gt=0)
+    max_penetration: float = param(0.001, "max penetration of a stable grasp (m)", ge=0)
