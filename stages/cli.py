@@ -13,7 +13,6 @@ import sys
 from typing import Any
 
 import click
-
 from fgs import __version__
 from fgs.errors import FgsError
 

@@ -19,7 +19,6 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-
 from fgs.configtypes import build, param, to_dict
 from fgs.errors import ConfigError
 from fgs.eval.config import EvalConfig
@@ -146,6 +145,10 @@ def load_config(
         if loaded is not None and not isinstance(loaded, dict):
             raise ConfigError(f"{cfg_path}: expected a mapping of sections at the top level")
         data = loaded or {}
+    if overrides:
+        source = f"{source} (with --set)"
+        # --set fingertips.r3=... adds a size; it must not drop the default sizes.
+        data.setdefault("fingertips", dict(PipelineConfig().fingertips))
     for item in overrides:
         parts, value = _parse_override(item)
         node = data
@@ -155,7 +158,6 @@ def load_config(
                 raise ConfigError(f"--set {item!r}: {p} is not a section")
             node = nxt
         node[parts[-1]] = value
-        source = f"{source} (with --set)"
     if "base_dir" in data:
         raise ConfigError(f"{source}: unknown key base_dir")
     data["base_dir"] = str(cfg_path.parent.resolve()) if cfg_path else str(PROJECT_ROOT)

@@ -36,7 +36,6 @@ from typing import Any
 
 import h5py
 import numpy as np
-
 from fgs import __version__
 from fgs.errors import ArtifactError, InputError
 

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
 from fgs.errors import InputError
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb")
@@ -84,6 +83,8 @@ def load_object(path: str | Path, scale: float = 1.0) -> ObjectGeometry:
             raise InputError(f"{path}: array of shape {arr.shape}, expected (n, 3) or (n, 6)")
         return _cloud(arr[:, :3], arr[:, 3:6] if arr.shape[1] == 6 else None, path, scale)
     if suffix in (".xyz", ".txt"):
+        if not path.read_text(errors="replace").strip():
+            raise InputError(f"{path}: the file holds no points (expected a non-empty cloud)")
         try:
             arr = np.loadtxt(path, ndmin=2)
         except ValueError as exc:
