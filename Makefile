@@ -27,7 +27,9 @@ $(STAMP): pyproject.toml
 
 OBJECT_FILES := data/objects/bunny.ply $(foreach o,plane waschmittel cup spoon milk_box,data/objects/$(o).stl)
 data: $(OBJECT_FILES)
-data/objects/%.ply data/objects/%.stl: | $(STAMP)
+data/objects/%.ply: | $(STAMP)
+	$(FGS) data fetch $*
+data/objects/%.stl: | $(STAMP)
 	$(FGS) data fetch $*
 
 # --- pipeline file targets: artifacts/<object>/<size>/<stage>.h5 -------------------------
