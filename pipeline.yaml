@@ -83,9 +83,13 @@ sensor:
   height: 480
   fov_deg: 57.0
   distance: 0.7
-  noise_sigma: 0.002
+  noise_sigma: 0.0005
   views: 8
   elevation_deg: 30.0
+  up_axis: z
+  partial_azimuth_deg: 0.0
+  max_incidence_deg: 80.0
+  normals_k: 24
 
 eval:
   runs: 100
