@@ -1,0 +1,152 @@
+"""Grasp quality Q: the Ferrari–Canny L1 measure ε over linearised Coulomb cones (SPEC.md §5).
+
+Conventions (fixed here, because ε depends on every one of them):
+
+- Point contacts with Coulomb friction μ; each cone is linearised by k edges
+  ``f_j = n_in + μ (cos θ_j t1 + sin θ_j t2)``, ``θ_j = 2π j / k``, j = 0 … k−1. The edges are
+  **not normalised** (their normal component is 1, their length √(1 + μ²)).
+- ``n_in`` is the **inward** contact normal (−the object's outward normal); the tangent basis is
+  ``t1 = n_in × x̂`` normalised (``n_in × ŷ`` when ``|n_in,x| ≥ 0.9``), ``t2 = n_in × t1``.
+  So the cone's rotation about its normal is fixed by the object frame.
+- Wrench of an edge at contact p: ``w = [f, (p − c) × f / λ]`` with c the centre of mass (the cloud
+  centroid) and λ the torque scale (the object radius L = max ‖p − c‖), so forces and torques are
+  both unitless and of the same order.
+- ε = radius of the largest origin-centred ball inside the convex hull of all contact wrenches
+  (the L1 / "sum of unit normal forces" grasp wrench space). Force closure ⇔ ε > 0. A hull that is
+  degenerate (does not span 6-D) or does not contain the origin strictly gives ε = 0, never an error.
+
+Reference values (μ = 0.5, k = 8, λ = 1): unit sphere, three contacts at 120° on the equator, normals
+inward: ε = 0.275925; every cone turned by π/8: 0.266737; unit-length edges: 0.246795; two antipodal
+contacts on a cube: 0.
+
+Two evaluators that agree (tests check it on random and symmetric grasps):
+
+- :func:`epsilon_reference`, one grasp: qhull (``scipy.spatial.ConvexHull``) on all the wrenches,
+  ε = min over facets of the facet's offset; ~1 ms per 3×8 grasp.
+- :func:`epsilon`, a batch of grasps of **three** contacts given per contact ``(B, 3, k, 6)``:
+  the facet enumeration of :mod:`fgs.quality.facets` (exact, vectorised, no qhull; ~30× faster).
+  Other contact counts, or wrenches given flat as ``(B, m, 6)``, go to the reference one by one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from fgs.errors import InputError
+from fgs.quality.facets import epsilon_three
+from scipy.spatial import ConvexHull, QhullError
+
+
+def tangent_basis(inward_normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(t1, t2)``, each (n, 3): t1 = n × x̂ normalised (n × ŷ when |n_x| ≥ 0.9), t2 = n × t1."""
+    n = np.asarray(inward_normals, dtype=float)
+    ref = np.zeros_like(n)
+    near_x = np.abs(n[:, 0]) >= 0.9
+    ref[~near_x, 0] = 1.0
+    ref[near_x, 1] = 1.0
+    t1 = np.cross(n, ref)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(n, t1)
+    return t1, t2
+
+
+def cone_wrenches(
+    positions: np.ndarray,
+    inward_normals: np.ndarray,
+    centroid: np.ndarray,
+    torque_scale: float,
+    mu: float,
+    k: int,
+    *,
+    phase: float = 0.0,
+    unit_edges: bool = False,
+) -> np.ndarray:
+    """The k edge wrenches of each contact's linearised friction cone.
+
+    positions      : (n, 3) float64, m, object frame — contact points
+    inward_normals : (n, 3) float64 unit, object frame — pointing into the object
+    centroid       : (3,) float64, m — centre of mass c
+    torque_scale   : λ, m (the object radius)
+    phase          : rad, added to every θ_j (0 by convention; for studying the convention)
+    unit_edges     : normalise every edge to length 1 (False by convention)
+    Returns (n, k, 6) float64, unitless: ``[f, (p − c) × f / λ]`` per edge (module conventions).
+    """
+    p = np.asarray(positions, dtype=float)
+    n = np.asarray(inward_normals, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or n.shape != p.shape:
+        raise InputError(
+            f"contact positions {p.shape} and normals {n.shape} must both be (n, 3)"
+        )
+    if not (np.isfinite(p).all() and np.isfinite(n).all()):
+        raise InputError("contact positions or normals hold NaN or infinite values")
+    if not torque_scale > 0:
+        raise InputError(f"torque scale {torque_scale} must be > 0 (the object radius, m)")
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    t1, t2 = tangent_basis(n)
+    theta = 2.0 * np.pi * np.arange(k) / k + phase
+    f = (n[:, None, :] + mu * (np.cos(theta)[None, :, None] * t1[:, None, :]
+                               + np.sin(theta)[None, :, None] * t2[:, None, :]))
+    if unit_edges:
+        f /= np.linalg.norm(f, axis=-1, keepdims=True)
+    arm = (p - np.asarray(centroid, dtype=float))[:, None, :]
+    tau = np.cross(np.broadcast_to(arm, f.shape), f) / torque_scale
+    return np.concatenate([f, tau], axis=-1)
+
+
+def epsilon_reference(wrenches: np.ndarray) -> float:
+    """ε of one grasp by qhull. ``wrenches : (m, 6)`` or ``(n, k, 6)``; returns ε ≥ 0.
+
+    A hull that qhull cannot build (the wrenches span less than 6-D) has no interior: ε = 0.
+    """
+    w = np.asarray(wrenches, dtype=float).reshape(-1, 6)
+    if len(w) < 7 or not np.isfinite(w).all():
+        return 0.0
+    try:
+        hull = ConvexHull(w)
+    except QhullError:
+        return 0.0
+    # scipy's facet equations are normal·x + offset <= 0 inside, with unit normals: the origin's
+    # distance to a facet is -offset, negative when the origin lies outside.
+    return float(max(0.0, np.min(-hull.equations[:, -1])))
+
+
+def epsilon(wrenches: np.ndarray, chunk: int = 256) -> np.ndarray:
+    """ε of a batch of grasps.
+
+    wrenches : (B, n, k, 6) per-contact cone wrenches (fast exact path when n = 3), or
+               (B, m, 6) flat (reference evaluator per grasp)
+    Returns (B,) float64, ε ≥ 0 (0 when not force closure).
+    """
+    w = np.asarray(wrenches, dtype=float)
+    if w.ndim == 4 and w.shape[-1] == 6 and w.shape[1] == 3 and w.shape[2] >= 3:
+        out = np.empty(len(w))
+        for s in range(0, len(w), chunk):
+            out[s:s + chunk] = epsilon_three(w[s:s + chunk])
+        return out
+    if w.ndim == 4 and w.shape[-1] == 6:
+        w = w.reshape(len(w), -1, 6)
+    if w.ndim != 3 or w.shape[-1] != 6:
+        raise InputError(f"wrenches have shape {w.shape}, expected (B, n, k, 6) or (B, m, 6)")
+    return np.array([epsilon_reference(g) for g in w], dtype=float)
+
+
+class GraspQuality:
+    """Per-unit precomputed cone wrenches, so a search evaluates a grasp by indexing.
+
+    positions, outward_normals : (u, 3) float64, m / unit, object frame — the candidate contacts
+    centroid (3,), torque_scale λ (m), mu, k: the module conventions.
+    """
+
+    def __init__(self, positions: np.ndarray, outward_normals: np.ndarray, centroid: np.ndarray,
+                 torque_scale: float, mu: float = 0.5, k: int = 8) -> None:
+        self.unit_wrenches = cone_wrenches(positions, -np.asarray(outward_normals, dtype=float),
+                                           centroid, torque_scale, mu, k)
+        self.evaluations = 0
+
+    def __call__(self, units: np.ndarray) -> np.ndarray:
+        """ε of contact sets ``units : (B, n) int`` (indices into the contacts) -> (B,)."""
+        units = np.asarray(units, dtype=np.int64)
+        self.evaluations += len(units)
+        return epsilon(self.unit_wrenches[units])
+
+
+__all__ = ["tangent_basis", "cone_wrenches", "epsilon", "epsilon_reference", "GraspQuality"]
