@@ -32,15 +32,18 @@ objects:
 
 extract:
   fingertip: r1
-  spacing_factor: 0.5
-  min_points_per_disc: 30
-  planarity_max: 0.08
-  normal_spread_max_deg: 20.0
-  support: true
-  support_centroid_max: 0.25
-  support_sectors: 8
-  support_ring_inner: 0.5
+  spacing_factor: 0.5            # candidate spacing s = r/2 (paper)
+  sample_points_per_disc: 80     # mesh -> Poisson-disk cloud with ~80 points per r1 disc
+  min_points_per_disc: 30        # fewer front-facing points within r: 'sparse'
+  facing_min_cos: 0.5            # neighbours whose normal is > 60 deg off are not on the disc
+  planarity_max: 0.08            # std of point-to-disc distances / r
+  normal_spread_max_deg: 20.0    # RMS angle between neighbour normals and the unit normal
+  support: true                  # disc covered on all sides (our addition)
+  support_centroid_max: 0.2      # projected neighbourhood centroid offset / r
+  support_sectors: 6             # outer-ring azimuth gap <= 360/6 deg
+  support_ring_inner: 0.6        # outer ring = [0.6 r, r]
   normals_k: 20
+  max_cloud_points: 2000000
 
 hierarchy:
   levels: 4
@@ -83,7 +86,7 @@ sensor:
   height: 480
   fov_deg: 57.0
   distance: 0.7
-  noise_sigma: 0.0005
+  noise_sigma: 0.001
   views: 8
   elevation_deg: 30.0
   up_axis: z

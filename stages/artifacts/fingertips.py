@@ -1,0 +1,126 @@
+"""``fingertips.h5`` (kind ``fingertips``): an object's cloud and its fingertip units.
+
+Written by ``fgs extract``, read by ``fgs hierarchy``. Root attributes: the provenance of
+:mod:`fgs.artifacts.core` plus
+
+=====================  ======================================================================
+``radius``             float, fingertip disc radius r, m
+``spacing``            float, candidate spacing s, m
+``object_radius``      float, L = max ‖p − c‖ over the cloud, m
+``normals_source``     str: ``mesh``, ``file``, ``estimated-viewpoint``, ``estimated-consistent``
+``fingertip``          str, the fingertip size's name (``r1``, ``r2`` or ``0.015m``)
+=====================  ======================================================================
+
+Datasets (object frame; lengths in m; normals unit, pointing **outward**):
+
+==================================  =========  =======  ===================================
+``cloud/points``                    (n, 3)     float64  the object's point cloud
+``cloud/normals``                   (n, 3)     float64  its normals
+``centroid``                        (3,)       float64  cloud centroid c (centre of mass)
+``candidates/index``                (m,)       int64    candidate indices into cloud/points
+``candidates/reason``               (m,)       int8     0 accepted, else the rejecting criterion;
+                                                        attribute ``names`` = JSON list of codes
+``candidates/n_neighbours``         (m,)       int64    front-facing cloud points within r
+``candidates/planarity``            (m,)       float64  std of signed distances / r
+``candidates/normal_spread_deg``    (m,)       float64  RMS angle to the unit normal, degrees
+``candidates/centroid_offset``      (m,)       float64  projected neighbourhood centroid / r
+``candidates/max_gap_deg``          (m,)       float64  largest azimuthal gap of the outer ring
+``units/positions``                 (u, 3)     float64  unit positions p_i (cloud points)
+``units/normals``                   (u, 3)     float64  unit normals (mean neighbourhood normal)
+``units/candidate``                 (u,)       int64    index of each unit into candidates
+==================================  =========  =======  ===================================
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import h5py
+import numpy as np
+from fgs.artifacts.core import (
+    Provenance,
+    attr_str,
+    open_artifact,
+    read_array,
+    write_array,
+    write_artifact,
+)
+from fgs.errors import ArtifactError
+from fgs.extract.core import REASONS, FingertipSpace
+
+KIND = "fingertips"
+SCHEMA_VERSION = 1
+
+_STATS = ("n_neighbours", "planarity", "normal_spread_deg", "centroid_offset", "max_gap_deg")
+
+
+def write(path: str | Path, space: FingertipSpace, provenance: Provenance,
+          fingertip: str = "") -> Path:
+    """Write ``space`` atomically to ``path``."""
+
+    def fill(f: h5py.File) -> None:
+        f.attrs["radius"] = float(space.radius)
+        f.attrs["spacing"] = float(space.spacing)
+        f.attrs["object_radius"] = float(space.object_radius)
+        f.attrs["normals_source"] = space.normals_source
+        f.attrs["fingertip"] = fingertip
+        cloud = f.create_group("cloud")
+        write_array(cloud, "points", space.points, unit="m", frame="object")
+        write_array(cloud, "normals", space.normals, frame="object", doc="unit, outward")
+        write_array(f, "centroid", space.centroid, unit="m", frame="object")
+        cand = f.create_group("candidates")
+        write_array(cand, "index", space.candidates.astype(np.int64))
+        ds = write_array(cand, "reason", space.reason.astype(np.int8))
+        ds.attrs["names"] = json.dumps(list(REASONS))
+        for name in _STATS:
+            write_array(cand, name, getattr(space, name))
+        units = f.create_group("units")
+        write_array(units, "positions", space.unit_positions, unit="m", frame="object")
+        write_array(units, "normals", space.unit_normals, frame="object", doc="unit, outward")
+        write_array(units, "candidate", space.unit_candidate.astype(np.int64))
+
+    return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
+
+
+def read(path: str | Path, *, check_fresh: bool = True) -> tuple[FingertipSpace, Provenance]:
+    """The fingertip space and provenance stored in ``path`` (kind/version/freshness checked)."""
+    with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
+        for group in ("cloud", "candidates", "units"):
+            if group not in f:
+                raise ArtifactError(f"{path}: group /{group} is missing")
+        cand = f["candidates"]
+        space = FingertipSpace(
+            points=read_array(f["cloud"], "points", np.float64),
+            normals=read_array(f["cloud"], "normals", np.float64),
+            normals_source=attr_str(f.attrs, "normals_source"),
+            radius=float(f.attrs["radius"]),
+            spacing=float(f.attrs["spacing"]),
+            candidates=read_array(cand, "index", np.int64),
+            reason=read_array(cand, "reason", np.int8),
+            unit_positions=read_array(f["units"], "positions", np.float64),
+            unit_normals=read_array(f["units"], "normals", np.float64),
+            unit_candidate=read_array(f["units"], "candidate", np.int64),
+            centroid=read_array(f, "centroid", np.float64),
+            object_radius=float(f.attrs["object_radius"]),
+            **{name: read_array(cand, name) for name in _STATS},
+        )
+    return space, prov
+
+
+def summary(path: str | Path) -> dict:
+    """Headline figures for ``fgs inspect``."""
+    with h5py.File(path, "r") as f:
+        reason = f["candidates/reason"][()]
+        counts = np.bincount(reason, minlength=len(REASONS))
+        return {
+            "n_points": int(f["cloud/points"].shape[0]),
+            "n_candidates": int(len(reason)),
+            "n_units": int(f["units/positions"].shape[0]),
+            "radius": float(f.attrs["radius"]),
+            "spacing": float(f.attrs["spacing"]),
+            "fingertip": attr_str(f.attrs, "fingertip"),
+            "object_radius": float(f.attrs["object_radius"]),
+            "normals_source": attr_str(f.attrs, "normals_source"),
+            "rejected": {name: int(c) for name, c in zip(REASONS[1:], counts[1:], strict=True)},
+        }

@@ -1,0 +1,88 @@
+"""The object's cloud for extraction: a mesh is sampled, a cloud without normals gets them.
+
+``normals_source`` records where the cloud's normals came from:
+
+* ``mesh``                  — Poisson-disk samples of a mesh, normals of the sampled faces
+  (winding flipped if the mesh is inside out);
+* ``file``                  — a cloud file with normals (taken as outward);
+* ``estimated-viewpoint``   — k-NN PCA normals oriented towards a known sensor viewpoint;
+* ``estimated-consistent``  — k-NN PCA normals, consistent orientation + outward vote
+  (see :mod:`fgs.geometry.normals`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+from fgs.errors import InputError
+from fgs.extract.config import ExtractConfig
+from fgs.geometry.normals import estimate_oriented_normals
+from fgs.geometry.sampling import (
+    PACKING_DENSITY,
+    face_normals_areas,
+    min_distance_for,
+    sample_surface_poisson,
+)
+from fgs.objects.load import ObjectGeometry
+
+log = logging.getLogger(__name__)
+
+
+def mesh_spacing(smallest_radius: float, cfg: ExtractConfig) -> float:
+    """Poisson-disk spacing (m) giving ``cfg.sample_points_per_disc`` points per smallest disc."""
+    return min_distance_for(cfg.sample_points_per_disc, smallest_radius)
+
+
+def object_cloud(
+    geometry: ObjectGeometry,
+    smallest_radius: float,
+    cfg: ExtractConfig,
+    rng: np.random.Generator,
+    viewpoint: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, str]:
+    """``(points (n,3) m, normals (n,3) unit outward, normals_source)`` of an object.
+
+    smallest_radius : m, the smallest fingertip radius the cloud must serve (its density is
+    set so that every disc of that radius holds ~``cfg.sample_points_per_disc`` points, the
+    same cloud then serving every fingertip size).
+    """
+    if geometry.is_mesh:
+        spacing = mesh_spacing(smallest_radius, cfg)
+        _, areas = face_normals_areas(geometry.vertices, geometry.faces)
+        expected = PACKING_DENSITY * float(areas.sum()) / spacing**2
+        if expected > cfg.max_cloud_points:
+            raise InputError(
+                f"sampling the mesh ({areas.sum():.4g} m² of surface) at {spacing * 1e3:.3g} mm "
+                f"would give ~{expected:.3g} points, more than extract.max_cloud_points = "
+                f"{cfg.max_cloud_points} (is the object in mm? set its scale)"
+            )
+        if not areas.sum() > 0:
+            raise InputError("the mesh has no surface area (all faces degenerate)")
+        points, normals = sample_surface_poisson(geometry.vertices, geometry.faces, spacing, rng,
+                                                 max_points=cfg.max_cloud_points)
+        log.info("sampled %d points at %.3g mm spacing", len(points), spacing * 1e3)
+        return points, normals, "mesh"
+    points = geometry.points
+    if geometry.normals is not None:
+        return points, geometry.normals, "file"
+    if len(points) < cfg.normals_k:
+        raise InputError(
+            f"the cloud has {len(points)} points and no normals; estimating normals needs at "
+            f"least extract.normals_k = {cfg.normals_k} points"
+        )
+    normals, source = estimate_oriented_normals(points, cfg.normals_k, viewpoint)
+    log.info("estimated normals for %d points (%s)", len(points), source)
+    return points, normals, source
+
+
+def expected_points_per_disc(points: np.ndarray, radius: float, sample: int = 256) -> float:
+    """Median number of cloud points within ``radius`` of a few cloud points (a density probe)."""
+    from scipy.spatial import cKDTree
+
+    if len(points) == 0:
+        return 0.0
+    idx = np.linspace(0, len(points) - 1, min(sample, len(points))).astype(int)
+    counts = cKDTree(points).query_ball_point(points[idx], radius, return_length=True)
+    return float(np.median(counts)) if math.isfinite(radius) else 0.0

@@ -1,0 +1,42 @@
+"""``fgs extract OBJECT -o fingertips.h5``: an object's fingertip units (SPEC.md §1–2)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+from fgs.cliutil import config_options, echo_kv, output_option, record_option, recording
+
+
+@click.command("extract")
+@click.argument("object_spec", metavar="OBJECT")
+@output_option()
+@click.option("--fingertip", default=None, metavar="r1|r2|METRES",
+              help="Fingertip size: a name from pipeline.yaml `fingertips` or a radius in m "
+                   "(default: extract.fingertip).")
+@record_option
+@config_options
+def command(object_spec: str, output: Path, fingertip: str | None, record: Path | None,
+            cfg) -> None:
+    """Sample OBJECT (a catalogue name or a mesh/cloud file) and extract its fingertip units."""
+    from fgs.artifacts import fingertips as artifact
+    from fgs.extract.pipeline import run_extract
+
+    label, radius = cfg.fingertip_radius(fingertip)
+    space, provenance = run_extract(cfg, object_spec, radius, label)
+    artifact.write(output, space, provenance, fingertip=label)
+    with recording(record, "fgs extract") as rec:
+        if rec is not None:
+            from fgs.viz.extract import log_fingertip_space
+
+            log_fingertip_space(rec, space)
+    counts = space.reason_counts()
+    echo_kv([
+        ("object", provenance.object.get("name", object_spec)),
+        ("fingertip", f"{label} (r = {radius * 1e3:.4g} mm, spacing {space.spacing * 1e3:.4g} mm)"),
+        ("cloud", f"{len(space.points)} points, normals: {space.normals_source}"),
+        ("candidates", len(space.candidates)),
+        ("units", space.n_units),
+        ("rejected", ", ".join(f"{k} {v}" for k, v in counts.items() if k != "accepted")),
+        ("written", output),
+    ])

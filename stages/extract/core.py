@@ -1,0 +1,255 @@
+"""Fingertip units from an oriented point cloud (SPEC.md §2, paper §III-A, Eq. 2).
+
+A candidate p_i (the cloud subsampled Poisson-disk at spacing s = r/2) becomes a fingertip unit
+ω_i = (p_i, n̄_i) when the cloud around it supports a flat disc of radius r. Its neighbourhood
+N_i is every cloud point within r of p_i whose normal faces the same way as the candidate's
+(n_j·n_i > ``facing_min_cos``): points on the far side of a thin part or across a sharp edge
+cannot touch the disc. With n̄_i the normalised mean normal of N_i (the unit's normal), the
+criteria, checked in this order (the first that fails is the candidate's reason):
+
+* ``sparse``     — |N_i| < ``min_points_per_disc``;
+* ``planarity``  — std over N_i of the signed distances (p_j − p_i)·n̄_i exceeds
+  ``planarity_max``·r;
+* ``normal``     — RMS over N_i of the angle between n_j and n̄_i exceeds
+  ``normal_spread_max_deg``;
+* ``support``    — (switchable) the disc is not covered on all sides: the centroid of N_i
+  projected on the disc plane lies farther than ``support_centroid_max``·r from p_i, or the
+  points of the outer ring (ρ ∈ [``support_ring_inner``·r, r]) leave an angular gap wider than
+  360°/``support_sectors``. The gap is measured between sorted azimuths, so it does not depend
+  on the in-plane basis and the test is invariant under rigid motions.
+
+The disc axis is n̄_i rather than the candidate's own normal n_i (SPEC.md's wording): it is the
+normal the unit carries, and it is not thrown off by one noisy normal.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from fgs.errors import InputError
+from fgs.extract.config import ExtractConfig
+from fgs.geometry.neighbours import radius_neighbourhoods, segment_sum
+from fgs.geometry.sampling import poisson_disk_subsample
+from scipy.spatial import cKDTree
+
+log = logging.getLogger(__name__)
+
+REASONS = ("accepted", "sparse", "planarity", "normal", "support")
+ACCEPTED, SPARSE, PLANARITY, NORMAL, SUPPORT = range(len(REASONS))
+
+
+@dataclass(frozen=True)
+class FingertipSpace:
+    """The fingertip units of one object for one fingertip size (object frame, m).
+
+    points (n, 3), normals (n, 3) unit outward — the object's cloud; normals_source : str
+    radius : disc radius r, m ; spacing : candidate spacing s, m
+    candidates (m,) int64 — indices into points ; reason (m,) int8 — codes into REASONS
+    unit_positions (u, 3) m ; unit_normals (u, 3) unit outward ; unit_candidate (u,) int64
+    centroid (3,) m — cloud centroid c ; object_radius : L = max ‖p − c‖, m
+    n_neighbours (m,) int64 — |N_i| ; planarity (m,) — std of signed distances / r ;
+    normal_spread_deg (m,) — RMS angle to n̄_i ; centroid_offset (m,) — / r ;
+    max_gap_deg (m,) — largest azimuthal gap of the outer ring (360 when it is empty)
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    normals_source: str
+    radius: float
+    spacing: float
+    candidates: np.ndarray
+    reason: np.ndarray
+    unit_positions: np.ndarray
+    unit_normals: np.ndarray
+    unit_candidate: np.ndarray
+    centroid: np.ndarray
+    object_radius: float
+    n_neighbours: np.ndarray
+    planarity: np.ndarray
+    normal_spread_deg: np.ndarray
+    centroid_offset: np.ndarray
+    max_gap_deg: np.ndarray
+
+    @property
+    def n_units(self) -> int:
+        return len(self.unit_positions)
+
+    def reason_counts(self) -> dict[str, int]:
+        counts = np.bincount(self.reason, minlength=len(REASONS))
+        return {name: int(c) for name, c in zip(REASONS, counts, strict=True)}
+
+
+def check_cloud(points: np.ndarray, normals: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Validated float64 copies; one-line :class:`InputError` for wrong shapes or values."""
+    points = np.asarray(points, dtype=float)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise InputError(f"cloud points have shape {points.shape}, expected (n, 3)")
+    if len(points) == 0:
+        raise InputError("the cloud is empty (expected at least one point)")
+    if not np.isfinite(points).all():
+        bad = int((~np.isfinite(points).all(1)).sum())
+        raise InputError(f"{bad} of {len(points)} cloud points are NaN or infinite")
+    if normals is None:
+        raise InputError("the cloud has no normals (estimate them first)")
+    normals = np.asarray(normals, dtype=float)
+    if normals.shape != points.shape:
+        raise InputError(f"normals have shape {normals.shape}, expected {points.shape}")
+    norm = np.linalg.norm(normals, axis=1)
+    if not np.isfinite(norm).all() or (norm < 1e-9).any():
+        raise InputError("some cloud normals are zero, NaN or infinite (expected unit vectors)")
+    return points, normals / norm[:, None]
+
+
+def _tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors (m, 3) spanning the plane ⊥ each n (m, 3)."""
+    helper = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = np.cross(n, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    return e1, np.cross(n, e1)
+
+
+def _max_gaps(query: np.ndarray, azimuth: np.ndarray, m: int) -> np.ndarray:
+    """Largest gap (rad) between consecutive azimuths of each query, wrapping at 2π (2π if none)."""
+    out = np.full(m, 2 * math.pi)
+    if len(query) == 0:
+        return out
+    order = np.lexsort((azimuth, query))
+    q, a = query[order], azimuth[order]
+    starts = np.flatnonzero(np.r_[True, q[1:] != q[:-1]])
+    ends = np.r_[starts[1:], len(q)] - 1
+    gap = np.diff(a, append=0.0)
+    gap[ends] = a[starts] + 2 * math.pi - a[ends]  # wrap-around gap closes each circle
+    out[q[starts]] = np.maximum.reduceat(gap, starts)
+    return out
+
+
+def evaluate_candidates(
+    points: np.ndarray,
+    normals: np.ndarray,
+    candidates: np.ndarray,
+    radius: float,
+    cfg: ExtractConfig,
+    tree: cKDTree | None = None,
+) -> dict[str, np.ndarray]:
+    """The criteria for every candidate at once (vectorised over all neighbour pairs).
+
+    Returns ``reason (m,) int8``, ``unit_normal (m, 3)`` and the statistics of
+    :class:`FingertipSpace` (``n_neighbours``, ``planarity``, ...), each ``(m,)``.
+    """
+    m = len(candidates)
+    p_c, n_c = points[candidates], normals[candidates]
+    nb = radius_neighbourhoods(p_c, points, radius, tree)
+    q, j = nb.query, nb.index
+    facing = np.einsum("ij,ij->i", normals[j], n_c[q]) > cfg.facing_min_cos
+    q, j = q[facing], j[facing]
+    count = np.bincount(q, minlength=m)
+    safe = np.maximum(count, 1)[:, None]
+
+    mean_n = segment_sum(normals[j], q, m)
+    length = np.linalg.norm(mean_n, axis=1, keepdims=True)
+    unit_n = np.where(length > 1e-12, mean_n / np.where(length > 0, length, 1.0), n_c)
+
+    rel = points[j] - p_c[q]
+    dist = np.einsum("ij,ij->i", rel, unit_n[q])
+    mean_d = segment_sum(dist, q, m) / safe[:, 0]
+    var_d = np.maximum(segment_sum(dist**2, q, m) / safe[:, 0] - mean_d**2, 0.0)
+    planarity = np.sqrt(var_d) / radius
+
+    cos = np.clip(np.einsum("ij,ij->i", normals[j], unit_n[q]), -1.0, 1.0)
+    spread = np.degrees(np.sqrt(segment_sum(np.arccos(cos) ** 2, q, m) / safe[:, 0]))
+
+    flat = rel - dist[:, None] * unit_n[q]
+    offset = np.linalg.norm(segment_sum(flat, q, m) / safe, axis=1) / radius
+    e1, e2 = _tangent_basis(unit_n)
+    rho = np.linalg.norm(flat, axis=1)
+    ring = rho >= cfg.support_ring_inner * radius
+    az = np.arctan2(np.einsum("ij,ij->i", flat[ring], e2[q[ring]]),
+                    np.einsum("ij,ij->i", flat[ring], e1[q[ring]]))
+    gap_deg = np.degrees(_max_gaps(q[ring], az, m))
+
+    reason = np.full(m, ACCEPTED, np.int8)
+    unsupported = (offset > cfg.support_centroid_max) | (gap_deg > 360.0 / cfg.support_sectors)
+    # Assign in reverse priority so the first failing criterion wins.
+    if cfg.support:
+        reason[unsupported] = SUPPORT
+    reason[spread > cfg.normal_spread_max_deg] = NORMAL
+    reason[planarity > cfg.planarity_max] = PLANARITY
+    reason[count < cfg.min_points_per_disc] = SPARSE
+    return {"reason": reason, "unit_normal": unit_n, "n_neighbours": count.astype(np.int64),
+            "planarity": planarity, "normal_spread_deg": spread, "centroid_offset": offset,
+            "max_gap_deg": gap_deg}
+
+
+def extract_units(
+    points: np.ndarray,
+    normals: np.ndarray,
+    radius: float,
+    cfg: ExtractConfig,
+    *,
+    normals_source: str = "given",
+    rng: np.random.Generator | None = None,
+) -> FingertipSpace:
+    """The fingertip space of a cloud for a disc of ``radius`` (m).
+
+    points : (n, 3) float64, m, object frame ; normals : (n, 3) unit outward
+    rng    : draws the Poisson-disk candidate subset (default: a fixed generator, seed 0)
+    """
+    points, normals = check_cloud(points, normals)
+    if not radius > 0:
+        raise InputError(f"fingertip radius {radius} m must be > 0")
+    rng = rng if rng is not None else np.random.default_rng(0)
+    centroid = points.mean(axis=0)
+    object_radius = float(np.linalg.norm(points - centroid, axis=1).max())
+    spacing = cfg.spacing_factor * radius
+    tree = cKDTree(points)
+    candidates = poisson_disk_subsample(points, spacing, rng, normals, tree=tree)
+    res = evaluate_candidates(points, normals, candidates, radius, cfg, tree)
+    accepted = np.flatnonzero(res["reason"] == ACCEPTED)
+    log.info("%d points, %d candidates at %.4g m, %d units", len(points), len(candidates),
+             spacing, len(accepted))
+    return FingertipSpace(
+        points=points, normals=normals, normals_source=normals_source, radius=float(radius),
+        spacing=float(spacing), candidates=candidates.astype(np.int64), reason=res["reason"],
+        unit_positions=points[candidates[accepted]], unit_normals=res["unit_normal"][accepted],
+        unit_candidate=accepted.astype(np.int64), centroid=centroid,
+        object_radius=object_radius, n_neighbours=res["n_neighbours"],
+        planarity=res["planarity"], normal_spread_deg=res["normal_spread_deg"],
+        centroid_offset=res["centroid_offset"], max_gap_deg=res["max_gap_deg"],
+    )
+
+
+def evaluate_candidate_reference(
+    points: np.ndarray, normals: np.ndarray, i: int, radius: float, cfg: ExtractConfig
+) -> tuple[int, np.ndarray]:
+    """Scalar reference of :func:`evaluate_candidates` for candidate point ``i``: (reason, n̄)."""
+    p_i, n_i = points[i], normals[i]
+    nb = [j for j in range(len(points))
+          if np.linalg.norm(points[j] - p_i) <= radius and normals[j] @ n_i > cfg.facing_min_cos]
+    mean = np.sum([normals[j] for j in nb], axis=0) if nb else n_i
+    n_bar = mean / np.linalg.norm(mean) if np.linalg.norm(mean) > 1e-12 else n_i
+    if len(nb) < cfg.min_points_per_disc:
+        return SPARSE, n_bar
+    d = np.array([(points[j] - p_i) @ n_bar for j in nb])
+    if d.std() / radius > cfg.planarity_max:
+        return PLANARITY, n_bar
+    ang = np.array([math.acos(min(1.0, max(-1.0, normals[j] @ n_bar))) for j in nb])
+    if math.degrees(math.sqrt(np.mean(ang**2))) > cfg.normal_spread_max_deg:
+        return NORMAL, n_bar
+    if not cfg.support:
+        return ACCEPTED, n_bar
+    flat = [(points[j] - p_i) - ((points[j] - p_i) @ n_bar) * n_bar for j in nb]
+    if np.linalg.norm(np.mean(flat, axis=0)) / radius > cfg.support_centroid_max:
+        return SUPPORT, n_bar
+    e1 = np.cross(n_bar, [1.0, 0, 0] if abs(n_bar[0]) < 0.9 else [0, 1.0, 0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n_bar, e1)
+    az = sorted(math.atan2(f @ e2, f @ e1) for f in flat
+                if np.linalg.norm(f) >= cfg.support_ring_inner * radius)
+    gaps = [b - a for a, b in zip(az, az[1:], strict=False)]
+    gaps.append(az[0] + 2 * math.pi - az[-1] if az else 2 * math.pi)
+    if math.degrees(max(gaps)) > 360.0 / cfg.support_sectors:
+        return SUPPORT, n_bar
+    return ACCEPTED, n_bar

@@ -1,0 +1,126 @@
+"""fgs extract on the command line: a tiny run, the artifact, one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+from fgs.artifacts import fingertips
+from fgs.cli import main
+
+
+def run(args, capsys):
+    code = main(args)
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.fixture()
+def box_stl(tmp_path):
+    path = tmp_path / "box.stl"
+    trimesh.creation.box((0.08, 0.06, 0.05)).export(path)
+    return path
+
+
+def test_extract_mesh_writes_artifact(tmp_path, box_stl, capsys):
+    out = tmp_path / "ft.h5"
+    code, stdout, err = run(["extract", str(box_stl), "-o", str(out), "--fingertip", "r1"], capsys)
+    assert code == 0, err
+    space, prov = fingertips.read(out)
+    assert space.n_units > 20 and space.normals_source == "mesh"
+    assert space.radius == pytest.approx(0.0115)
+    assert prov.stage == "extract" and prov.input("object").path == str(box_stl.resolve())
+    assert prov.object["name"] == "box" and "extract" in prov.config
+    summary = fingertips.summary(out)
+    assert summary["n_units"] == space.n_units
+    assert summary["n_candidates"] == len(space.candidates)
+    assert sum(summary["rejected"].values()) + space.n_units == len(space.candidates)
+    code, stdout, _ = run(["inspect", str(out), "--json"], capsys)
+    info = json.loads(stdout)
+    assert info["kind"] == "fingertips" and info["n_points"] == len(space.points)
+
+
+def test_extract_is_deterministic(tmp_path, box_stl, capsys):
+    a, b = tmp_path / "a.h5", tmp_path / "b.h5"
+    for p in (a, b):
+        assert run(["extract", str(box_stl), "-o", str(p), "--fingertip", "0.02"], capsys)[0] == 0
+    sa, sb = fingertips.read(a)[0], fingertips.read(b)[0]
+    assert np.array_equal(sa.points, sb.points)
+    assert np.array_equal(sa.candidates, sb.candidates)
+    assert np.array_equal(sa.unit_normals, sb.unit_normals)
+
+
+def test_cloud_without_normals_gets_oriented_estimates(tmp_path, capsys):
+    mesh = trimesh.creation.icosphere(4, 0.05)
+    pts = np.asarray(mesh.sample(6000, seed=1))
+    src = tmp_path / "ball.npy"
+    np.save(src, pts)
+    out = tmp_path / "ball.h5"
+    code, _, err = run(["extract", str(src), "-o", str(out)], capsys)
+    assert code == 0, err
+    space = fingertips.read(out)[0]
+    assert space.normals_source == "estimated-consistent"
+    radial = space.points / np.linalg.norm(space.points, axis=1, keepdims=True)
+    assert np.einsum("ij,ij->i", radial, space.normals).min() > 0.9
+
+
+def _one_line_error(code, err, out, needle):
+    assert code != 0
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("fgs: error: "), err
+    assert needle in lines[0]
+    assert not out.exists()
+    assert not list(out.parent.glob(f".{out.name}*"))  # no temporary left behind
+
+
+def test_error_missing_file(tmp_path, capsys):
+    out = tmp_path / "ft.h5"
+    code, _, err = run(["extract", str(tmp_path / "nope.stl"), "-o", str(out)], capsys)
+    _one_line_error(code, err, out, "nope.stl")
+
+
+def test_error_nan_points(tmp_path, capsys):
+    pts = np.random.default_rng(0).random((100, 3))
+    pts[7, 1] = np.nan
+    src = tmp_path / "nan.npy"
+    np.save(src, pts)
+    out = tmp_path / "ft.h5"
+    code, _, err = run(["extract", str(src), "-o", str(out)], capsys)
+    _one_line_error(code, err, out, "NaN")
+
+
+def test_error_empty_cloud(tmp_path, capsys):
+    src = tmp_path / "empty.xyz"
+    src.write_text("")
+    out = tmp_path / "ft.h5"
+    code, _, err = run(["extract", str(src), "-o", str(out)], capsys)
+    _one_line_error(code, err, out, "no points")
+
+
+def test_error_wrong_shape(tmp_path, capsys):
+    src = tmp_path / "flat.npy"
+    np.save(src, np.zeros((10, 2)))
+    out = tmp_path / "ft.h5"
+    code, _, err = run(["extract", str(src), "-o", str(out)], capsys)
+    _one_line_error(code, err, out, "shape")
+
+
+def test_error_no_units(tmp_path, capsys):
+    # A thin rod: every candidate's normals turn around the axis.
+    rod = trimesh.creation.cylinder(0.002, 0.1, sections=32)
+    pts, face = trimesh.sample.sample_surface(rod, 20000, seed=2)
+    nrm = rod.face_normals[face]
+    src = tmp_path / "rod.npy"
+    np.save(src, np.hstack([pts, nrm]))
+    out = tmp_path / "ft.h5"
+    code, _, err = run(["extract", str(src), "-o", str(out)], capsys)
+    _one_line_error(code, err, out, "no fingertip units found")
+    assert code == 3 and "normal" in err
+
+
+def test_error_unknown_fingertip(tmp_path, box_stl, capsys):
+    out = tmp_path / "ft.h5"
+    code, _, err = run(["extract", str(box_stl), "-o", str(out), "--fingertip", "r9"], capsys)
+    _one_line_error(code, err, out, "r9")
