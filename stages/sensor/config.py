@@ -21,7 +21,7 @@ class SensorConfig:
     height: int = param(480, "image height, pixels", ge=8)
     fov_deg: float = param(57.0, "horizontal field of view, degrees", gt=1, lt=179)
     distance: float = param(0.7, "camera distance from the object centre, m", gt=0)
-    noise_sigma: float = param(0.0005, "std of Gaussian noise along each viewing ray, m", ge=0)
+    noise_sigma: float = param(0.001, "std of Gaussian noise along each viewing ray, m (Kinect-class at ~0.7 m; the paper gives none)", ge=0)
     views: int = param(8, "views placed around the object for a full (multi-view) scan", ge=1)
     elevation_deg: float = param(30.0, "camera elevation above the object's horizontal plane, degrees", ge=-89, le=89)
     up_axis: str = param("z", "object axis that the elevation is measured from", choices=("x", "y", "z"))

@@ -1,0 +1,315 @@
+"""The paper's experiments (SPEC.md §8) over a pipeline: each returns an :class:`EvalResult`.
+
+An experiment only needs ``pipe.space(object, size, source) -> Space`` and
+``pipe.runs(space, n, method, stream, realize) -> list[RunOutcome]`` (see
+:mod:`fgs.eval.pipeline`), so it can be tested with a fake pipeline. ``tick(label)`` is called
+after every unit of work (one run); :func:`work_units` says how many there will be.
+Runs of an experiment draw from generator streams named after the experiment, object and size,
+so experiments are independent of each other and of the order they run in.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from typing import Any, Protocol
+
+import numpy as np
+from fgs.errors import FgsError
+from fgs.eval import paper
+from fgs.eval.outcome import RunOutcome, Space
+from fgs.eval.results import EvalResult, make_table, mean_std
+from fgs.eval.tolerance import observed_share, perturbed_quality
+from fgs.rng import run_rng
+
+log = logging.getLogger(__name__)
+Tick = Callable[[str], None]
+
+
+class Pipeline(Protocol):
+    cfg: Any
+
+    def space(self, name: str, size: str, source: str = "mesh") -> Space: ...
+
+    def runs(self, space: Space, n: int, method: str, stream: str, realize: bool = True,
+             tick: Tick | None = None) -> list[RunOutcome]: ...
+
+
+def _noop(_: str) -> None:
+    pass
+
+
+def _summary(outcomes: list[RunOutcome]) -> dict[str, float]:
+    """Stable %, planning success %, rounds (mean over runs that produced a grasp), time/round."""
+    n = len(outcomes)
+    if n == 0:
+        return {"runs": 0}
+    planned = [o for o in outcomes if o.planned]
+    rounds = [o.rounds for o in planned]
+    total_rounds = sum(o.rounds for o in outcomes)
+    total_time = sum(o.plan_time_s for o in outcomes)
+    rm, rs = mean_std(rounds)
+    return {
+        "runs": n,
+        "stable_pct": 100.0 * sum(o.stable for o in outcomes) / n,
+        "planned_pct": 100.0 * len(planned) / n,
+        "rounds_mean": rm,
+        "rounds_std": rs,
+        "time_per_round_s": total_time / max(total_rounds, 1),
+        "realize_time_s": mean_std([o.realize_time_s for o in outcomes if o.realized])[0],
+        "q_real_mean": mean_std([o.q_real for o in outcomes if o.stable])[0],
+    }
+
+
+def _reasons(outcomes: list[RunOutcome]) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for o in outcomes:
+        if not o.stable:
+            key = (o.reason or "unstable").split(":")[0][:80]
+            out[key] = out.get(key, 0) + 1
+    return out
+
+
+def _series(prefix: str, outcomes: list[RunOutcome]) -> dict[str, np.ndarray]:
+    return {
+        f"{prefix}/stable": np.array([o.stable for o in outcomes], bool),
+        f"{prefix}/planned": np.array([o.planned for o in outcomes], bool),
+        f"{prefix}/rounds": np.array([o.rounds for o in outcomes], np.int64),
+        f"{prefix}/plan_time_s": np.array([o.plan_time_s for o in outcomes]),
+        f"{prefix}/q_real": np.array([o.q_real for o in outcomes]),
+        f"{prefix}/contacts": np.array([o.contacts for o in outcomes]).reshape(-1, 3, 3),
+        f"{prefix}/realized_contacts": np.array([o.realized_contacts for o in outcomes]).reshape(-1, 3, 3),
+    }
+
+
+def _space_or_none(pipe: Pipeline, name: str, size: str, source: str,
+                   failures: dict[str, str]) -> Space | None:
+    try:
+        return pipe.space(name, size, source)
+    except FgsError as exc:  # an object without units is a result of the experiment
+        failures[f"{name}/{size}/{source}"] = str(exc)
+        log.warning("%s/%s (%s): %s", name, size, source, exc)
+        return None
+
+
+# --- Fig. 6 ---------------------------------------------------------------------------------
+
+def table(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
+    cfg = pipe.cfg.eval
+    t0 = time.perf_counter()
+    rows, series, failures, reasons = [], {}, {}, {}
+    for name in cfg.objects:
+        for size in cfg.sizes:
+            p_units, p_stable, p_rounds, p_time = paper.table_row(name, size)
+            row: dict[str, Any] = {"object": name, "size": size}
+            space = _space_or_none(pipe, name, size, "mesh", failures)
+            if space is None:
+                row.update(units=0, runs=0)
+                for _ in range(runs):
+                    tick(f"{name} {size}")
+            else:
+                t_obj = time.perf_counter()
+                outs = pipe.runs(space, runs, "multilevel", f"eval/table/{name}/{size}", True, tick)
+                row.update(units=space.units, **_summary(outs))
+                row["wall_s"] = time.perf_counter() - t_obj
+                series.update(_series(f"{name}/{size}", outs))
+                reasons[f"{name}/{size}"] = _reasons(outs)
+            row.update(paper_units=p_units, paper_stable_pct=p_stable, paper_rounds=p_rounds,
+                       paper_time_per_round_s=p_time)
+            rows.append(row)
+    cols = ["object", "size", "units", "runs", "stable_pct", "planned_pct", "rounds_mean",
+            "rounds_std", "time_per_round_s", "realize_time_s", "q_real_mean", "wall_s",
+            "paper_units", "paper_stable_pct", "paper_rounds", "paper_time_per_round_s"]
+    return EvalResult("table", {"table": make_table(rows, cols)}, series,
+                      {"runs": runs, "failures": failures, "reasons": reasons},
+                      time.perf_counter() - t0)
+
+
+# --- Fig. 9 ---------------------------------------------------------------------------------
+
+def tolerance(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
+    cfg = pipe.cfg.eval
+    q_cfg = pipe.cfg.quality
+    t0 = time.perf_counter()
+    rows, series, failures = [], {}, {}
+    for name in cfg.tolerance_objects:
+        space = _space_or_none(pipe, name, cfg.fingertip, "mesh", failures)
+        if space is None:
+            for _ in range(runs):
+                tick(name)
+            continue
+        # The same stream as the table experiment: the same synthesized grasps.
+        outs = pipe.runs(space, runs, "multilevel", f"eval/table/{name}/{cfg.fingertip}", False, tick)
+        good = [o for o in outs if o.planned and o.q_plan > 0]
+        if not good:
+            failures[name] = "no synthesized grasp passed the final check"
+            continue
+        contacts = np.array([o.contacts for o in good])
+        normals = np.array([o.contact_normals for o in good])
+        for j, factor in enumerate(cfg.tolerance_ranges):
+            rng = run_rng(pipe.cfg.seed, f"eval/tolerance/{name}", j)
+            q = perturbed_quality(contacts, normals, space.points, space.normals, space.centroid,
+                                  space.object_radius, factor * space.radius,
+                                  cfg.tolerance_perturbations, rng, q_cfg.friction,
+                                  q_cfg.cone_edges)
+            pct = 100.0 * (q > 0).mean(1)
+            m, s = mean_std(pct)
+            rows.append({"object": name, "size": cfg.fingertip, "range_r": factor,
+                         "range_m": factor * space.radius, "grasps": len(good),
+                         "perturbations": cfg.tolerance_perturbations,
+                         "stable_pct_mean": m, "stable_pct_std": s})
+            series[f"{name}/range{j}/stable_pct"] = pct
+            series[f"{name}/range{j}/q"] = q
+    cols = ["object", "size", "range_r", "range_m", "grasps", "perturbations", "stable_pct_mean",
+            "stable_pct_std"]
+    return EvalResult("tolerance", {"tolerance": make_table(rows, cols)}, series,
+                      {"runs": runs, "failures": failures, "paper": paper.TOLERANCE_NOTE,
+                       "definition": "perturbed grasp stable = Q > 0 of the perturbed contacts"},
+                      time.perf_counter() - t0)
+
+
+# --- Fig. 11 and Fig. 12 ----------------------------------------------------------------------
+
+def _share_pct(contacts: np.ndarray, observed: np.ndarray, tol: float) -> float:
+    if len(contacts) == 0:
+        return float("nan")
+    return 100.0 * float(observed_share(contacts, observed, tol).mean())
+
+
+def _scanned(pipe: Pipeline, runs: int, tick: Tick, source: str) -> EvalResult:
+    cfg = pipe.cfg.eval
+    t0 = time.perf_counter()
+    rows, series, failures, reasons = [], {}, {}, {}
+    for name in cfg.tolerance_objects:
+        row: dict[str, Any] = {"object": name, "size": cfg.fingertip}
+        space = _space_or_none(pipe, name, cfg.fingertip, source, failures)
+        if space is None:
+            row.update(units=0, runs=0)
+            for _ in range(runs):
+                tick(name)
+        else:
+            outs = pipe.runs(space, runs, "multilevel", f"eval/{source}/{name}", True, tick)
+            row.update(units=space.units, cloud_points=len(space.points), **_summary(outs))
+            planned = np.array([o.contacts for o in outs if o.planned]).reshape(-1, 3, 3)
+            realized = np.array([o.realized_contacts for o in outs if o.realized]).reshape(-1, 3, 3)
+            tol = cfg.observed_distance
+            if source == "partial":
+                # Contacts the search produced lie on units, i.e. on observed points; the
+                # realized ones may slide off them onto parts the camera never saw.
+                row["planned_observed_pct"] = _share_pct(planned, space.observed, tol)
+                row["realized_observed_pct"] = _share_pct(realized, space.observed, tol)
+            if source == "noisy" and name in paper.NOISY:
+                pu, ps, pr, pt = paper.NOISY[name]
+                row.update(paper_units=pu, paper_stable_pct=ps, paper_rounds=pr,
+                           paper_time_per_round_s=pt)
+            series.update(_series(name, outs))
+            series[f"{name}/cloud"] = np.hstack([space.points, space.normals])
+            reasons[name] = _reasons(outs)
+        rows.append(row)
+    cols = ["object", "size", "units", "cloud_points", "runs", "stable_pct", "planned_pct",
+            "rounds_mean", "rounds_std", "time_per_round_s", "realize_time_s"]
+    if source == "noisy":
+        cols += ["paper_units", "paper_stable_pct", "paper_rounds", "paper_time_per_round_s"]
+    else:
+        cols += ["planned_observed_pct", "realized_observed_pct"]
+    sensor = pipe.cfg.section("sensor")
+    return EvalResult(source, {source: make_table(rows, cols)}, series,
+                      {"runs": runs, "failures": failures, "reasons": reasons, "sensor": sensor},
+                      time.perf_counter() - t0)
+
+
+def noisy(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
+    return _scanned(pipe, runs, tick, "noisy")
+
+
+def partial(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
+    return _scanned(pipe, runs, tick, "partial")
+
+
+# --- Fig. 13 ----------------------------------------------------------------------------------
+
+def curves(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
+    """One run on ``eval.curves_object``: the first run whose grasp is stable (else the first)."""
+    cfg = pipe.cfg.eval
+    t0 = time.perf_counter()
+    space = pipe.space(cfg.curves_object, cfg.fingertip, "mesh")
+    outs = pipe.runs(space, max(1, min(runs, 10)), "multilevel",
+                     f"eval/curves/{cfg.curves_object}", True, tick)
+    pick = next((i for i, o in enumerate(outs) if o.stable), 0)
+    o = outs[pick]
+    series = {f"trace/{k}": np.asarray(v) for k, v in o.trace.items()}
+    series["descent/error_m"] = np.asarray(o.error_trace, float)
+    theta = series.get("trace/theta", np.zeros(0))
+    err = series["descent/error_m"]
+    row = {"object": cfg.curves_object, "size": cfg.fingertip, "run": pick,
+           "iterations": len(theta), "stable": float(o.stable),
+           "theta_first": float(theta[0]) if len(theta) else np.nan,
+           "theta_last": float(theta[-1]) if len(theta) else np.nan,
+           "q_last": float(series["trace/q"][-1]) if len(series.get("trace/q", [])) else np.nan,
+           "r_last": float(series["trace/r"][-1]) if len(series.get("trace/r", [])) else np.nan,
+           "descent_iterations": max(len(err) - 1, 0),
+           "error_first_m": float(err[0]) if len(err) else np.nan,
+           "error_last_m": float(err[-1]) if len(err) else np.nan}
+    return EvalResult("curves", {"curves": make_table([row])}, series,
+                      {"runs": len(outs), "reason": o.reason}, time.perf_counter() - t0)
+
+
+# --- ablation ---------------------------------------------------------------------------------
+
+def ablation(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
+    """Multilevel vs flat vs random search under the plan stage's common budget."""
+    cfg = pipe.cfg.eval
+    t0 = time.perf_counter()
+    rows, series, failures = [], {}, {}
+    for name in cfg.ablation_objects:
+        space = _space_or_none(pipe, name, cfg.fingertip, "mesh", failures)
+        for method in cfg.ablation_methods:
+            row: dict[str, Any] = {"object": name, "size": cfg.fingertip, "method": method}
+            if space is None:
+                for _ in range(runs):
+                    tick(f"{name} {method}")
+                rows.append(row)
+                continue
+            outs = pipe.runs(space, runs, method, f"eval/ablation/{name}", True, tick)
+            s = _summary(outs)
+            first = [o.plan_time_s for o in outs if o.planned]
+            row.update(units=space.units, runs=s["runs"], planned_pct=s["planned_pct"],
+                       stable_pct=s["stable_pct"], rounds_mean=s["rounds_mean"],
+                       time_to_first_s=mean_std(first)[0],
+                       time_per_round_s=s["time_per_round_s"],
+                       theta_mean=mean_std([o.theta_plan for o in outs if o.planned])[0])
+            rows.append(row)
+            series.update(_series(f"{name}/{method}", outs))
+    cols = ["object", "size", "method", "units", "runs", "planned_pct", "stable_pct",
+            "rounds_mean", "time_to_first_s", "time_per_round_s", "theta_mean"]
+    return EvalResult("ablation", {"ablation": make_table(rows, cols)}, series,
+                      {"runs": runs, "failures": failures,
+                       "definition": "time_to_first_s = planning time until the first hypothesis "
+                                     "that passes the final check (mean over runs that found one)"},
+                      time.perf_counter() - t0)
+
+
+EXPERIMENTS: dict[str, Callable[..., EvalResult]] = {
+    "table": table, "tolerance": tolerance, "noisy": noisy, "partial": partial,
+    "curves": curves, "ablation": ablation,
+}
+
+
+def default_runs(cfg: Any, experiment: str) -> int:
+    e = cfg.eval
+    return {"tolerance": e.tolerance_grasps, "ablation": e.ablation_runs, "curves": 5}.get(
+        experiment, e.runs)
+
+
+def work_units(cfg: Any, experiment: str, runs: int) -> int:
+    """How many times ``tick`` will be called."""
+    e = cfg.eval
+    return {
+        "table": len(e.objects) * len(e.sizes) * runs,
+        "tolerance": len(e.tolerance_objects) * runs,
+        "noisy": len(e.tolerance_objects) * runs,
+        "partial": len(e.tolerance_objects) * runs,
+        "curves": max(1, min(runs, 10)),
+        "ablation": len(e.ablation_objects) * len(e.ablation_methods) * runs,
+    }[experiment]

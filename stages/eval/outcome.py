@@ -1,0 +1,74 @@
+"""What the experiments need from the pipeline, as small records independent of the stages' own.
+
+:class:`Space` is one object's fingertip space as the planner sees it (from the mesh, a noisy
+multi-view scan or a single view); :class:`RunOutcome` is one planning run and the realization
+of its final hypothesis. :mod:`fgs.eval.pipeline` fills them by calling the stage cores.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+SOURCES = ("mesh", "noisy", "partial")
+
+
+@dataclass(frozen=True)
+class Space:
+    """name, size (r1/r2), radius m, source (mesh/noisy/partial);
+    vertices (v,3) m / faces (f,3): the true mesh; points/normals (n,3): the cloud planned on
+    (outward normals); units : |Ω|; centroid (3,) m; object_radius m;
+    observed (k,3) m: noise-free scanned surface points (partial/noisy only, else empty);
+    handles : stage records the pipeline needs again (fingertip space, hierarchy, ...)."""
+
+    name: str
+    size: str
+    radius: float
+    source: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    units: int
+    centroid: np.ndarray
+    object_radius: float
+    observed: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    handles: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """One run of the planner (until a hypothesis passes or max_rounds) and its realization.
+
+    planned : a hypothesis passed the final check; rounds : rounds used (all when none passed);
+    plan_time_s : planning time of those rounds; contacts (3,3) m / contact_normals (3,3) outward
+    of the final hypothesis (NaN when none); q_plan, r_plan, theta_plan of it;
+    realized : the realization was attempted; stable : the executed grasp is stable;
+    q_real : Q of the realized contacts; realized_contacts (3,3) m (NaN when a pad is off);
+    realize_time_s; reason : '' or why the run did not end stable;
+    trace : per-iteration arrays of the final round (theta, q, r, level);
+    error_trace : contact error per descent iteration, m.
+    """
+
+    planned: bool
+    rounds: int
+    plan_time_s: float
+    contacts: np.ndarray
+    contact_normals: np.ndarray
+    q_plan: float = float("nan")
+    r_plan: float = float("nan")
+    theta_plan: float = float("nan")
+    realized: bool = False
+    stable: bool = False
+    q_real: float = float("nan")
+    realized_contacts: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))
+    realize_time_s: float = 0.0
+    reason: str = ""
+    trace: dict[str, np.ndarray] = field(default_factory=dict)
+    error_trace: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def time_per_round_s(self) -> float:
+        return self.plan_time_s / max(self.rounds, 1)

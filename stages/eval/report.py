@@ -1,0 +1,301 @@
+"""``REPORT.md``: every experiment's table beside the paper's numbers, figures, set-up, discussion.
+
+Built only from the eval artifacts found in a directory (``<experiment>.h5``), so it can be
+regenerated at any time (``fgs eval report DIR``). Every sentence of the discussion that depends on
+a number is computed from the results here; nothing about the outcome is written in advance.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from fgs.eval.results import EvalResult, table_rows
+
+ORDER = ("table", "tolerance", "noisy", "partial", "curves", "ablation")
+TITLES = {
+    "table": "Fig. 6 — statistics on the six objects",
+    "tolerance": "Fig. 9 — positioning-error tolerance",
+    "noisy": "Fig. 11 — noisy (scanned) data",
+    "partial": "Fig. 12 — partially observed data (one view)",
+    "curves": "Fig. 13 — optimization records of one run",
+    "ablation": "Ablation — what the hierarchy buys",
+}
+
+
+def _f(v: Any, digits: int = 2) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, (float, np.floating)):
+        if not math.isfinite(float(v)):
+            return "—"
+        return f"{float(v):.{digits}f}"
+    return str(v)
+
+
+def md_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(_f(c) if not isinstance(c, str) else c for c in r) + " |"
+              for r in rows]
+    return "\n".join(lines)
+
+
+def _finite(vals) -> np.ndarray:
+    a = np.asarray([np.nan if v is None else v for v in vals], float)
+    return a[np.isfinite(a)]
+
+
+def _pair(ours, theirs) -> tuple[np.ndarray, np.ndarray]:
+    o = np.asarray(ours, float)
+    t = np.asarray(theirs, float)
+    ok = np.isfinite(o) & np.isfinite(t)
+    return o[ok], t[ok]
+
+
+# --- sections -------------------------------------------------------------------------------
+
+def _table_section(res: EvalResult) -> tuple[str, list[str]]:
+    rows = table_rows(res.tables["table"])
+    body = md_table(
+        ["object (size)", "|Ω| fgs", "|Ω| paper", "stable % fgs", "stable % paper",
+         "rounds fgs", "rounds paper", "s/round fgs", "s/round paper"],
+        [[f"{r['object']} ({r['size']})", _f(r["units"], 0), _f(r["paper_units"], 0),
+          _f(r["stable_pct"], 0), _f(r["paper_stable_pct"], 0), _f(r["rounds_mean"]),
+          _f(r["paper_rounds"]), _f(r["time_per_round_s"]), _f(r["paper_time_per_round_s"])]
+         for r in rows])
+    notes = []
+    o, t = _pair([r["stable_pct"] for r in rows], [r["paper_stable_pct"] for r in rows])
+    if len(o):
+        notes.append(f"Over the {len(o)} rows the paper reports, the mean stable share is "
+                     f"{o.mean():.0f} % here against {t.mean():.0f} % in the paper "
+                     f"({'lower' if o.mean() < t.mean() else 'higher or equal'} by "
+                     f"{abs(o.mean() - t.mean()):.0f} points).")
+        worse = [f"{r['object']} ({r['size']}: {r['stable_pct']:.0f} % vs {r['paper_stable_pct']:.0f} %)"
+                 for r in rows if _finite([r["stable_pct"]]).size and _finite([r["paper_stable_pct"]]).size
+                 and r["stable_pct"] < r["paper_stable_pct"] - 10]
+        if worse:
+            notes.append("More than 10 points below the paper: " + ", ".join(worse) + ".")
+    ranked = sorted((r for r in rows if _finite([r["stable_pct"]]).size), key=lambda r: r["stable_pct"])
+    if ranked:
+        w = ranked[0]
+        notes.append(f"The hardest object here is {w['object']} ({w['size']}, {w['stable_pct']:.0f} % "
+                     "stable); the paper's hardest is the plane (75 % with r1), which it attributes to "
+                     "concave parts and the Barrett hand's few degrees of freedom.")
+    o, t = _pair([r["rounds_mean"] for r in rows], [r["paper_rounds"] for r in rows])
+    if len(o):
+        notes.append(f"Rounds per successful run average {o.mean():.2f} here vs {t.mean():.2f} "
+                     "in the paper; a round is rejected by Q = 0, by a reachability residual above "
+                     "`plan.residual_max` or by a colliding aligned hand, and those thresholds are "
+                     "ours (the paper gives none), so the round counts measure our final check.")
+    o, t = _pair([r["time_per_round_s"] for r in rows], [r["paper_time_per_round_s"] for r in rows])
+    if len(o):
+        ratio = float(np.median(t / np.maximum(o, 1e-9)))
+        notes.append(f"A round takes {o.mean():.2f} s on average here vs {t.mean():.2f} s in the "
+                     f"paper (median ratio paper/fgs {ratio:.1f}×); the machines and "
+                     "implementations differ, so only the trend with |Ω| is comparable.")
+    o, t = _pair([r["units"] for r in rows], [r["paper_units"] for r in rows])
+    if len(o) >= 3:
+        corr = float(np.corrcoef(np.log(np.maximum(o, 1)), np.log(np.maximum(t, 1)))[0, 1])
+        notes.append(f"|Ω| differs from the paper's (median ratio fgs/paper "
+                     f"{float(np.median(o / np.maximum(t, 1))):.2f}, log-correlation {corr:.2f}): "
+                     "the meshes are not the paper's scans and our planarity / normal / support "
+                     "thresholds are our reading of Eq. 2.")
+    units = np.asarray([r["units"] for r in rows], float)
+    tpr = np.asarray([r["time_per_round_s"] for r in rows], float)
+    ok = np.isfinite(units) & np.isfinite(tpr) & (units > 0)
+    if ok.sum() >= 3:
+        c = float(np.corrcoef(np.log(units[ok]), tpr[ok])[0, 1])
+        notes.append(f"Time per round vs log |Ω| correlates at {c:.2f} (the paper: larger spaces "
+                     "take longer).")
+    fails = res.meta.get("failures") or {}
+    if fails:
+        notes.append("Without a result: " + "; ".join(f"{k}: {v}" for k, v in fails.items()) + ".")
+    return body, notes
+
+
+def _tolerance_section(res: EvalResult) -> tuple[str, list[str]]:
+    rows = table_rows(res.tables["tolerance"])
+    body = md_table(["object", "error range", "grasps", "stable % (mean ± std)", "paper"],
+                    [[r["object"], f"{r['range_r']:g} r ({r['range_m'] * 1e3:.1f} mm)",
+                      _f(r["grasps"], 0), f"{_f(r['stable_pct_mean'], 1)} ± {_f(r['stable_pct_std'], 1)}",
+                      "bars (unreadable)"] for r in rows])
+    notes = [f"A perturbed grasp is stable when Q > 0 for its perturbed contacts (the paper's "
+             f"reading: contacts freely positioned within the range); "
+             f"{_f(rows[0]['perturbations'], 0) if rows else '?'} perturbations per grasp. "
+             f"Paper: {res.meta.get('paper', '')}."]
+    by_obj: dict[str, dict[float, float]] = {}
+    for r in rows:
+        by_obj.setdefault(r["object"], {})[r["range_r"]] = r["stable_pct_mean"]
+    for obj, d in by_obj.items():
+        ks = sorted(d)
+        if len(ks) >= 2:
+            trend = "drops" if d[ks[-1]] < d[ks[0]] else "does not drop"
+            notes.append(f"{obj}: {d[ks[0]]:.0f} % within {ks[0]:g} r, {d[ks[-1]]:.0f} % within "
+                         f"{ks[-1]:g} r — tolerance {trend} with the larger error.")
+    return body, notes
+
+
+def _scanned_section(res: EvalResult, table_res: EvalResult | None) -> tuple[str, list[str]]:
+    name = res.experiment
+    rows = table_rows(res.tables[name])
+    if name == "noisy":
+        body = md_table(["object", "|Ω| fgs", "|Ω| paper", "stable % fgs", "stable % paper",
+                         "rounds fgs", "rounds paper", "s/round fgs", "s/round paper"],
+                        [[r["object"], _f(r["units"], 0), _f(r.get("paper_units"), 0),
+                          _f(r.get("stable_pct"), 0), _f(r.get("paper_stable_pct"), 0),
+                          _f(r.get("rounds_mean")), _f(r.get("paper_rounds")),
+                          _f(r.get("time_per_round_s")), _f(r.get("paper_time_per_round_s"))]
+                         for r in rows])
+    else:
+        body = md_table(["object", "|Ω|", "cloud points", "stable %", "rounds",
+                         "planned contacts on observed surface %",
+                         "realized contacts on observed surface %"],
+                        [[r["object"], _f(r["units"], 0), _f(r.get("cloud_points"), 0),
+                          _f(r.get("stable_pct"), 0), _f(r.get("rounds_mean")),
+                          _f(r.get("planned_observed_pct"), 0),
+                          _f(r.get("realized_observed_pct"), 0)] for r in rows])
+    s = res.meta.get("sensor", {})
+    notes = [f"Sensor: {s.get('width')}×{s.get('height')} px, {s.get('fov_deg')}° horizontal FOV, "
+             f"{s.get('distance')} m, σ = {float(s.get('noise_sigma', 0)) * 1e3:.2f} mm along the ray, "
+             + (f"{s.get('views')} views" if name == "noisy" else "one view")
+             + "; planned on the scan, executed on the true mesh."]
+    if table_res is not None:
+        ref = {(r["object"], r["size"]): r for r in table_rows(table_res.tables["table"])}
+        for r in rows:
+            t = ref.get((r["object"], r["size"]))
+            vals = [t and t["units"], r["units"], r.get("stable_pct"), t and t["stable_pct"]]
+            if t and _finite(vals).size == 4:
+                notes.append(f"{r['object']}: |Ω| {t['units']:.0f} → {r['units']:.0f} and stable "
+                             f"{t['stable_pct']:.0f} % → {r['stable_pct']:.0f} % from the mesh to "
+                             f"the {'noisy' if name == 'noisy' else 'single-view'} scan.")
+    if name == "noisy":
+        o, t = _pair([r.get("stable_pct") for r in rows], [r.get("paper_stable_pct") for r in rows])
+        if len(o):
+            notes.append(f"Mean stable share {o.mean():.0f} % here vs {t.mean():.0f} % in the paper; "
+                         "the paper does not give its noise level, ours is the `sensor.noise_sigma` above.")
+    else:
+        po = _finite([r.get("planned_observed_pct") for r in rows])
+        ro = _finite([r.get("realized_observed_pct") for r in rows])
+        if len(po):
+            notes.append(f"Planned contacts lie on the observed surface in {po.mean():.0f} % of cases "
+                         "(they are fingertip units of the observed cloud); after execution on the "
+                         f"true mesh {ro.mean():.0f} % do." if len(ro) else "")
+    return body, [n for n in notes if n]
+
+
+def _curves_section(res: EvalResult) -> tuple[str, list[str]]:
+    r = table_rows(res.tables["curves"])[0]
+    body = md_table(["object", "iterations", "Θ first → last", "Q last", "R last",
+                     "descent iterations", "contact error first → last (mm)"],
+                    [[f"{r['object']} ({r['size']})", _f(r["iterations"], 0),
+                      f"{_f(r['theta_first'], 3)} → {_f(r['theta_last'], 3)}", _f(r["q_last"], 3),
+                      _f(r["r_last"], 3), _f(r["descent_iterations"], 0),
+                      f"{_f(r['error_first_m'] * 1e3, 1)} → {_f(r['error_last_m'] * 1e3, 1)}"]])
+    notes = []
+    theta = res.series.get("trace/theta", np.zeros(0))
+    if len(theta) > 1:
+        best = np.maximum.accumulate(theta)
+        drops = int((np.diff(theta) < 0).sum())
+        notes.append(f"Θ rises from {theta[0]:.3f} to {theta[-1]:.3f} (best {best[-1]:.3f}) over "
+                     f"{len(theta)} iterations with {drops} decreases (stochastic acceptance); the "
+                     f"paper's Fig. 13 shows the same pattern over 400 iterations.")
+    err = res.series.get("descent/error_m", np.zeros(0))
+    if len(err) > 1:
+        ups = int((np.diff(err) > 0).sum())
+        notes.append(f"The descent moves the contact error from {err[0] * 1e3:.1f} mm to "
+                     f"{err[-1] * 1e3:.1f} mm in {len(err) - 1} iterations with {ups} overshoots "
+                     "(the paper: 'generally decreasing but occasionally overshooting').")
+    return body, notes
+
+
+def _ablation_section(res: EvalResult) -> tuple[str, list[str]]:
+    rows = table_rows(res.tables["ablation"])
+    body = md_table(["object", "method", "runs", "found a grasp %", "stable %", "rounds",
+                     "time to first grasp (s)", "s/round", "mean Θ"],
+                    [[r["object"], r["method"], _f(r.get("runs"), 0), _f(r.get("planned_pct"), 0),
+                      _f(r.get("stable_pct"), 0), _f(r.get("rounds_mean")),
+                      _f(r.get("time_to_first_s")), _f(r.get("time_per_round_s")),
+                      _f(r.get("theta_mean"), 3)] for r in rows])
+    notes = [res.meta.get("definition", "")]
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    agg = {}
+    for m in methods:
+        sel = [r for r in rows if r["method"] == m]
+        agg[m] = (_finite([r.get("stable_pct") for r in sel]),
+                  _finite([r.get("time_to_first_s") for r in sel]))
+    parts = [f"{m}: {a.mean():.0f} % stable, {b.mean():.2f} s to a first grasp"
+             for m, (a, b) in agg.items() if len(a) and len(b)]
+    if parts:
+        notes.append("Averaged over objects — " + "; ".join(parts) + ".")
+        best = max((m for m in agg if len(agg[m][0])), key=lambda m: agg[m][0].mean())
+        notes.append(f"The most reliable method here is {best}.")
+    return body, [n for n in notes if n]
+
+
+def _config_block(results: dict[str, tuple[EvalResult, Any]]) -> str:
+    for _, prov in results.values():
+        if prov.config:
+            return "```json\n" + json.dumps(prov.config, indent=1, sort_keys=True) + "\n```"
+    return "(no configuration recorded)"
+
+
+def build_report(out_dir: Path, results: dict[str, tuple[EvalResult, Any]],
+                 machine: dict, figures: dict[str, list[str]], runtime_s: float | None = None) -> str:
+    """The markdown text. ``results``: experiment -> (EvalResult, Provenance)."""
+    now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    seeds = sorted({prov.seed for _, prov in results.values()})
+    total = runtime_s if runtime_s is not None else sum(r.seconds for r, _ in results.values())
+    lines = [
+        "# fgs: reproduction of Hang, Stork & Kragic (IROS 2014), §V",
+        "",
+        f"Generated {now} by `fgs eval report` from the eval artifacts in this directory.",
+        "",
+        f"- machine: {machine.get('cpu', '?')}, {machine.get('cores', '?')} cores, Python "
+        f"{machine.get('python', '?')}",
+        f"- seed: {', '.join(map(str, seeds)) or '?'}",
+        f"- runtime of the experiments: {total / 60:.1f} min "
+        + "(" + ", ".join(f"{k} {r.seconds / 60:.1f} min" for k, (r, _) in results.items()) + ")",
+        "- runs: " + ", ".join(f"{k} {r.meta.get('runs', '?')}" for k, (r, _) in results.items()),
+        "",
+        "Numbers marked — are not reported (or not readable in our copy of the paper).",
+        "",
+    ]
+    table_res = results.get("table", (None, None))[0]
+    for exp in ORDER:
+        if exp not in results:
+            continue
+        res = results[exp][0]
+        if exp == "table":
+            body, notes = _table_section(res)
+        elif exp == "tolerance":
+            body, notes = _tolerance_section(res)
+        elif exp in ("noisy", "partial"):
+            body, notes = _scanned_section(res, table_res)
+        elif exp == "curves":
+            body, notes = _curves_section(res)
+        else:
+            body, notes = _ablation_section(res)
+        lines += [f"## {TITLES[exp]}", "", body, ""]
+        for fig in figures.get(exp, []):
+            lines += [f"![{exp}]({fig})", ""]
+        if notes:
+            lines += ["Discussion:", ""] + [f"- {n}" for n in notes] + [""]
+        lines += [f"Raw results: `{exp}.h5`, table: `{exp}.csv`.", ""]
+    missing = [e for e in ORDER if e not in results]
+    if missing:
+        lines += [f"Not run: {', '.join(missing)}.", ""]
+    lines += ["## Configuration", "", _config_block(results), ""]
+    return "\n".join(lines)
+
+
+def write_report(out_dir: Path, text: str) -> Path:
+    path = Path(out_dir) / "REPORT.md"
+    tmp = path.with_name(".REPORT.md.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+    return path

@@ -1,0 +1,158 @@
+"""Experiments, the eval artifact, plots and REPORT.md on a fake pipeline with known outcomes."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from fgs.artifacts import evalresults
+from fgs.artifacts.core import Provenance
+from fgs.config import load_config
+from fgs.eval import experiments
+from fgs.eval.outcome import RunOutcome, Space
+from fgs.eval.plots import PLOTS
+from fgs.eval.report import build_report, md_table
+from fgs.eval.results import make_table, table_rows, write_csv
+
+
+def sphere_cloud(n: int = 3000, radius: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    i = np.arange(n) + 0.5
+    phi = np.arccos(1 - 2 * i / n)
+    theta = np.pi * (1 + 5**0.5) * i
+    p = radius * np.stack([np.cos(theta) * np.sin(phi), np.sin(theta) * np.sin(phi),
+                           np.cos(phi)], 1)
+    return p, p / radius
+
+
+class FakePipeline:
+    """Every odd run is unstable; rounds = 1 + run % 3; 0.1 s per round."""
+
+    def __init__(self, cfg):
+        self.cfg = cfg
+        self.calls = []
+
+    def space(self, name, size, source="mesh"):
+        if name == "empty":
+            from fgs.errors import NoResultError
+            raise NoResultError("no fingertip units found on empty")
+        pts, nrm = sphere_cloud()
+        return Space(name, size, 0.0115 if size == "r1" else 0.024, source, np.zeros((0, 3)),
+                     np.zeros((0, 3), int), pts, nrm, 100, np.zeros(3), 0.05,
+                     observed=pts[pts[:, 0] > 0])
+
+    def runs(self, space, n, method, stream, realize=True, tick=None):
+        self.calls.append((space.name, space.size, space.source, n, method, stream))
+        a = 2 * np.pi * np.arange(3) / 3
+        nrm = np.stack([np.cos(a), np.sin(a), np.zeros(3)], 1)
+        out = []
+        for i in range(n):
+            out.append(RunOutcome(
+                planned=True, rounds=1 + i % 3, plan_time_s=0.1 * (1 + i % 3),
+                contacts=0.05 * nrm, contact_normals=nrm, q_plan=0.2, r_plan=0.05,
+                theta_plan=0.18, realized=realize, stable=realize and i % 2 == 0,
+                q_real=0.15 if i % 2 == 0 else 0.0, realized_contacts=0.05 * nrm,
+                realize_time_s=0.5, reason="" if i % 2 == 0 else "links touch: palm",
+                trace={"theta": np.linspace(0, 0.2, 40), "q": np.linspace(0, 0.25, 40),
+                       "r": np.linspace(0.2, 0.1, 40), "level": np.repeat([3, 2, 1, 0], 10)},
+                error_trace=np.array([0.01, 0.006, 0.007, 0.002])))
+            if tick:
+                tick(space.name)
+        return out
+
+
+@pytest.fixture(scope="module")
+def cfg():
+    return load_config(None, ["eval.objects=[bunny, empty]", "eval.tolerance_objects=[bunny]",
+                              "eval.ablation_objects=[bunny]", "eval.tolerance_perturbations=10"])
+
+
+@pytest.fixture(scope="module")
+def results(cfg):
+    pipe = FakePipeline(cfg)
+    ticks = []
+    out = {name: fn(pipe, 4, ticks.append) for name, fn in experiments.EXPERIMENTS.items()}
+    total = sum(experiments.work_units(cfg, name, 4) for name in experiments.EXPERIMENTS)
+    assert len(ticks) == total
+    return out
+
+
+def test_table_summarises_runs(results):
+    rows = {(r["object"], r["size"]): r for r in table_rows(results["table"].tables["table"])}
+    r = rows[("bunny", "r1")]
+    assert r["stable_pct"] == 50.0
+    assert r["rounds_mean"] == pytest.approx((1 + 2 + 3 + 1) / 4)
+    assert r["time_per_round_s"] == pytest.approx(0.1)
+    assert r["paper_stable_pct"] == 100.0 and r["paper_units"] == 293
+    assert rows[("empty", "r1")]["units"] == 0
+    assert "empty/r1/mesh" in results["table"].meta["failures"]
+
+
+def test_tolerance_on_an_equator_grasp_is_high(results):
+    rows = table_rows(results["tolerance"].tables["tolerance"])
+    assert [r["range_r"] for r in rows] == [1.0, 2.0]
+    assert rows[0]["stable_pct_mean"] > 90
+    assert rows[0]["grasps"] == 4
+
+
+def test_partial_reports_observed_share(results):
+    r = table_rows(results["partial"].tables["partial"])[0]
+    # Fake contacts: one at +x (observed half), two at 120/240 deg (x < 0: unobserved).
+    assert r["planned_observed_pct"] == pytest.approx(100 / 3)
+
+
+def test_ablation_has_one_row_per_method(results):
+    rows = table_rows(results["ablation"].tables["ablation"])
+    assert [r["method"] for r in rows] == ["multilevel", "flat", "random"]
+
+
+def test_artifact_round_trip_csv_and_plots(results, tmp_path):
+    prov = Provenance(stage="eval", config={"eval": {"runs": 4}}, seed=7)
+    for name, res in results.items():
+        path = evalresults.write(tmp_path / f"{name}.h5", res, prov)
+        back, p2 = evalresults.read(path)
+        assert back.experiment == name and p2.seed == 7
+        for tname, table in res.tables.items():
+            for col, values in table.items():
+                if values.dtype == object:
+                    assert list(back.tables[tname][col]) == list(values)
+                else:
+                    np.testing.assert_array_equal(back.tables[tname][col], values)
+        for k, v in res.series.items():
+            np.testing.assert_array_equal(back.series[k], v)
+        for tname, table in back.tables.items():
+            csv = write_csv(tmp_path / f"{tname}.csv", table).read_text().splitlines()
+            assert csv[0].split(",") == list(table)
+            assert len(csv) == 1 + len(next(iter(table.values())))
+        for png in PLOTS[name](back, tmp_path):
+            assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert evalresults.summary(tmp_path / "table.h5")["experiment"] == "table"
+
+
+def test_report_puts_paper_numbers_beside_ours(results):
+    prov = Provenance(stage="eval", config={"eval": {"runs": 4}}, seed=7)
+    text = build_report(None, {k: (v, prov) for k, v in results.items()},
+                        {"cpu": "test cpu", "cores": 2, "python": "3"},
+                        {"table": ["table.png"]}, runtime_s=120.0)
+    assert "| bunny (r1) | 100 | 293 | 50 | 100 |" in text
+    assert "![table](table.png)" in text
+    assert "2.0 min" in text and "test cpu" in text and "seed: 7" in text
+    # Computed discussion: 50 % here vs 100 % in the paper on the one comparable row.
+    assert "50 % here against 100 % in the paper (lower by 50 points)" in text
+    assert "Θ rises from 0.000 to 0.200" in text
+    assert "1 overshoots" in text
+    for title in ("Fig. 6", "Fig. 9", "Fig. 11", "Fig. 12", "Fig. 13", "Ablation"):
+        assert title in text
+
+
+def test_report_on_a_missing_experiment_says_so(results):
+    prov = Provenance(stage="eval", seed=7)
+    text = build_report(None, {"table": (results["table"], prov)}, {}, {})
+    assert "Not run: tolerance, noisy, partial, curves, ablation." in text
+
+
+def test_make_table_and_md_table():
+    t = make_table([{"a": 1, "b": "x"}, {"a": None, "b": "y"}])
+    assert np.isnan(t["a"][1]) and list(t["b"]) == ["x", "y"]
+    assert md_table(["a"], [[1.234]]).splitlines()[-1] == "| 1.23 |"
+    _ = dataclasses  # keep the import for fixtures that may replace configs
