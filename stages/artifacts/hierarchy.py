@@ -1,0 +1,144 @@
+"""``hierarchy.h5`` (kind ``hierarchy``): the fingertip hierarchy over an object's units.
+
+Written by ``fgs hierarchy`` from a ``fingertips.h5``; read by ``fgs plan``. Provenance: the
+input ``fingertips`` file, and the fingertips file's ``object`` passed through (later stages
+find the object's mesh from it). Root attributes besides the provenance:
+
+=====================  ======================================================================
+``alpha``              float, weight of the normal term of the unit distance
+``linkage_method``     str, scipy linkage method (``ward``)
+``object_radius``      float, L, m (the position scale of the distance)
+``fingertip_radius``   float, r of the units, m ; ``fingertip`` str, its name (``r1``)
+``n_levels``           int, number of levels l
+=====================  ======================================================================
+
+Datasets (object frame; lengths in m; normals unit, **outward**; CSR = ``*_indptr`` (m+1,)
+int64 row pointers + an int64 index array):
+
+===============================  ===========  =======  ======================================
+``linkage``                      (u−1, 4)     float64  scipy linkage matrix over the units
+``level_sizes``                  (l,)         int64    cells per level; [0] = u units
+``centroid``                     (3,)         float64  cloud centroid c
+``cloud/points``                 (n, 3)       float64  copy of the object's cloud
+``cloud/normals``                (n, 3)       float64  its normals
+``levels/<k>/positions``         (m_k, 3)     float64  representatives (units on level 0)
+``levels/<k>/normals``           (m_k, 3)     float64  representative normals
+``levels/<k>/parent``            (m_k,)       int64    cell on level k+1 (−1 on the top level)
+``levels/<k>/children[_indptr]`` CSR          int64    cells on level k−1 (empty on level 0)
+``levels/<k>/members[_indptr]``  CSR          int64    level-0 unit ids in each cell
+``levels/<k>/neighbours[_indptr]`` CSR        int64    siblings ∪ cousins on level k, no self
+===============================  ===========  =======  ======================================
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+from fgs.artifacts.core import (
+    Provenance,
+    attr_str,
+    open_artifact,
+    read_array,
+    write_array,
+    write_artifact,
+)
+from fgs.errors import ArtifactError
+from fgs.hierarchy.core import Hierarchy, Level
+
+KIND = "hierarchy"
+SCHEMA_VERSION = 1
+
+_LEVEL_FIELDS = ("positions", "normals", "parent", "children_indptr", "children",
+                 "members_indptr", "members", "neighbours_indptr", "neighbours")
+
+
+def write(
+    path: str | Path,
+    hierarchy: Hierarchy,
+    provenance: Provenance,
+    cloud: tuple[np.ndarray, np.ndarray],
+    fingertip_radius: float,
+    fingertip: str = "",
+) -> Path:
+    """Write the hierarchy and a copy of the cloud ``(points (n,3), normals (n,3))``."""
+
+    def fill(f: h5py.File) -> None:
+        f.attrs["alpha"] = float(hierarchy.alpha)
+        f.attrs["linkage_method"] = hierarchy.method
+        f.attrs["object_radius"] = float(hierarchy.object_radius)
+        f.attrs["fingertip_radius"] = float(fingertip_radius)
+        f.attrs["fingertip"] = fingertip
+        f.attrs["n_levels"] = len(hierarchy.levels)
+        write_array(f, "linkage", hierarchy.linkage)
+        write_array(f, "level_sizes", np.asarray(hierarchy.level_sizes, np.int64))
+        write_array(f, "centroid", hierarchy.centroid, unit="m", frame="object")
+        grp = f.create_group("cloud")
+        write_array(grp, "points", cloud[0], unit="m", frame="object")
+        write_array(grp, "normals", cloud[1], frame="object", doc="unit, outward")
+        levels = f.create_group("levels")
+        for k, level in enumerate(hierarchy.levels):
+            g = levels.create_group(str(k))
+            for name in _LEVEL_FIELDS:
+                write_array(g, name, getattr(level, name))
+
+    return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
+
+
+def _need(f: h5py.File, path: str, what: str) -> h5py.Group:
+    if what not in f:
+        raise ArtifactError(f"{path}: group /{what} is missing")
+    return f[what]
+
+
+def read(path: str | Path, *, check_fresh: bool = True) -> tuple[Hierarchy, Provenance]:
+    """The hierarchy and provenance stored in ``path`` (kind/version/freshness checked)."""
+    with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
+        levels_grp = _need(f, str(path), "levels")
+        levels = []
+        for k in range(int(f.attrs["n_levels"])):
+            g = _need(levels_grp, str(path), str(k))
+            levels.append(Level(**{
+                name: read_array(g, name, np.float64 if name in ("positions", "normals")
+                                 else np.int64)
+                for name in _LEVEL_FIELDS}))
+        hierarchy = Hierarchy(
+            levels=tuple(levels),
+            centroid=read_array(f, "centroid", np.float64),
+            object_radius=float(f.attrs["object_radius"]),
+            linkage=read_array(f, "linkage", np.float64),
+            alpha=float(f.attrs["alpha"]),
+            method=attr_str(f.attrs, "linkage_method"),
+        )
+    return hierarchy, prov
+
+
+def read_cloud(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
+    """The object's cloud kept in the hierarchy: points (n, 3) m, normals (n, 3) outward."""
+    with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=False) as (f, _):
+        grp = _need(f, str(path), "cloud")
+        return read_array(grp, "points", np.float64), read_array(grp, "normals", np.float64)
+
+
+def fingertip_radius(path: str | Path) -> float:
+    """r (m) of the units the hierarchy was built on."""
+    with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=False) as (f, _):
+        return float(f.attrs["fingertip_radius"])
+
+
+def summary(path: str | Path) -> dict:
+    """Headline figures for ``fgs inspect``."""
+    with h5py.File(path, "r") as f:
+        sizes = [int(s) for s in f["level_sizes"][()]]
+        nb = [int(f[f"levels/{k}/neighbours"].shape[0]) for k in range(len(sizes))]
+        return {
+            "level_sizes": sizes,
+            "n_units": sizes[0],
+            "n_points": int(f["cloud/points"].shape[0]),
+            "fingertip": attr_str(f.attrs, "fingertip"),
+            "fingertip_radius": float(f.attrs["fingertip_radius"]),
+            "alpha": float(f.attrs["alpha"]),
+            "linkage_method": attr_str(f.attrs, "linkage_method"),
+            "neighbour_edges_per_level": nb,
+        }

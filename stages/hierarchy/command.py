@@ -1,0 +1,49 @@
+"""``fgs hierarchy fingertips.h5 -o hierarchy.h5``: the fingertip hierarchy (SPEC.md §3)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+from fgs.cliutil import config_options, echo_kv, output_option, record_option, recording
+
+
+@click.command("hierarchy")
+@click.argument("fingertips_path", metavar="FINGERTIPS.h5", type=click.Path(path_type=Path))
+@output_option()
+@record_option
+@config_options
+def command(fingertips_path: Path, output: Path, record: Path | None, cfg) -> None:
+    """Cluster the fingertip units of FINGERTIPS.h5 into a hierarchy."""
+    from fgs.artifacts import fingertips
+    from fgs.artifacts import hierarchy as artifact
+    from fgs.artifacts.core import InputRef, Provenance, attr_str
+    from fgs.hierarchy.core import build_hierarchy
+
+    space, ft_prov = fingertips.read(fingertips_path)
+    tree = build_hierarchy(space.unit_positions, space.unit_normals, space.centroid,
+                           space.object_radius, cfg.hierarchy)
+    import h5py
+
+    with h5py.File(fingertips_path, "r") as f:
+        label = attr_str(f.attrs, "fingertip")
+    provenance = Provenance(
+        stage="hierarchy",
+        config={"hierarchy": cfg.section("hierarchy")},
+        seed=-1,
+        inputs=(InputRef.of("fingertips", fingertips_path),),
+        object=dict(ft_prov.object),
+    )
+    artifact.write(output, tree, provenance, (space.points, space.normals), space.radius, label)
+    with recording(record, "fgs hierarchy") as rec:
+        if rec is not None:
+            from fgs.viz.hierarchy import log_hierarchy
+
+            log_hierarchy(rec, tree, space.points, space.radius)
+    echo_kv([
+        ("object", ft_prov.object.get("name", "?")),
+        ("units", tree.n_units),
+        ("level sizes", " > ".join(map(str, tree.level_sizes))),
+        ("linkage", f"{tree.method}, alpha = {tree.alpha:g}"),
+        ("written", output),
+    ])
