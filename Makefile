@@ -74,8 +74,25 @@ test-fast: $(STAMP)
 bench: data | $(STAMP)
 	$(BIN)/python -m fgs.bench --out $(ART)/bench/bench.json
 
-reproduce: data | $(STAMP)
-	$(FGS) eval all -o $(ART)/report
+# Every experiment of the paper (SPEC.md §8), JOBS at a time, then REPORT.md with the runtime.
+# The shared upstream artifacts (reach set, hand URDF) are built once before the experiments
+# start, which reuse them; EVAL_RUNS=N overrides the runs of every experiment (a quick check).
+REPORT_DIR := $(ART)/report
+EXPERIMENTS := table tolerance noisy partial curves ablation
+JOBS ?= 2
+EVAL_RUNS ?=
+reproduce: data $(ART)/hands/$(HAND)/reach.h5 $(ART)/hands/$(HAND).urdf | $(STAMP)
+	@start=$$(date +%s); \
+	$(MAKE) --no-print-directory -j$(JOBS) $(EXPERIMENTS:%=$(REPORT_DIR)/%.h5) || exit 1; \
+	secs=$$(( $$(date +%s) - start )); \
+	$(FGS) eval report $(REPORT_DIR) --runtime $$secs && \
+	echo "make reproduce: experiments took $$((secs / 60)) min $$((secs % 60)) s ($(JOBS) jobs)"
+
+$(REPORT_DIR)/%.h5: FORCE | $(STAMP)
+	OMP_NUM_THREADS=1 $(FGS) eval $* -o $(REPORT_DIR) $(if $(EVAL_RUNS),--runs $(EVAL_RUNS))
+
+.PHONY: FORCE
+FORCE:
 
 lint: $(STAMP)
 	$(BIN)/ruff check stages tests

@@ -159,3 +159,23 @@ def test_scan_is_equivariant_under_translation(sphere):
 def test_a_cloud_is_refused():
     with pytest.raises(InputError, match="triangle mesh"):
         scan(np.zeros((3, 3)), np.zeros((0, 3), int), CFG, np.random.default_rng(0))
+
+
+def test_fgs_eval_scan_writes_a_cloud_extract_reads(tmp_path):
+    from fgs.cli import main
+    from fgs.objects.load import load_object
+
+    box = trimesh.creation.box(extents=(0.07, 0.07, 0.12))
+    mesh = tmp_path / "box.stl"
+    box.export(mesh)
+    sets = ["--set", "sensor.width=120", "--set", "sensor.height=90", "--set", "sensor.views=4"]
+    assert main(["eval", "scan", str(mesh), "-o", str(tmp_path / "box.npy"), *sets]) == 0
+    geom = load_object(tmp_path / "box.npy")
+    assert len(geom.points) > 1000 and geom.normals is not None
+    assert main(["eval", "scan", str(mesh), "--partial", "-o", str(tmp_path / "box.h5"), *sets]) == 0
+    from fgs.artifacts import scan as artifact
+
+    record, prov = artifact.read(tmp_path / "box.h5")
+    assert record.n_views == 1 and prov.stage == "sensor"
+    np.testing.assert_allclose(np.linalg.norm(record.normals, axis=1), 1.0)
+    assert main(["eval", "scan", str(mesh), "-o", str(tmp_path / "box.obj"), *sets]) == 2

@@ -66,7 +66,7 @@ def _reasons(outcomes: list[RunOutcome]) -> dict[str, int]:
     out: dict[str, int] = {}
     for o in outcomes:
         if not o.stable:
-            key = (o.reason or "unstable").split(":")[0][:80]
+            key = (o.reason or "unstable")[:100]
             out[key] = out.get(key, 0) + 1
     return out
 

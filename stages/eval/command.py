@@ -1,0 +1,138 @@
+"""``fgs eval EXPERIMENT [--runs N] -o DIR``: the paper's experiments; ``fgs eval report DIR``;
+``fgs eval scan OBJECT -o FILE``: a virtual depth-sensor scan as a cloud file or scan artifact.
+
+Experiments: table (Fig. 6), tolerance (Fig. 9), noisy (Fig. 11), partial (Fig. 12), curves
+(Fig. 13), ablation, and all (every one, then REPORT.md). Each writes ``DIR/<experiment>.h5``
+(kind ``eval``), ``DIR/<experiment>.csv`` and PNG figures.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+from fgs.cliutil import config_options, echo_kv
+
+NAMES = ("table", "tolerance", "noisy", "partial", "curves", "ablation")
+
+
+def _dir_option(func):
+    return click.option("-o", "--output", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+                        default=Path("artifacts/report"), show_default=True,
+                        help="Directory for the results (.h5, .csv, .png, REPORT.md).")(func)
+
+
+def _runs_option(func):
+    return click.option("--runs", type=click.IntRange(min=1), default=None,
+                        help="Runs per object and size (default: the eval section of the config).")(func)
+
+
+def _run_experiments(names: tuple[str, ...], runs: int | None, out_dir: Path, cfg) -> dict:
+    from fgs.eval.pipeline import EvalPipeline
+
+    pipe = EvalPipeline(cfg, out_dir)
+    try:
+        return _run_all(pipe, names, runs, out_dir, cfg)
+    finally:
+        pipe.close()
+
+
+def _run_all(pipe, names: tuple[str, ...], runs: int | None, out_dir: Path, cfg) -> dict:
+    from fgs.eval import experiments
+    from fgs.eval.store import save_result
+
+    done = {}
+    for name in names:
+        n = runs if runs is not None else experiments.default_runs(cfg, name)
+        total = experiments.work_units(cfg, name, n)
+        with click.progressbar(length=total, label=f"{name:<9}", show_pos=True,
+                               file=click.get_text_stream("stderr"),
+                               item_show_func=lambda s: s) as bar:
+            def tick(label: str) -> None:
+                bar.update(1, label)
+
+            result = experiments.EXPERIMENTS[name](pipe, n, tick)
+        paths = save_result(out_dir, result, pipe.provenance(name))
+        done[name] = result
+        click.echo(f"{name}: {result.seconds:.1f} s -> {', '.join(str(p) for p in paths)}")
+    return done
+
+
+def _experiment_command(name: str) -> click.Command:
+    @click.command(name, help=f"Run the '{name}' experiment; results into DIR.")
+    @_runs_option
+    @_dir_option
+    @config_options
+    def cmd(runs: int | None, out_dir: Path, cfg) -> None:
+        _run_experiments((name,), runs, out_dir, cfg)
+
+    return cmd
+
+
+@click.group("eval")
+def command() -> None:
+    """Reproduce the paper's experiments (SPEC.md §8)."""
+
+
+for _name in NAMES:
+    command.add_command(_experiment_command(_name))
+
+
+@command.command("all")
+@_runs_option
+@_dir_option
+@config_options
+def all_command(runs: int | None, out_dir: Path, cfg) -> None:
+    """Every experiment, then DIR/REPORT.md; prints the runtime."""
+    from fgs.eval.store import write_report_for
+
+    t0 = time.perf_counter()
+    _run_experiments(NAMES, runs, out_dir, cfg)
+    elapsed = time.perf_counter() - t0
+    path = write_report_for(out_dir, runtime_s=elapsed)
+    click.echo(f"report: {path}")
+    click.echo(f"fgs eval all: {elapsed / 60:.1f} min")
+
+
+@command.command("report")
+@click.argument("out_dir", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--runtime", "runtime_s", type=float, default=None,
+              help="Wall time of the experiments, s (default: the sum of their own times).")
+def report_command(out_dir: Path, runtime_s: float | None) -> None:
+    """Write OUT_DIR/REPORT.md from the eval artifacts in OUT_DIR."""
+    from fgs.eval.store import write_report_for
+
+    click.echo(f"report: {write_report_for(out_dir, runtime_s=runtime_s)}")
+
+
+@command.command("scan")
+@click.argument("object_spec", metavar="OBJECT")
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="Cloud file (.npy (n,6) / .ply / .xyz with normals) or scan artifact (.h5).")
+@click.option("--partial", is_flag=True, help="One view (sensor.partial_azimuth_deg) instead of "
+                                               "the full multi-view circle.")
+@click.option("--seed-index", type=int, default=0, show_default=True,
+              help="Index of the noise generator under the root seed.")
+@config_options
+def scan_command(object_spec: str, output: Path, partial: bool, seed_index: int, cfg) -> None:
+    """Scan OBJECT (a catalogue name or mesh file) with the virtual depth sensor."""
+    from fgs.eval.scanning import scan_object
+
+    record, provenance = scan_object(cfg, object_spec, partial, seed_index)
+    if output.suffix.lower() in (".h5", ".hdf5"):
+        from fgs.artifacts import scan as artifact
+
+        artifact.write(output, record, provenance)
+    else:
+        from fgs.sensor.export import write_cloud
+
+        write_cloud(output, record.points, record.normals)
+    echo_kv([
+        ("object", provenance.object.get("name", object_spec)),
+        ("views", record.n_views),
+        ("rays", record.rays_cast),
+        ("points", len(record.points)),
+        ("noise", f"sigma {record.noise_sigma * 1e3:.3g} mm along the ray"),
+        ("written", output),
+    ])

@@ -1,0 +1,332 @@
+"""The pipeline ``fgs eval`` runs: the stage cores called in-process, upstream artifacts reused.
+
+:class:`EvalPipeline` implements the :class:`fgs.eval.experiments.Pipeline` protocol:
+
+- ``space(object, size, source)``: the object's cloud — sampled from the mesh (``mesh``), or a
+  virtual-sensor scan (``noisy``: the multi-view circle; ``partial``: one view) — its fingertip
+  units (``fgs.extract``) and hierarchy (``fgs.hierarchy``). For ``mesh`` a fresh
+  ``artifacts/<object>/<size>/fingertips.h5`` written with the same extract configuration is
+  reused instead of extracting again.
+- ``runs(space, n, method, ...)``: ``fgs.plan`` runs 0..n−1 (batches of :data:`CHUNK` in
+  lockstep) and ``fgs.realize`` of each run's passing hypothesis on the **true mesh**.
+  Results are memoised per (space, method), so experiments run in one process share them.
+
+The reach set is the expensive upstream artifact: ``artifacts/hands/<hand>/reach.h5`` (or
+``DIR/cache/reach.h5``) is reused when written with the current reach configuration; otherwise it
+is built once and written to ``DIR/cache/reach.h5``.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from fgs.artifacts.core import InputRef, Provenance
+from fgs.config import PipelineConfig
+from fgs.errors import FgsError, InputError, NoResultError
+from fgs.eval.outcome import RunOutcome, Space
+from fgs.eval.scanning import scan_object
+from fgs.objects.catalogue import resolve_object
+from fgs.objects.load import load_object
+from fgs.rng import run_rng
+
+log = logging.getLogger(__name__)
+
+#: runs planned together in lockstep before their realizations (progress granularity)
+CHUNK = 10
+SECTIONS = ("fingertips", "extract", "hierarchy", "reach", "quality", "plan", "realize",
+            "sensor", "eval")
+
+
+def mesh_mass_properties(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, float]:
+    """(centroid (3,) m, radius m) of the mesh *surface*: the expectation of a uniform surface
+    sample's centroid (the paper's centre of mass) and the max vertex distance from it."""
+    tri = vertices[faces]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    c = (area[:, None] * tri.mean(1)).sum(0) / area.sum()
+    return c, float(np.linalg.norm(vertices - c, axis=1).max())
+
+
+class MeshNormals:
+    """Outward normal of the true mesh at the closest surface point (open3d closest points)."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
+        import open3d as o3d
+        from fgs.geometry.sampling import outward_winding_sign
+
+        self._o3d = o3d
+        self.scene = o3d.t.geometry.RaycastingScene()
+        self.scene.add_triangles(o3d.core.Tensor(vertices.astype(np.float32)),
+                                 o3d.core.Tensor(faces.astype(np.uint32)))
+        self.sign = outward_winding_sign(vertices, faces)
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        q = self._o3d.core.Tensor(np.asarray(points, np.float32).reshape(-1, 3))
+        n = self.scene.compute_closest_points(q)["primitive_normals"].numpy().astype(float)
+        n *= self.sign
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+class EvalPipeline:
+    """The stage cores for ``fgs eval``, with caching. ``close()`` releases the simulators."""
+
+    def __init__(self, cfg: PipelineConfig, out_dir: Path) -> None:
+        self.cfg = cfg
+        self.out_dir = Path(out_dir)
+        self.cache_dir = self.out_dir / "cache"
+        self.artifacts_dir = cfg.resolve("artifacts")
+        self._objects: dict[str, Any] = {}
+        self._spaces: dict[tuple, Space] = {}
+        self._plans: dict[tuple, list] = {}
+        self._real: dict[tuple, dict[int, Any]] = {}
+        self._sims: dict[str, Any] = {}
+        self._normals: dict[str, MeshNormals] = {}
+        self._hand = None
+        self._reach = None
+        self._inputs: dict[str, InputRef] = {}
+
+    # --- provenance -----------------------------------------------------------------------
+    def provenance(self, experiment: str) -> Provenance:
+        return Provenance(
+            stage="eval",
+            config={"experiment": experiment,
+                    **{s: self.cfg.section(s) for s in SECTIONS}},
+            seed=self.cfg.seed,
+            inputs=tuple(self._inputs.values()),
+        )
+
+    # --- objects and spaces ---------------------------------------------------------------
+    def _object(self, name: str):
+        if name not in self._objects:
+            src = resolve_object(self.cfg, name)
+            geom = load_object(src.path, src.scale)
+            if not geom.is_mesh:
+                raise InputError(f"{src.path}: fgs eval needs the true mesh of {name} to execute "
+                                 "grasps on (got a point cloud)")
+            self._inputs[f"object:{name}"] = InputRef.of(f"object:{name}", src.path)
+            self._objects[name] = (src, geom)
+        return self._objects[name]
+
+    def _cached_fingertips(self, name: str, size: str, radius: float):
+        if not self.cfg.eval.cache:
+            return None
+        from fgs.artifacts import fingertips as artifact
+
+        src, _ = self._object(name)
+        path = self.artifacts_dir / name / size / "fingertips.h5"
+        if not path.is_file():
+            return None
+        try:
+            space, prov = artifact.read(path)
+        except FgsError as exc:
+            log.info("not reusing %s: %s", path, exc)
+            return None
+        same = (prov.config.get("extract") == self.cfg.section("extract")
+                and abs(space.radius - radius) < 1e-12
+                and prov.object.get("sha256") == src.provenance()["sha256"])
+        if same:
+            log.info("reusing %s", path)
+            self._inputs[f"fingertips:{name}/{size}"] = InputRef.of("fingertips", path)
+        return space if same else None
+
+    def _fingertips(self, name: str, size: str, radius: float, source: str):
+        from fgs.extract.core import REASONS, extract_units
+
+        if source == "mesh":
+            space = self._cached_fingertips(name, size, radius)
+            if space is None:
+                from fgs.extract.pipeline import run_extract
+
+                space, _ = run_extract(self.cfg, name, radius, size)
+            return space, np.zeros((0, 3))
+        record, _ = scan_object(self.cfg, name, partial=(source == "partial"))
+        space = extract_units(record.points, record.normals, radius, self.cfg.extract,
+                              normals_source="pca-towards-camera",
+                              rng=run_rng(self.cfg.seed, "extract.candidates"))
+        if space.n_units == 0:
+            counts = space.reason_counts()
+            raise NoResultError(
+                f"no fingertip units on the {source} scan of {name} for {size}: "
+                + ", ".join(f"{counts[k]} {k}" for k in REASONS[1:] if counts[k]))
+        return space, record.surface_points
+
+    def space(self, name: str, size: str, source: str = "mesh") -> Space:
+        key = (name, size, source)
+        if key in self._spaces:
+            return self._spaces[key]
+        from fgs.hierarchy.core import build_hierarchy
+
+        label, radius = self.cfg.fingertip_radius(size)
+        _, geom = self._object(name)
+        fs, observed = self._fingertips(name, size, radius, source)
+        hier = build_hierarchy(fs.unit_positions, fs.unit_normals, fs.centroid, fs.object_radius,
+                               self.cfg.hierarchy)
+        sp = Space(name=name, size=size, radius=radius, source=source, vertices=geom.vertices,
+                   faces=geom.faces, points=fs.points, normals=fs.normals, units=fs.n_units,
+                   centroid=fs.centroid, object_radius=fs.object_radius, observed=observed,
+                   handles={"fingertips": fs, "hierarchy": hier})
+        log.info("%s/%s/%s: %d points, %d units", name, size, source, len(fs.points), fs.n_units)
+        self._spaces[key] = sp
+        return sp
+
+    # --- hand and reach -------------------------------------------------------------------
+    def hand(self):
+        if self._hand is None:
+            from fgs.hand import load_hand
+            from fgs.hand.model import hand_path
+
+            self._hand = load_hand(hand_path(self.cfg.reach.hand))
+        return self._hand
+
+    def reach(self):
+        """(ReachSet, ReachIndex), reused from a fresh artifact or built and cached."""
+        if self._reach is not None:
+            return self._reach
+        from fgs.reach.query import ReachIndex
+
+        reach_set = self._cached_reach()
+        if reach_set is None:
+            reach_set = self._build_reach()
+        self._reach = (reach_set, ReachIndex(reach_set))
+        return self._reach
+
+    def _reach_candidates(self) -> list[Path]:
+        hand = Path(self.cfg.reach.hand).stem
+        return [self.artifacts_dir / "hands" / hand / "reach.h5", self.cache_dir / "reach.h5"]
+
+    def _cached_reach(self):
+        if not self.cfg.eval.cache:
+            return None
+        from fgs.artifacts import reach as artifact
+
+        for path in self._reach_candidates():
+            if not path.is_file():
+                continue
+            try:
+                reach_set, prov = artifact.read(path)
+            except FgsError as exc:
+                log.info("not reusing %s: %s", path, exc)
+                continue
+            if prov.config.get("reach") == self.cfg.section("reach") and prov.seed == self.cfg.seed:
+                log.info("reusing %s", path)
+                self._inputs["reach"] = InputRef.of("reach", path)
+                return reach_set
+            log.info("not reusing %s: written with another reach configuration", path)
+        return None
+
+    def _build_reach(self):
+        from fgs.hand.model import hand_path
+        from fgs.reach.core import build_reach_set
+
+        # The same recipe as `fgs reach`, so the cached file equals the CLI's artifact.
+        path = hand_path(self.cfg.reach.hand)
+        log.info("building the reach set (%d samples)", self.cfg.reach.samples)
+        reach_set = build_reach_set(self.hand(), self.cfg.reach, run_rng(self.cfg.seed, "reach", 0))
+        prov = Provenance(stage="reach", config={"reach": self.cfg.section("reach")},
+                          seed=self.cfg.seed, inputs=(InputRef.of("hand", path),))
+        if self.cfg.eval.cache:
+            from fgs.artifacts import reach as artifact
+
+            path = artifact.write(self.cache_dir / "reach.h5", reach_set, prov)
+            self._inputs["reach"] = InputRef.of("reach", path)
+        return reach_set
+
+    # --- planning and realization ---------------------------------------------------------
+    def _plan(self, sp: Space, method: str, run_ids: list[int]) -> list:
+        from fgs.plan.checks import FinalCheck
+        from fgs.plan.core import make_space, plan
+
+        reach_set, index = self.reach()
+        p = self.cfg.plan
+        search = sp.handles.get("search")
+        if search is None:
+            search = make_space(sp.handles["hierarchy"], index, p, self.cfg.quality)
+            sp.handles["search"] = search
+        check = FinalCheck(reach_set, self.hand(), sp.points, residual_max=p.residual_max,
+                           margin=p.collision_margin, clearance=p.contact_clearance,
+                           max_points=p.collision_points)
+        return list(plan(search, check, p, self.cfg.seed, runs=run_ids, method=method).runs)
+
+    def _world(self, name: str):
+        if name not in self._sims:
+            from fgs.hand.urdf import write_urdf
+            from fgs.realize.sim import Simulator
+
+            _, geom = self._object(name)
+            urdf = write_urdf(self.hand(), self.cache_dir / "hands" / f"{self.hand().name}.urdf")
+            self._sims[name] = Simulator(urdf, self.hand().joint_names, geom.vertices, geom.faces)
+            self._normals[name] = MeshNormals(geom.vertices, geom.faces)
+        return self._sims[name], self._normals[name]
+
+    def _realize(self, sp: Space, run) -> Any:
+        from fgs.quality.core import cone_wrenches, epsilon
+        from fgs.realize.core import Hypothesis, realize_hypothesis
+        from fgs.realize.handspec import from_hand_model
+
+        hyp = run.chosen
+        world, normals = self._world(sp.name)
+        centroid, radius = mesh_mass_properties(sp.vertices, sp.faces)
+        q_cfg = self.cfg.quality
+
+        def quality(positions: np.ndarray, outward: np.ndarray) -> float:
+            w = cone_wrenches(positions, -outward, centroid, radius, q_cfg.friction,
+                              q_cfg.cone_edges)
+            return float(epsilon(w[None])[0])
+
+        h = Hypothesis(contacts=hyp.contacts, contact_normals=hyp.contact_normals,
+                       palm2obj=hyp.palm2obj, joints=hyp.joints, round=len(run.rounds) - 1,
+                       plan_time_s=run.time_s)
+        return realize_hypothesis(world, from_hand_model(self.hand()), h, self.cfg.realize,
+                                  quality, normals)
+
+    def runs(self, sp: Space, n: int, method: str, stream: str = "", realize: bool = True,
+             tick=None) -> list[RunOutcome]:
+        key = (sp.name, sp.size, sp.source, method)
+        plans = self._plans.setdefault(key, [])
+        real = self._real.setdefault(key, {})
+        out = []
+        for start in range(0, n, CHUNK):
+            ids = list(range(start, min(n, start + CHUNK)))
+            missing = [i for i in ids if i >= len(plans)]
+            if missing:
+                plans.extend(self._plan(sp, method, missing))
+            for i in ids:
+                run = plans[i]
+                if realize and run.success and i not in real:
+                    real[i] = self._realize(sp, run)
+                out.append(_outcome(run, real.get(i) if realize else None))
+                if tick is not None:
+                    tick(f"{sp.name} {sp.size} {method}")
+        return out
+
+    def close(self) -> None:
+        for sim in self._sims.values():
+            sim.close()
+        self._sims.clear()
+
+
+def _outcome(run, rz) -> RunOutcome:
+    hyp = run.chosen
+    last = len(run.rounds) - 1
+    sel = np.asarray(run.trace_round) == last
+    trace = {"theta": np.asarray(run.trace_theta)[sel], "q": np.asarray(run.trace_q)[sel],
+             "r": np.asarray(run.trace_r)[sel], "level": np.asarray(run.trace_level)[sel]}
+    nan3 = np.full((3, 3), np.nan)
+    base = dict(
+        planned=bool(run.success), rounds=len(run.rounds), plan_time_s=float(run.time_s),
+        contacts=hyp.contacts if hyp is not None else nan3,
+        contact_normals=hyp.contact_normals if hyp is not None else nan3,
+        q_plan=hyp.q if hyp is not None else float("nan"),
+        r_plan=hyp.r if hyp is not None else float("nan"),
+        theta_plan=hyp.theta if hyp is not None else float("nan"),
+        reason=run.reason, trace=trace)
+    if rz is None:
+        return RunOutcome(**base)
+    reason = rz.reason or ("" if rz.stable else "realized contacts are not force closure (Q = 0)")
+    base.update(realized=True, stable=bool(rz.stable), q_real=float(rz.q),
+                realized_contacts=np.asarray(rz.contacts, float),
+                realize_time_s=float(rz.time_s), reason=reason,
+                error_trace=np.asarray(rz.error_trace, float))
+    return RunOutcome(**base)
