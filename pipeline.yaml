@@ -95,7 +95,17 @@ sensor:
   normals_k: 24
 
 eval:
-  runs: 100
+  runs: 100                      # runs per object and size: table, noisy, partial (paper: 100)
   objects: [bunny, plane, waschmittel, cup, spoon, milk_box]
-  tolerance_objects: [bunny, plane, waschmittel]
-  tolerance_perturbations: 20
+  sizes: [r1, r2]
+  tolerance_objects: [bunny, plane, waschmittel]   # also the noisy and partial objects
+  tolerance_grasps: 100          # synthesized grasps perturbed per object (paper: 100)
+  tolerance_perturbations: 20    # perturbed copies per grasp and error range
+  tolerance_ranges: [1.0, 2.0]   # error ranges in fingertip sizes r (paper: 1 and 2)
+  fingertip: r1                  # size of the tolerance/noisy/partial/curves/ablation runs
+  observed_distance: 0.003       # m: a contact this close to a scanned point is on observed surface
+  curves_object: bunny
+  ablation_objects: [bunny, plane, waschmittel]
+  ablation_methods: [multilevel, flat, random]
+  ablation_runs: 30
+  cache: true                    # reuse fresh artifacts/<object>/<size>/ and reach artifacts
