@@ -26,29 +26,72 @@ class HandPose:
     pad_normals: np.ndarray
 
 
-def _rot_z_batch(axis: np.ndarray, q: np.ndarray) -> np.ndarray:
+def _rot_batch(axis: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Rotations (K, 3, 3) about the unit ``axis (3,)`` by ``q (K,)`` rad (Rodrigues)."""
     x, y, z = axis
     k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    kk = k @ k
     s, c = np.sin(q)[:, None, None], np.cos(q)[:, None, None]
-    return np.eye(3) + s * k + (1.0 - c) * kk
+    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
 
 
-def link_frames(hand: HandModel, joints: np.ndarray) -> np.ndarray:
-    """``(K, n_links, 4, 4)`` link2palm for ``joints (K, 8)`` rad (``(8,)`` gives K = 1)."""
+def chain(hand: HandModel, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(rots (n_links, K, 3, 3), trans (n_links, K, 3))``: link2palm rotations and
+    translations for ``joints (K, 8)`` rad. The contiguous per-link layout is what the sampler
+    uses; :func:`link_frames` assembles the 4x4 frames."""
     q = np.atleast_2d(np.asarray(joints, dtype=float))
     if q.ndim != 2 or q.shape[1] != len(hand.joints):
         raise ValueError(f"joints must have shape (K, {len(hand.joints)}), got {q.shape}")
     k = q.shape[0]
-    frames = np.empty((k, hand.n_links, 4, 4))
-    frames[:, 0] = np.eye(4)
-    # Joints are stored parents-first (model.parse_hand), so one pass suffices.
+    rots = np.empty((hand.n_links, k, 3, 3))
+    trans = np.empty((hand.n_links, k, 3))
+    rots[0] = np.eye(3)
+    trans[0] = 0.0
+    # Joints are stored parents-first (model.parse_hand), so one pass in child order suffices.
     for ji, joint in sorted(enumerate(hand.joints), key=lambda t: t[1].child):
-        local = np.broadcast_to(joint.origin, (k, 4, 4)).copy()
-        local[:, :3, :3] = joint.origin[:3, :3] @ _rot_z_batch(joint.axis, q[:, ji])
-        frames[:, joint.child] = frames[:, joint.parent] @ local
+        rp, tp = rots[joint.parent], trans[joint.parent]
+        r0 = (rp.reshape(-1, 3) @ joint.origin[:3, :3]).reshape(k, 3, 3)
+        trans[joint.child] = tp + np.einsum("kij,j->ki", rp, joint.origin[:3, 3])
+        ax = joint.axis
+        if abs(abs(ax[2]) - 1.0) < 1e-12:
+            # Rotation about +-z mixes only the first two columns: elementwise, no matmul.
+            ang = q[:, ji] * np.sign(ax[2])
+            c, s = np.cos(ang)[:, None], np.sin(ang)[:, None]
+            out = rots[joint.child]
+            out[:, :, 0] = c * r0[:, :, 0] + s * r0[:, :, 1]
+            out[:, :, 1] = c * r0[:, :, 1] - s * r0[:, :, 0]
+            out[:, :, 2] = r0[:, :, 2]
+        else:
+            rots[joint.child] = r0 @ _rot_batch(ax, q[:, ji])
+    return rots, trans
+
+
+def link_frames(hand: HandModel, joints: np.ndarray) -> np.ndarray:
+    """``(K, n_links, 4, 4)`` link2palm for ``joints (K, 8)`` rad (``(8,)`` gives K = 1)."""
+    return assemble(*chain(hand, joints))
+
+
+def assemble(rots: np.ndarray, trans: np.ndarray) -> np.ndarray:
+    """4x4 frames ``(K, n_links, 4, 4)`` from :func:`chain`'s per-link arrays."""
+    n_links, k = trans.shape[:2]
+    frames = np.zeros((k, n_links, 4, 4))
+    frames[..., :3, :3] = rots.transpose(1, 0, 2, 3)
+    frames[..., :3, 3] = trans.transpose(1, 0, 2)
+    frames[..., 3, 3] = 1.0
     return frames
+
+
+def pads_from_chain(hand: HandModel, rots: np.ndarray,
+                    trans: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(pad_centres (K,3,3), pad_normals (K,3,3))`` from :func:`chain`'s arrays."""
+    pad = hand.pad
+    r_face = pad.face2link[:3, :3]
+    centre_link = r_face @ np.array([pad.centre_u, pad.offset, 0.0])
+    normal_link = r_face[:, 1]
+    idx = list(hand.pad_links)
+    r = rots[idx]  # (3, K, 3, 3)
+    centres = np.einsum("fkij,j->kfi", r, centre_link) + trans[idx].transpose(1, 0, 2)
+    normals = np.einsum("fkij,j->kfi", r, normal_link)
+    return centres, normals
 
 
 def pads_from_frames(hand: HandModel, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -63,9 +106,9 @@ def pads_from_frames(hand: HandModel, frames: np.ndarray) -> tuple[np.ndarray, n
 
 def fk(hand: HandModel, joints: np.ndarray) -> HandPose:
     """Forward kinematics: ``joints (K, 8)`` rad in ``JOINT_NAMES`` order -> :class:`HandPose`."""
-    frames = link_frames(hand, joints)
-    centres, normals = pads_from_frames(hand, frames)
-    return HandPose(frames, centres, normals)
+    rots, trans = chain(hand, joints)
+    centres, normals = pads_from_chain(hand, rots, trans)
+    return HandPose(assemble(rots, trans), centres, normals)
 
 
 def fk_reference(hand: HandModel, joints: np.ndarray) -> list[np.ndarray]:

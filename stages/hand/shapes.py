@@ -15,6 +15,7 @@ Parent–child links always touch at their joint and are never tested against ea
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -22,6 +23,8 @@ from fgs.hand.model import HandModel, Shape
 
 #: Points per capsule axis used against the palm's primitives.
 PALM_AXIS_SAMPLES = 6
+#: Margins above this (m) are reported as this value: beyond it only bounds are evaluated.
+BOUND_CLEARANCE = 0.01
 
 
 # --- primitive signed distances (points already in the shape frame) ----------------------------
@@ -78,16 +81,17 @@ def signed_distance(hand: HandModel, points_palm: np.ndarray, link_frames: np.nd
 
 
 # --- capsules ---------------------------------------------------------------------------------
+def _dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
+
+
 def segment_distance(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndarray) -> np.ndarray:
     """Distance (...,) between segments p1–q1 and p2–q2 (each (..., 3)); closest points after
     Ericson, Real-Time Collision Detection §5.1.9, vectorised (branches become ``where``)."""
     eps = 1e-12
     d1, d2, r = q1 - p1, q2 - p2, p1 - p2
-    a = np.einsum("...i,...i->...", d1, d1)
-    e = np.einsum("...i,...i->...", d2, d2)
-    f = np.einsum("...i,...i->...", d2, r)
-    c = np.einsum("...i,...i->...", d1, r)
-    b = np.einsum("...i,...i->...", d1, d2)
+    a, e, f = _dot(d1, d1), _dot(d2, d2), _dot(d2, r)
+    c, b = _dot(d1, r), _dot(d1, d2)
     denom = a * e - b * b
     a_s, e_s = np.maximum(a, eps), np.maximum(e, eps)
     s = np.where(denom > eps, np.clip((b * f - c * e) / np.maximum(denom, eps), 0.0, 1.0), 0.0)
@@ -112,55 +116,102 @@ def segment_distance_reference(p1, q1, p2, q2, n: int = 2001) -> float:
     return float(min(best, np.linalg.norm(b[:, None] - a[None], axis=2).min()))
 
 
+@dataclass(frozen=True)
+class _CapsuleTable:
+    """All capsules of a hand flattened: owning link, ends in the link frame, radius; the
+    capsule pairs to test against each other and the capsules to test against the palm."""
+
+    link: np.ndarray  # (C,) int
+    a: np.ndarray  # (C, 3)
+    b: np.ndarray  # (C, 3)
+    radius: np.ndarray  # (C,)
+    pair_i: np.ndarray  # (P,) capsule index
+    pair_j: np.ndarray  # (P,)
+    palm: np.ndarray  # (Cp,) capsule index
+
+
 @lru_cache(maxsize=8)
-def _pairs(hand: HandModel) -> tuple[list[tuple[int, int]], list[int]]:
-    """(capsule-bearing non-adjacent link pairs, capsule links not adjacent to the palm)."""
-    adjacent = {(j.parent, j.child) for j in hand.joints} | {(j.child, j.parent)
-                                                             for j in hand.joints}
-    with_caps = [i for i, link in enumerate(hand.links) if link.capsules and i != 0]
-    pairs = [(i, j) for i in with_caps for j in with_caps if i < j and (i, j) not in adjacent]
-    palm_links = [i for i in with_caps if (0, i) not in adjacent]
-    return pairs, palm_links
+def _capsule_table(hand: HandModel) -> _CapsuleTable:
+    adjacent = {(j.parent, j.child) for j in hand.joints}
+    adjacent |= {(c, p) for p, c in adjacent}
+    link, a, b, rad = [], [], [], []
+    for i, lk in enumerate(hand.links):
+        if i == 0:
+            continue  # the palm is tested through its primitives
+        for c in lk.capsules:
+            link.append(i)
+            a.append(c.a)
+            b.append(c.b)
+            rad.append(c.radius)
+    link_arr = np.array(link, dtype=int)
+    pi, pj = [], []
+    for x in range(len(link)):
+        for y in range(x + 1, len(link)):
+            if link[x] != link[y] and (link[x], link[y]) not in adjacent:
+                pi.append(x)
+                pj.append(y)
+    palm = [x for x in range(len(link)) if (0, link[x]) not in adjacent]
+    return _CapsuleTable(link_arr, np.array(a).reshape(-1, 3), np.array(b).reshape(-1, 3),
+                         np.array(rad), np.array(pi, dtype=int), np.array(pj, dtype=int),
+                         np.array(palm, dtype=int))
 
 
-def _capsules_palm(hand: HandModel, link: int, frames: np.ndarray):
-    """Capsule segment ends (K, c, 3) and radii (c,) of one link in the palm frame."""
-    caps = hand.links[link].capsules
-    a = np.stack([c.a for c in caps])
-    b = np.stack([c.b for c in caps])
-    rot, t = frames[:, link, :3, :3], frames[:, link, None, :3, 3]
-    pa = a @ np.swapaxes(rot, -1, -2) + t
-    pb = b @ np.swapaxes(rot, -1, -2) + t
-    return pa, pb, np.array([c.radius for c in caps])
+def self_collision_margin_chain(hand: HandModel, rots: np.ndarray, trans: np.ndarray) -> np.ndarray:
+    """:func:`self_collision_margin` on :func:`fgs.hand.kinematics.chain`'s arrays
+    ``rots (n_links, K, 3, 3)``, ``trans (n_links, K, 3)``.
+
+    Exact distances are computed only where cheap bounds (a sphere around each capsule, the
+    palm's bounding box) allow contact; elsewhere the margin is the bound, clipped at
+    ``BOUND_CLEARANCE``: the result is exact wherever it is below that clearance.
+    """
+    tab = _capsule_table(hand)
+    k = trans.shape[1]
+    best = np.full(k, BOUND_CLEARANCE)
+    if tab.link.size == 0:
+        return best
+    r, t = rots[tab.link], trans[tab.link]  # (C, K, 3, 3), (C, K, 3)
+    pa = np.einsum("ckij,cj->cki", r, tab.a) + t
+    pb = np.einsum("ckij,cj->cki", r, tab.b) + t
+    if tab.pair_i.size:
+        mid = (pa + pb) / 2
+        bound = np.linalg.norm(tab.b - tab.a, axis=1) / 2 + tab.radius  # (C,)
+        gap = np.linalg.norm(mid[tab.pair_i] - mid[tab.pair_j], axis=-1)  # (P, K)
+        gap -= (bound[tab.pair_i] + bound[tab.pair_j])[:, None]
+        near_p, near_k = np.nonzero(gap < BOUND_CLEARANCE)
+        if near_p.size:
+            ci, cj = tab.pair_i[near_p], tab.pair_j[near_p]
+            d = segment_distance(pa[ci, near_k], pb[ci, near_k], pa[cj, near_k], pb[cj, near_k])
+            np.minimum.at(best, near_k, d - tab.radius[ci] - tab.radius[cj])
+    if tab.palm.size and hand.links[0].shapes:
+        lo, hi = _palm_box(hand)
+        s = np.linspace(0.0, 1.0, PALM_AXIS_SAMPLES)[:, None, None, None]
+        a, b = pa[tab.palm], pb[tab.palm]  # (Cp, K, 3)
+        pts = a[None] + s * (b - a)[None]  # (S, Cp, K, 3)
+        rad = np.broadcast_to(tab.radius[tab.palm][None, :, None], pts.shape[:3])
+        box = sd_box(pts - (lo + hi) / 2, hi - lo) - rad
+        near = np.nonzero(box < BOUND_CLEARANCE)
+        if near[0].size:
+            d = link_distance(hand, 0, pts[near], np.eye(4)) - rad[near]
+            np.minimum.at(best, near[2], d)
+    return best
+
+
+@lru_cache(maxsize=8)
+def _palm_box(hand: HandModel) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned bounds (lo (3,), hi (3,)) of the palm's primitives, palm frame."""
+    from fgs.hand.urdf import shape_corners
+
+    pts = np.concatenate([shape_corners(s) for s in hand.links[0].shapes])
+    return pts.min(axis=0), pts.max(axis=0)
 
 
 def self_collision_margin(hand: HandModel, link_frames: np.ndarray) -> np.ndarray:
     """``(K,)`` smallest clearance, m, between non-adjacent links (negative = overlap), for
-    ``link_frames (K, n_links, 4, 4)``. ``+inf`` when there is no pair to test."""
+    ``link_frames (K, n_links, 4, 4)``; exact below ``BOUND_CLEARANCE``, else that value."""
     frames = np.asarray(link_frames, dtype=float)
-    k = frames.shape[0]
-    pairs, palm_links = _pairs(hand)
-    best = np.full(k, np.inf)
-    cache = {}
-    for i in {x for p in pairs for x in p} | set(palm_links):
-        cache[i] = _capsules_palm(hand, i, frames)
-    for i, j in pairs:
-        ai, bi, ri = cache[i]
-        aj, bj, rj = cache[j]
-        d = segment_distance(ai[:, :, None], bi[:, :, None], aj[:, None], bj[:, None])
-        best = np.minimum(best, (d - ri[:, None] - rj[None, :]).min(axis=(1, 2)))
-    if palm_links and hand.links[0].shapes:
-        s = np.linspace(0.0, 1.0, PALM_AXIS_SAMPLES)[:, None]
-        pts, radii = [], []
-        for i in palm_links:
-            a, b, r = cache[i]
-            pts.append((a[:, :, None] + s * (b - a)[:, :, None]).reshape(k, -1, 3))
-            radii.append(np.repeat(r, PALM_AXIS_SAMPLES))
-        p = np.concatenate(pts, axis=1)
-        rad = np.concatenate(radii)
-        d = link_distance(hand, 0, p, frames[:, 0]) - rad
-        best = np.minimum(best, d.min(axis=1))
-    return best
+    rots = np.ascontiguousarray(frames[..., :3, :3].transpose(1, 0, 2, 3))
+    trans = np.ascontiguousarray(frames[..., :3, 3].transpose(1, 0, 2))
+    return self_collision_margin_chain(hand, rots, trans)
 
 
 def self_collision(hand: HandModel, link_frames: np.ndarray, margin: float = 0.0) -> np.ndarray:

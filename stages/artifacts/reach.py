@@ -1,0 +1,104 @@
+"""``reach`` artifact: the sampled reachability manifold of one hand (written by ``fgs reach``).
+
+Layout (root attributes as in :mod:`fgs.artifacts.core`, plus the ones below). K = samples.
+
+==========================  =============  =======  =====================================
+path                        shape          dtype    meaning
+==========================  =============  =======  =====================================
+``/`` attr ``hand``         str                     hand name
+``/`` attr ``length_scale`` float                   L_h, m, of the codes
+``/samples/joints``         (K, 8)         float64  rad, ``fgs.hand.JOINT_NAMES`` order
+``/samples/pad_centres``    (K, 3, 3)      float64  m, palm frame, fingers F1, F2, F3
+``/samples/pad_normals``    (K, 3, 3)      float64  unit, palm frame, out of the pad faces
+``/samples/codes``          (K, 6)         float64  [|p1-p2|, |p1-p3|, |p2-p3|] / L_h and
+                                                    [|n1-n2|, |n1-n3|, |n2-n3|]
+``/stats`` attr ``drawn``   int                     postures drawn to keep the K samples
+``/stats/reasons``          (R,)           str      rejection reasons (``REASONS[1:]``)
+``/stats/rejected``         (R,)           int64    postures rejected for each reason
+==========================  =============  =======  =====================================
+
+The palm frame is the hand file's (origin on the mounting face, +z towards the object). The
+kd-tree of :class:`fgs.reach.query.ReachIndex` is not stored: it is rebuilt on load. The hand
+file is an input (role ``hand``): editing it makes the artifact stale.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from fgs.artifacts.core import (
+    Provenance,
+    attr_str,
+    open_artifact,
+    read_array,
+    write_array,
+    write_artifact,
+)
+from fgs.errors import ArtifactError
+from fgs.reach.core import ReachSet
+
+KIND = "reach"
+SCHEMA_VERSION = 1
+
+
+def write(path: str | Path, record: ReachSet, provenance: Provenance) -> Path:
+    def fill(f) -> None:
+        f.attrs["hand"] = record.hand
+        f.attrs["length_scale"] = float(record.length_scale)
+        g = f.create_group("samples")
+        write_array(g, "joints", record.joints, unit="rad", doc="fgs.hand.JOINT_NAMES order")
+        write_array(g, "pad_centres", record.pad_centres, unit="m", frame="palm")
+        write_array(g, "pad_normals", record.pad_normals, unit="1", frame="palm")
+        write_array(g, "codes", record.codes, unit="1", doc="pair distances / L_h, normal diffs")
+        s = f.create_group("stats")
+        s.attrs["drawn"] = int(record.drawn)
+        reasons = list(record.rejected)
+        s.create_dataset("reasons", data=np.array(reasons, dtype="S"))
+        write_array(s, "rejected", np.array([record.rejected[r] for r in reasons], np.int64))
+
+    return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
+
+
+def read(path: str | Path, check_fresh: bool = True) -> tuple[ReachSet, Provenance]:
+    """The :class:`ReachSet` and provenance of a reach artifact."""
+    with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
+        if "samples" not in f or "stats" not in f:
+            raise ArtifactError(f"{path}: reach artifact without /samples or /stats")
+        g, s = f["samples"], f["stats"]
+        joints = read_array(g, "joints", float)
+        centres = read_array(g, "pad_centres", float)
+        normals = read_array(g, "pad_normals", float)
+        codes = read_array(g, "codes", float)
+        k = joints.shape[0]
+        if (joints.shape != (k, 8) or centres.shape != (k, 3, 3) or normals.shape != (k, 3, 3)
+                or codes.shape != (k, 6)):
+            raise ArtifactError(f"{path}: reach datasets have inconsistent shapes")
+        reasons = [r.decode() if isinstance(r, bytes) else str(r)
+                   for r in read_array(s, "reasons")]
+        rejected = read_array(s, "rejected", np.int64)
+        record = ReachSet(
+            joints=joints, pad_centres=centres, pad_normals=normals, codes=codes,
+            drawn=int(s.attrs.get("drawn", k)),
+            rejected={r: int(n) for r, n in zip(reasons, rejected, strict=True)},
+            length_scale=float(f.attrs.get("length_scale", 0.1)),
+            hand=attr_str(f.attrs, "hand"),
+        )
+    return record, prov
+
+
+def summary(path: str | Path) -> dict:
+    """Headline figures for ``fgs inspect``: n_samples, acceptance_rate, hand, ..."""
+    with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=False) as (f, _):
+        k = int(f["samples/joints"].shape[0])
+        drawn = int(f["stats"].attrs.get("drawn", k))
+        reasons = [r.decode() if isinstance(r, bytes) else str(r) for r in f["stats/reasons"][()]]
+        rejected = [int(n) for n in f["stats/rejected"][()]]
+        return {
+            "hand": attr_str(f.attrs, "hand"),
+            "n_samples": k,
+            "drawn": drawn,
+            "acceptance_rate": k / drawn if drawn else 0.0,
+            "rejected": dict(zip(reasons, rejected, strict=True)),
+            "length_scale": float(f.attrs.get("length_scale", 0.1)),
+        }

@@ -1,0 +1,58 @@
+"""``ReachIndex``: the residual R(C) of contact sets against a hand's reachability manifold.
+
+R(C) = the Euclidean distance from the 6-number code of C (:func:`fgs.reach.code.contact_code`)
+to the nearest code of the sampled postures (SPEC.md §4); the nearest posture also gives the
+initial joints and pad poses for realization. The kd-tree is rebuilt from the codes whenever a
+``ReachSet`` is loaded (a fraction of a second for 10^5 codes) instead of being stored.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from fgs.reach.code import contact_code
+from fgs.reach.core import ReachSet
+from scipy.spatial import cKDTree
+
+
+class ReachIndex:
+    """Nearest-sample queries on a :class:`ReachSet` (build once, query many batches)."""
+
+    def __init__(self, reach_set: ReachSet, workers: int = 1) -> None:
+        if reach_set.n_samples == 0:
+            raise ValueError("a ReachIndex needs at least one sample")
+        self.reach_set = reach_set
+        self.length_scale = float(reach_set.length_scale)
+        self.workers = int(workers)
+        self.tree = cKDTree(reach_set.codes, leafsize=16, balanced_tree=False, compact_nodes=True)
+
+    def __len__(self) -> int:
+        return self.reach_set.n_samples
+
+    def codes(self, positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """``(B, 6)`` codes of contact sets (with this manifold's length scale)."""
+        return contact_code(positions, normals, self.length_scale)
+
+    def query_codes(self, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(residual (B,) float64, index (B,) int64)`` of codes ``(B, 6)``."""
+        c = np.asarray(codes, dtype=float).reshape(-1, 6)
+        dist, idx = self.tree.query(c, k=1, workers=self.workers)
+        return np.asarray(dist, dtype=float), np.asarray(idx, dtype=np.int64)
+
+    def query(self, positions: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Residual R and nearest sample of contact sets.
+
+        positions : (B, 3, 3) float64, m, contact points of F1, F2, F3 (any frame)
+        normals   : (B, 3, 3) float64, unit, object normals at the contacts, outward
+        returns   : residual (B,) float64 (unitless code distance), index (B,) int64 into the set
+        """
+        return self.query_codes(self.codes(positions, normals))
+
+    def joints(self, index: np.ndarray) -> np.ndarray:
+        """``(B, 8)`` joints (rad) of samples ``index (B,)``."""
+        return self.reach_set.joints[np.asarray(index)]
+
+    def pad_poses(self, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(pad_centres (B,3,3) m, pad_normals (B,3,3))`` of samples, palm frame; pad normals
+        point out of the pads (the opposite of the object's outward normals at a contact)."""
+        idx = np.asarray(index)
+        return self.reach_set.pad_centres[idx], self.reach_set.pad_normals[idx]
