@@ -14,6 +14,9 @@ class RealizeConfig:
     open_steps: int = param(10, "proportional steps used to open colliding fingers", ge=1)
     close_step_deg: float = param(1.0, "proximal increment per closing step, degrees", gt=0)
     descent_iters: int = param(50, "gradient-descent iterations on palm pose and joints", ge=0)
-    descent_step: float = param(0.5, "gradient-descent step size", gt=0)
+    descent_step: float = param(0.5, "initial gradient-descent step size (x -= step * grad, unitless)", gt=0)
+    descent_tolerance: float = param(
+        0.0005, "descent stops once the mean contact error is below this (m) and nothing penetrates", gt=0
+    )
     contact_distance: float = param(0.001, "a link closer than this to the object (m) touches it", gt=0)
     max_penetration: float = param(0.001, "max penetration of a stable grasp (m)", ge=0)

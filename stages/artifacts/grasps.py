@@ -1,0 +1,209 @@
+"""``grasps.h5`` (kind ``grasps``): planned grasps realized with the hand in pybullet.
+
+Written by ``fgs realize``, read by ``fgs eval`` and ``fgs inspect``. Root attributes: the
+provenance of :mod:`fgs.artifacts.core` (inputs: ``plans``, ``mesh``, ``urdf``) plus
+
+=====================  ======================================================================
+``hand``               str, the hand's name
+``link_names``         str, JSON list of the hand's URDF link names
+``centroid``           (3,) float64 attribute, m: centre of mass used for Q
+``torque_scale``       float, m: λ used for Q
+=====================  ======================================================================
+
+One row per **run** (R runs) under ``runs/`` and one row per **attempt** (A attempts: the rounds
+of all runs that were realized, in order) under ``attempts/``. Object frame; m, rad, s; normals
+unit and **outward**; NaN where a pad does not touch. String datasets are UTF-8.
+
+==============================  =============  =======  ========================================
+``runs/chosen``                 (R,)           int64    index into attempts of the realized round,
+                                                        -1 if none realized
+``runs/rounds``                 (R,)           int64    plan rounds consumed (plan + realize)
+``runs/time_s``                 (R,)           float64  planning + realization time of the run
+``runs/n_attempts``             (R,)           int64    attempts of the run (they are consecutive)
+``attempts/run``                (A,)           int64    the attempt's run
+``attempts/round``              (A,)           int64    its round within the run's plan
+``attempts/ok``                 (A,)           bool     realized collision-free apart from the pads
+``attempts/reason``             (A,)           str      '' when ok, else why not
+``attempts/stable``             (A,)           bool     ok and Q > 0 (only the pads touch)
+``attempts/q``                  (A,)           float64  Q of the realized contacts
+``attempts/max_penetration``    (A,)           float64  m, deepest link penetration
+``attempts/touching``           (A,)           str      comma-separated links touching the object
+``attempts/palm2obj``           (A, 4, 4)      float64  final palm pose
+``attempts/joints``             (A, 8)         float64  final joints, rad (JOINT_NAMES order)
+``attempts/contacts``           (A, 3, 3)      float64  realized contacts on the object, F1..F3
+``attempts/normals``            (A, 3, 3)      float64  object normals there (outward)
+``attempts/targets``            (A, 3, 3)      float64  synthesized contacts of the hypothesis
+``attempts/target_normals``     (A, 3, 3)      float64  their outward normals
+``attempts/opened``             (A, 3)         float64  fraction each finger was opened (step 2)
+``attempts/locked``             (A, 3)         bool     proximal locked by the TorqueSwitch (step 3)
+``attempts/stage_joints``       (A, 4, 8)      float64  joints after align, open, close, descent
+``attempts/stage_palm``         (A, 4, 4, 4)   float64  palm pose after each of those steps
+``attempts/time_s``             (A,)           float64  realization time of the attempt
+``attempts/error_indptr``       (A+1,)         int64    CSR into error: the descent trace of
+                                                        attempt a is error[indptr[a]:indptr[a+1]]
+``attempts/error``              (E,)           float64  m, mean contact error per descent
+                                                        iteration (paper Fig. 13 right)
+==============================  =============  =======  ========================================
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+from fgs.artifacts.core import Provenance, attr_str, open_artifact, read_array, write_array, write_artifact
+from fgs.realize.core import Realization, RunResult
+
+KIND = "grasps"
+SCHEMA_VERSION = 1
+
+_FLOAT = ("q", "max_penetration", "time_s")
+_ARRAYS = ("palm2obj", "joints", "contacts", "normals", "targets", "target_normals", "opened",
+           "stage_joints", "stage_palm")
+
+
+@dataclass(frozen=True)
+class GraspSet:
+    """Every run of a ``fgs realize``: ``runs``, the hand's name and link names, and the
+    centre of mass (3,) m and torque scale λ m used for Q."""
+
+    runs: tuple[RunResult, ...]
+    hand: str
+    link_names: tuple[str, ...]
+    centroid: np.ndarray
+    torque_scale: float
+
+    @property
+    def stable(self) -> np.ndarray:
+        return np.array([r.stable for r in self.runs], bool)
+
+    @property
+    def rounds(self) -> np.ndarray:
+        return np.array([r.rounds for r in self.runs], np.int64)
+
+    @property
+    def times(self) -> np.ndarray:
+        return np.array([r.time_s for r in self.runs], float)
+
+
+def write(path: str | Path, grasps: GraspSet, provenance: Provenance) -> Path:
+    """Write ``grasps`` atomically to ``path``."""
+    attempts = [a for r in grasps.runs for a in r.attempts]
+    run_of = np.concatenate([np.full(len(r.attempts), i, np.int64)
+                             for i, r in enumerate(grasps.runs)] or [np.zeros(0, np.int64)])
+    offsets = np.cumsum([0] + [len(r.attempts) for r in grasps.runs])
+
+    def fill(f: h5py.File) -> None:
+        f.attrs["hand"] = grasps.hand
+        f.attrs["link_names"] = json.dumps(list(grasps.link_names))
+        f.attrs["centroid"] = np.asarray(grasps.centroid, dtype=float)
+        f.attrs["torque_scale"] = float(grasps.torque_scale)
+        runs = f.create_group("runs")
+        write_array(runs, "chosen", np.array(
+            [offsets[i] + r.chosen if r.chosen >= 0 else -1 for i, r in enumerate(grasps.runs)],
+            np.int64))
+        write_array(runs, "rounds", grasps.rounds)
+        write_array(runs, "time_s", grasps.times, unit="s")
+        write_array(runs, "n_attempts", np.diff(offsets).astype(np.int64))
+        g = f.create_group("attempts")
+        write_array(g, "run", run_of)
+        write_array(g, "round", np.array([a.round for a in attempts], np.int64))
+        write_array(g, "ok", np.array([a.ok for a in attempts], bool))
+        write_array(g, "stable", np.array([a.stable for a in attempts], bool))
+        str_dt = h5py.string_dtype("utf-8")
+        g.create_dataset("reason", data=[a.reason for a in attempts], dtype=str_dt)
+        g.create_dataset("touching", data=[",".join(a.touching) for a in attempts], dtype=str_dt)
+        for name in _FLOAT:
+            write_array(g, name, np.array([getattr(a, name) for a in attempts], float))
+        nj = len(attempts[0].joints) if attempts else 8
+        for name in _ARRAYS:
+            shape = {"palm2obj": (4, 4), "joints": (nj,), "opened": (3,),
+                     "stage_joints": (4, nj), "stage_palm": (4, 4, 4)}.get(name, (3, 3))
+            data = np.array([getattr(a, name) for a in attempts], float).reshape((-1,) + shape)
+            write_array(g, name, data, frame="object")
+        write_array(g, "locked", np.array([a.locked for a in attempts], bool).reshape(-1, 3))
+        lengths = [len(a.error_trace) for a in attempts]
+        write_array(g, "error_indptr", np.cumsum([0] + lengths).astype(np.int64))
+        write_array(g, "error", np.concatenate([a.error_trace for a in attempts] or [np.zeros(0)]),
+                    unit="m")
+
+    return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
+
+
+def _strings(group: h5py.Group, name: str) -> list[str]:
+    return [s.decode() if isinstance(s, bytes) else str(s) for s in read_array(group, name)]
+
+
+def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Provenance]:
+    """``(GraspSet, Provenance)`` of a grasps artifact (kind/version/freshness checked)."""
+    with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
+        runs_g, g = f["runs"], f["attempts"]
+        chosen = read_array(runs_g, "chosen")
+        rounds = read_array(runs_g, "rounds")
+        times = read_array(runs_g, "time_s")
+        n_att = read_array(runs_g, "n_attempts")
+        cols = {name: read_array(g, name) for name in _FLOAT + _ARRAYS}
+        ok, stable = read_array(g, "ok"), read_array(g, "stable")
+        locked, rnd = read_array(g, "locked"), read_array(g, "round")
+        reason, touching = _strings(g, "reason"), _strings(g, "touching")
+        indptr, error = read_array(g, "error_indptr"), read_array(g, "error")
+        attempts = [
+            Realization(
+                ok=bool(ok[a]), reason=reason[a], palm2obj=cols["palm2obj"][a],
+                joints=cols["joints"][a], contacts=cols["contacts"][a], normals=cols["normals"][a],
+                touching=tuple(t for t in touching[a].split(",") if t),
+                max_penetration=float(cols["max_penetration"][a]), q=float(cols["q"][a]),
+                stable=bool(stable[a]), opened=cols["opened"][a], locked=locked[a],
+                error_trace=error[indptr[a]:indptr[a + 1]], stage_joints=cols["stage_joints"][a],
+                stage_palm=cols["stage_palm"][a], time_s=float(cols["time_s"][a]),
+                round=int(rnd[a]), targets=cols["targets"][a],
+                target_normals=cols["target_normals"][a],
+            )
+            for a in range(len(ok))
+        ]
+        offsets = np.cumsum(np.concatenate([[0], n_att]))
+        runs = []
+        for i in range(len(chosen)):
+            own = attempts[offsets[i]:offsets[i + 1]]
+            runs.append(RunResult(
+                attempts=tuple(own), attempted_rounds=tuple(a.round for a in own),
+                chosen=int(chosen[i] - offsets[i]) if chosen[i] >= 0 else -1,
+                rounds=int(rounds[i]), time_s=float(times[i])))
+        grasps = GraspSet(
+            runs=tuple(runs), hand=attr_str(f.attrs, "hand"),
+            link_names=tuple(json.loads(attr_str(f.attrs, "link_names", "[]"))),
+            centroid=np.asarray(f.attrs.get("centroid", np.zeros(3)), dtype=float),
+            torque_scale=float(f.attrs.get("torque_scale", 1.0)),
+        )
+    return grasps, prov
+
+
+def summary(path: str | Path) -> dict:
+    """``runs``, ``stable_rate``, ``rounds_mean``, ``time_per_round_s`` and failure reasons."""
+    grasps, prov = read(path, check_fresh=False)
+    runs = grasps.runs
+    n = len(runs)
+    rounds = grasps.rounds
+    reasons: dict[str, int] = {}
+    for r in runs:
+        for a in r.attempts:
+            if a.reason:
+                key = a.reason.split(":")[0]
+                reasons[key] = reasons.get(key, 0) + 1
+    stable = grasps.stable
+    realized = np.array([r.chosen >= 0 for r in runs], bool)
+    return {
+        "object": prov.object.get("name", ""),
+        "hand": grasps.hand,
+        "runs": n,
+        "stable_rate": float(stable.mean()) if n else 0.0,
+        "realized_rate": float(realized.mean()) if n else 0.0,
+        "rounds_mean": float(rounds.mean()) if n else 0.0,
+        "time_per_round_s": float(grasps.times.sum() / max(rounds.sum(), 1)),
+        "realize_time_per_attempt_s": float(np.mean([a.time_s for r in runs for a in r.attempts]))
+        if any(r.attempts for r in runs) else 0.0,
+        "failure_reasons": reasons,
+    }

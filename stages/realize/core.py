@@ -1,0 +1,335 @@
+"""Realizing a grasp hypothesis with the hand against the true object mesh (SPEC §7, paper §IV-D).
+
+Steps, each recorded in the :class:`Realization`:
+
+1. **align**: pose the hand with the plan's aligned palm pose ``palm2obj`` and initial joints;
+2. **open** every finger with a penetrating link, in ``open_steps`` proportional joint steps
+   towards the open (lower-limit) configuration, until it is free;
+3. **close** all fingers with the Barrett coupling (distal += step/3 per proximal step); when a
+   finger's non-pad link touches, its proximal locks (TorqueSwitch breakaway) and the distal keeps
+   closing; a finger stops when its pad touches (a bisection makes the touch exact to
+   ``contact_distance``);
+4. **descent**: numerical gradient descent on the palm pose (6 DoF) and joints that brings the
+   simulated contacts onto the synthesized ones without penetration (:mod:`fgs.realize.descent`).
+
+The hand is posed kinematically in a *world* (duck-typed: ``set_state(palm2obj, joints)``,
+``distances(threshold, links=None) -> LinkDistances``, ``link_index(name)``, ``link_names``),
+normally :class:`fgs.realize.sim.Simulator`; this module itself never imports pybullet.
+Frames: everything in the object frame; units m, rad.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+from fgs.realize.config import RealizeConfig
+from fgs.realize.descent import descend, evaluate_state
+from fgs.realize.handspec import HandSpec
+
+log = logging.getLogger(__name__)
+
+#: a link deeper than this in the object (m) collides (below it: round-off of an exact touch)
+COLLIDE_EPS = 1e-6
+#: quality(positions (3,3), outward normals (3,3)) -> Q
+QualityFn = Callable[[np.ndarray, np.ndarray], float]
+#: surface_normals(points (n,3)) -> outward unit normals (n,3) of the object there
+NormalFn = Callable[[np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """One planned round: contacts (3,3) m and outward normals (3,3), object frame; palm2obj
+    (4,4); joints (8,) rad; ``round`` index in its run; ``plan_time_s`` its planning time."""
+
+    contacts: np.ndarray
+    contact_normals: np.ndarray
+    palm2obj: np.ndarray
+    joints: np.ndarray
+    round: int = 0
+    plan_time_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class Realization:
+    """The outcome of realizing one hypothesis.
+
+    ok : the hand realizes it collision-free apart from the pads, all pads touching
+    reason : '' when ok, else why not (one line)
+    palm2obj (4,4), joints (8,) : the final state
+    contacts (3,3) m, normals (3,3) outward : realized contacts on the object (NaN if a pad is off)
+    touching : names of links within ``contact_distance`` of the object
+    max_penetration : m (>= 0)
+    q : quality of the realized contacts (0 unless every pad touches)
+    stable : q > 0 and only the pads touch and max_penetration <= cfg.max_penetration
+    opened : (3,) fraction each finger was opened in step 2 (0 = not opened)
+    locked : (3,) bool, proximal locked by the TorqueSwitch in step 3
+    error_trace : (iters+1,) mean contact error per descent iteration, m (Fig. 13 right)
+    stage_joints : (4, 8) joints after align, open, close, descent; stage_palm (4,4,4)
+    time_s : wall time of this realization
+    round : the hypothesis' round in its run; targets (3,3) m, target_normals (3,3) outward:
+    the synthesized contacts
+    """
+
+    ok: bool
+    reason: str
+    palm2obj: np.ndarray
+    joints: np.ndarray
+    contacts: np.ndarray
+    normals: np.ndarray
+    touching: tuple[str, ...]
+    max_penetration: float
+    q: float
+    stable: bool
+    opened: np.ndarray
+    locked: np.ndarray
+    error_trace: np.ndarray
+    stage_joints: np.ndarray
+    stage_palm: np.ndarray
+    time_s: float
+    round: int = 0
+    targets: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))
+    target_normals: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """A run: its rounds walked in order until one realized.
+
+    chosen : index into ``attempts`` of the realized round, -1 if none
+    rounds : plan rounds consumed (up to and including the chosen one; all if none)
+    time_s : planning time of those rounds + realization time of the attempts
+    """
+
+    attempts: tuple[Realization, ...]
+    attempted_rounds: tuple[int, ...]
+    chosen: int
+    rounds: int
+    time_s: float
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def final(self) -> Realization | None:
+        return self.attempts[self.chosen] if self.chosen >= 0 else None
+
+    @property
+    def stable(self) -> bool:
+        return self.final is not None and self.final.stable
+
+
+def _finger_rows(world, spec: HandSpec) -> list[list[int]]:
+    return [[world.link_index(n) for n in f.links] for f in spec.fingers]
+
+
+def _palm_rows(world, spec: HandSpec) -> list[int]:
+    finger = {n for f in spec.fingers for n in f.links}
+    return [i for i, n in enumerate(world.link_names) if n not in finger]
+
+
+def _open_fingers(world, spec, palm2obj, q0, rows, cfg) -> tuple[np.ndarray, np.ndarray, str]:
+    """Step 2: proportional opening of penetrating fingers. Returns (joints, opened, reason)."""
+    q = q0.copy()
+    opened = np.zeros(len(spec.fingers))
+    world.set_state(palm2obj, q)
+    d = world.distances(cfg.contact_distance).distance
+    colliding = [bool((d[r] < -COLLIDE_EPS).any()) for r in rows]
+    for k in range(1, cfg.open_steps + 1):
+        if not any(colliding):
+            break
+        frac = k / cfg.open_steps
+        for i, f in enumerate(spec.fingers):
+            if colliding[i]:
+                for j in (f.proximal, f.distal):
+                    q[j] = q0[j] + frac * (spec.lower[j] - q0[j])
+                opened[i] = frac
+        world.set_state(palm2obj, q)
+        d = world.distances(cfg.contact_distance).distance
+        colliding = [bool((d[r] < -COLLIDE_EPS).any()) for r in rows]
+    if any(colliding):
+        names = ", ".join(f.name for f, c in zip(spec.fingers, colliding, strict=True) if c)
+        return q, opened, f"aligned hand intersects the object: {names} collide(s) even fully open"
+    return q, opened, ""
+
+
+def _advance(spec, f, q, step, locked):
+    q = q.copy()
+    if not locked:
+        q[f.proximal] = min(q[f.proximal] + step, spec.upper[f.proximal])
+        q[f.distal] = min(q[f.distal] + step * spec.coupling, spec.upper[f.distal])
+        # The TorqueSwitch only lets the distal lead the coupled value, never lag it.
+        q[f.distal] = max(q[f.distal], min(spec.coupling * q[f.proximal], spec.upper[f.distal]))
+    else:
+        # Breakaway (fgs.hand.coupling.finger_drive): the distal follows the motor at
+        # (1 + ratio) x its coupled speed.
+        q[f.distal] = min(q[f.distal] + step * (1.0 + spec.coupling), spec.upper[f.distal])
+    return q
+
+
+def _close_fingers(world, spec, palm2obj, q0, rows, cfg) -> tuple[np.ndarray, np.ndarray, str]:
+    """Step 3: close every finger until its pad touches. Returns (joints, locked, reason)."""
+    step = np.deg2rad(cfg.close_step_deg)
+    q = q0.copy()
+    locked = np.zeros(len(spec.fingers), bool)
+    done = np.zeros(len(spec.fingers), bool)
+    failed: list[str] = []
+    tol = cfg.contact_distance
+    for i, f in enumerate(spec.fingers):
+        pad_row = world.link_index(f.pad_link)
+        other = [r for r in rows[i] if r != pad_row]
+        world.set_state(palm2obj, q)
+        for _ in range(int(np.ceil(2 * np.pi / step)) + 4):
+            d = world.distances(tol, rows[i]).distance
+            if d[pad_row] <= tol:
+                done[i] = True
+                break
+            if not locked[i] and (d[other] <= tol).any():
+                locked[i] = True
+            nq = _advance(spec, f, q, step, locked[i])
+            if np.array_equal(nq, q):
+                break  # at the limits without touching
+            world.set_state(palm2obj, nq)
+            nd = world.distances(tol, rows[i]).distance
+            if (nd[rows[i]] < 0).any():
+                # Overshot into the object: bisect the step back to a touching, free state.
+                lo, hi = 0.0, 1.0
+                for _ in range(8):
+                    mid = 0.5 * (lo + hi)
+                    world.set_state(palm2obj, q + mid * (nq - q))
+                    md = world.distances(tol, rows[i]).distance
+                    if (md[rows[i]] < 0).any():
+                        hi = mid
+                    else:
+                        lo = mid
+                        if (md[rows[i]] <= tol).any():
+                            break
+                nq = q + lo * (nq - q)
+                world.set_state(palm2obj, nq)
+            q = nq
+        if not done[i]:
+            failed.append(f.name)
+    world.set_state(palm2obj, q)
+    if failed:
+        return q, locked, f"{', '.join(failed)} closed to the joint limits without the pad touching"
+    return q, locked, ""
+
+
+def realize_hypothesis(
+    world,
+    spec: HandSpec,
+    hyp: Hypothesis,
+    cfg: RealizeConfig,
+    quality: QualityFn,
+    surface_normals: NormalFn,
+) -> Realization:
+    """Steps 1-4 for one hypothesis; a failure is a result with its ``reason``, never a crash."""
+    t0 = time.perf_counter()
+    rows = _finger_rows(world, spec)
+    palm_rows = _palm_rows(world, spec)
+    palm = np.asarray(hyp.palm2obj, dtype=float)
+    q_align = spec.clip(hyp.joints)
+    stage_j = [q_align]
+    stage_p = [palm]
+
+    def result(reason, palm2obj, q, trace=(), opened=None, locked=None):
+        ev = evaluate_state(world, spec, palm2obj, q, cfg)
+        fill = 4 - len(stage_j)
+        sj = np.array(stage_j + [q] * fill)
+        sp = np.array(stage_p + [palm2obj] * fill)
+        contacts = ev.contacts
+        normals = np.full((3, 3), np.nan)
+        pads_on = np.isfinite(contacts).all()
+        if pads_on:
+            normals = surface_normals(contacts)
+        q_val = float(quality(contacts, normals)) if pads_on else 0.0
+        pad_set = set(spec.pad_links)
+        only_pads = set(ev.touching) <= pad_set
+        ok = not reason
+        if ok and not pads_on:
+            off = [f.name for f, c in zip(spec.fingers, contacts, strict=True) if not np.isfinite(c).all()]
+            ok, reason = False, f"pad(s) of {', '.join(off)} do not touch the object after descent"
+        if ok and not only_pads:
+            bad = sorted(set(ev.touching) - pad_set)
+            ok, reason = False, f"links other than the pads touch the object: {', '.join(bad)}"
+        if ok and ev.max_penetration > cfg.max_penetration:
+            ok, reason = False, (f"penetration {ev.max_penetration * 1e3:.2f} mm exceeds "
+                                 f"{cfg.max_penetration * 1e3:.2f} mm")
+        stable = bool(ok and q_val > 0)
+        n = len(spec.fingers)
+        return Realization(
+            ok=ok, reason=reason, palm2obj=palm2obj, joints=q, contacts=contacts,
+            normals=normals, touching=ev.touching, max_penetration=ev.max_penetration,
+            q=q_val, stable=stable,
+            opened=np.zeros(n) if opened is None else opened,
+            locked=np.zeros(n, bool) if locked is None else locked,
+            error_trace=np.asarray(trace, dtype=float), stage_joints=sj, stage_palm=sp,
+            time_s=time.perf_counter() - t0, round=int(hyp.round),
+            targets=np.asarray(hyp.contacts, dtype=float),
+            target_normals=np.asarray(hyp.contact_normals, dtype=float),
+        )
+
+    # 1. align
+    world.set_state(palm, q_align)
+    d = world.distances(cfg.contact_distance).distance
+    if (d[palm_rows] < -COLLIDE_EPS).any():
+        bad = [world.link_names[r] for r in palm_rows if d[r] < -COLLIDE_EPS]
+        return result(f"aligned hand intersects the object at {', '.join(bad)}", palm, q_align)
+    # 2. open
+    q_open, opened, reason = _open_fingers(world, spec, palm, q_align, rows, cfg)
+    stage_j.append(q_open)
+    stage_p.append(palm)
+    if reason:
+        return result(reason, palm, q_open, opened=opened)
+    # 3. close
+    q_close, locked, reason = _close_fingers(world, spec, palm, q_open, rows, cfg)
+    stage_j.append(q_close)
+    stage_p.append(palm)
+    if reason:
+        return result(reason, palm, q_close, opened=opened, locked=locked)
+    # 4. descent
+    palm_d, q_d, trace = descend(world, spec, palm, q_close, np.asarray(hyp.contacts, float), cfg)
+    stage_j.append(q_d)
+    stage_p.append(palm_d)
+    return result("", palm_d, q_d, trace, opened, locked)
+
+
+def realize_run(
+    world,
+    spec: HandSpec,
+    hypotheses: Iterable[Hypothesis],
+    cfg: RealizeConfig,
+    quality: QualityFn,
+    surface_normals: NormalFn,
+    rounds_total: int | None = None,
+    plan_time_total: float = 0.0,
+) -> RunResult:
+    """Walk a run's hypotheses in order until one realizes (``ok``).
+
+    ``hypotheses`` may be lazy (e.g. a planner producing new rounds on demand). The run's rounds
+    count plan rounds up to the chosen one (``rounds_total`` and ``plan_time_total`` describe
+    the whole run for when none realizes).
+    """
+    attempts: list[Realization] = []
+    ids: list[int] = []
+    chosen = -1
+    plan_time = 0.0
+    last_round = -1
+    for hyp in hypotheses:
+        res = realize_hypothesis(world, spec, hyp, cfg, quality, surface_normals)
+        attempts.append(res)
+        ids.append(int(hyp.round))
+        last_round = int(hyp.round)
+        plan_time = max(plan_time, float(hyp.plan_time_s))
+        log.debug("round %d: %s", hyp.round, res.reason or "realized")
+        if res.ok:
+            chosen = len(attempts) - 1
+            break
+    realize_time = float(sum(a.time_s for a in attempts))
+    if chosen >= 0:
+        rounds = last_round + 1
+    else:
+        rounds = rounds_total if rounds_total is not None else last_round + 1
+        plan_time = plan_time_total if rounds_total is not None else plan_time
+    return RunResult(tuple(attempts), tuple(ids), chosen, max(rounds, 1), plan_time + realize_time)

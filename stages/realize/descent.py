@@ -1,0 +1,175 @@
+"""Step 4 of realization: numerical gradient descent on palm pose and joints (paper §IV-D).
+
+Variables ``x (13,)``: a palm twist about the centroid of the synthesized contacts (rotation
+vector (3) scaled by ``LEVER`` m, translation (3) m, both in the object frame) and the hand's 7
+actuated joint values (spread; proximal F1..F3; distal F1..F3) scaled by ``LEVER``, so every
+coordinate is roughly "metres moved at the fingertip" and one step size fits all.
+
+Objective (m^2), from the simulator's closest points, with the paper's fingertip model (a disc
+at the pad centre resting on the surface): ``sum_i |c_i - s_i|^2`` (c_i = the object point closest
+to pad centre i, s_i the synthesized contact) ``+ sum_i |c_i - pad_i|^2`` (the pad centre on the
+surface) ``+ W * [sum_i min(d_i, 0)^2 + sum_links max(2 tol - d_l, 0)^2]`` (no pad link
+penetrates, d_i its signed distance; non-pad links kept clear). The gradient is a forward
+difference; a step that does not decrease the objective is halved (backtracking). The error
+recorded per iteration is the mean |c_i - s_i| (paper Fig. 13 right).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from fgs.geometry.transforms import make_transform, rot_axis_angle
+from fgs.realize.config import RealizeConfig
+from fgs.realize.handspec import HandSpec
+
+#: metres per radian used to scale angles into the common unit
+LEVER = 0.1
+#: weight of the penetration / clearance penalties
+PENALTY = 10.0
+#: pads are searched up to this far from the object (m)
+PAD_REACH = 0.02
+
+
+@dataclass(frozen=True)
+class StateEval:
+    """contacts (3,3) m: the object point closest to each pad centre when the pad touches (NaN
+    if not); pad_distance (3,) m signed (pad link to object); touching: link names within
+    ``contact_distance``; max_penetration m >= 0."""
+
+    contacts: np.ndarray
+    pad_distance: np.ndarray
+    touching: tuple[str, ...]
+    max_penetration: float
+
+
+def pad_centres(world, spec: HandSpec, pad_rows: list[int]) -> np.ndarray:
+    """(3,3) pad centres in the object frame at the world's current state."""
+    frames = world.link_frames(pad_rows)
+    return np.einsum("kij,kj->ki", frames[:, :3, :3], spec.pad_centres) + frames[:, :3, 3]
+
+
+def simulated_contacts(world, spec: HandSpec, pad_rows: list[int], links, tol: float):
+    """(3,3) simulated contact of each pad, object frame (NaN where unknown).
+
+    The object point closest to the pad centre when the surface passes within ``tol`` of the
+    centre (a flat pad resting on a face: the centre of the patch, where a link-to-mesh closest
+    point would be an arbitrary corner of it); otherwise the point where the pad link itself is
+    closest to the object (a curved surface, an edge, or the tip round touching).
+    """
+    dist, near = world.surface_points(pad_centres(world, spec, pad_rows), PAD_REACH)
+    touch_pt = links.on_object[pad_rows]
+    return np.where((dist <= tol)[:, None] | ~np.isfinite(touch_pt), near, touch_pt)
+
+
+def evaluate_state(world, spec: HandSpec, palm2obj, joints, cfg: RealizeConfig) -> StateEval:
+    """Contacts, touching links and penetration of the hand at one state."""
+    world.set_state(palm2obj, joints)
+    d = world.distances(cfg.contact_distance)
+    pad_rows = [world.link_index(n) for n in spec.pad_links]
+    sim_c = simulated_contacts(world, spec, pad_rows, d, cfg.contact_distance)
+    touch = d.distance[pad_rows] <= cfg.contact_distance
+    contacts = np.where(touch[:, None], sim_c, np.nan)
+    touching = tuple(world.link_names[r] for r in np.flatnonzero(d.distance <= cfg.contact_distance))
+    finite = d.distance[np.isfinite(d.distance)]
+    pen = float(max(0.0, -finite.min())) if finite.size else 0.0
+    return StateEval(contacts, d.distance[pad_rows], touching, pen)
+
+
+def actuated(spec: HandSpec, joints: np.ndarray) -> np.ndarray:
+    """(7,) spread, proximal F1..F3, distal F1..F3 from a joint vector (8,)."""
+    s = joints[spec.spread[0]] if spec.spread else 0.0
+    return np.concatenate([[s], [joints[f.proximal] for f in spec.fingers],
+                           [joints[f.distal] for f in spec.fingers]])
+
+
+def joints_from(spec: HandSpec, a: np.ndarray, template: np.ndarray) -> np.ndarray:
+    """Joint vector (8,) from the 7 actuated values, within limits and the TorqueSwitch law."""
+    q = np.asarray(template, dtype=float).copy()
+    for j in spec.spread:
+        q[j] = a[0]
+    n = len(spec.fingers)
+    for i, f in enumerate(spec.fingers):
+        q[f.proximal] = a[1 + i]
+        q[f.distal] = a[1 + n + i]
+    q = spec.clip(q)
+    for f in spec.fingers:
+        q[f.distal] = max(q[f.distal], min(spec.coupling * q[f.proximal], spec.upper[f.distal]))
+    return q
+
+
+class _Objective:
+    def __init__(self, world, spec, palm0, q0, targets, cfg):
+        self.world, self.spec, self.cfg = world, spec, cfg
+        self.palm0, self.q0 = palm0, q0
+        self.targets = targets
+        self.centre = targets.mean(0)
+        self.pad_rows = [world.link_index(n) for n in spec.pad_links]
+        self.tol = cfg.contact_distance
+
+    def state(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        rv = x[:3] / LEVER
+        angle = float(np.linalg.norm(rv))
+        rot = np.eye(3) if angle < 1e-12 else rot_axis_angle(rv / angle, np.asarray(angle))
+        c = self.centre
+        twist = make_transform(rot, c + x[3:6] - rot @ c)
+        palm = twist @ self.palm0
+        q = joints_from(self.spec, actuated(self.spec, self.q0) + x[6:] / LEVER, self.q0)
+        return palm, q
+
+    def __call__(self, x: np.ndarray) -> tuple[float, float, bool]:
+        """(objective m^2, mean contact error m, constraints met) at ``x``."""
+        palm, q = self.state(x)
+        w = self.world
+        w.set_state(palm, q)
+        pads = w.distances(PAD_REACH, self.pad_rows)
+        near = w.distances(2 * self.tol)
+        centre_d, cp = w.surface_points(pad_centres(w, self.spec, self.pad_rows), PAD_REACH)
+        # A pad centre beyond reach counts as PAD_REACH off the surface and off its target.
+        centre_d = np.where(np.isfinite(centre_d), centre_d, PAD_REACH)
+        err = np.linalg.norm(cp - self.targets, axis=1)
+        err = np.where(np.isfinite(err), err, PAD_REACH)
+        f = float((err**2).sum() + (centre_d**2).sum())
+        dp = pads.distance[self.pad_rows]
+        dp = np.where(np.isfinite(dp), dp, PAD_REACH)
+        others = np.ones(len(near.distance), bool)
+        others[self.pad_rows] = False
+        clear = np.maximum(2 * self.tol - near.distance[others], 0.0)
+        penalty = float((np.minimum(dp, 0.0) ** 2).sum() + (clear**2).sum())
+        # "done" = no penalty and every pad centre resting on the surface
+        done = penalty == 0.0 and bool((centre_d <= 0.5 * self.tol).all())
+        return f + PENALTY * penalty, float(err.mean()), done
+
+
+def descend(world, spec: HandSpec, palm0: np.ndarray, q0: np.ndarray, targets: np.ndarray,
+            cfg: RealizeConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run the descent; returns (palm2obj (4,4), joints (8,), error per iteration (n+1,) m)."""
+    obj = _Objective(world, spec, palm0, q0, targets, cfg)
+    x = np.zeros(13)
+    f, e, done = obj(x)
+    trace = [e]
+    step = cfg.descent_step
+    h = 1e-4
+    for _ in range(cfg.descent_iters):
+        if e < cfg.descent_tolerance and done:
+            break
+        g = np.empty(13)
+        for k in range(13):
+            xk = x.copy()
+            xk[k] += h
+            g[k] = (obj(xk)[0] - f) / h
+        improved = False
+        for _ in range(6):
+            xn = x - step * g
+            fn, en, dn = obj(xn)
+            if fn < f:
+                x, f, e, done = xn, fn, en, dn
+                step = min(step * 1.5, 4 * cfg.descent_step)
+                improved = True
+                break
+            step *= 0.5
+        trace.append(e)
+        if not improved:
+            break
+    palm, q = obj.state(x)
+    return palm, q, np.asarray(trace)

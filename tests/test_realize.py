@@ -1,0 +1,139 @@
+"""Realization in pybullet (SPEC §7): posing, the four steps, acceptance of synthetic grasps."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fgs.hand import JOINT_NAMES, load_hand
+from fgs.hand.urdf import write_urdf
+from fgs.realize import synthetic
+from fgs.realize.config import RealizeConfig
+from fgs.realize.core import Hypothesis, realize_hypothesis, realize_run
+from fgs.realize.descent import pad_centres
+from fgs.realize.handspec import from_hand_model
+from fgs.realize.sim import Simulator
+from fgs.realize.surface import SurfaceNormals, mass_properties, quality_function
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return load_hand("barrett_bh8_282")
+
+
+@pytest.fixture(scope="module")
+def urdf(hand, tmp_path_factory):
+    return write_urdf(hand, tmp_path_factory.mktemp("hand") / "hand.urdf")
+
+
+@pytest.fixture(scope="module")
+def spec(hand):
+    return from_hand_model(hand)
+
+
+def _run(case, urdf, spec, cfg=None):
+    cfg = cfg or RealizeConfig()
+    c, lam = mass_properties(case.vertices, case.faces)
+    quality = quality_function(c, lam, 0.5, 8)
+    with Simulator(urdf, JOINT_NAMES, case.vertices, case.faces) as sim:
+        return realize_hypothesis(sim, spec, case.hypothesis, cfg, quality,
+                                  SurfaceNormals(case.vertices, case.faces))
+
+
+def test_posing_reproduces_fk_pads(hand, urdf, spec):
+    """pybullet posed with palm2obj and joints puts the pads where FK + palm2obj predicts."""
+    case = synthetic.box_case(hand)
+    rng = np.random.default_rng(3)
+    with Simulator(urdf, JOINT_NAMES, case.vertices, case.faces) as sim:
+        rows = [sim.link_index(n) for n in spec.pad_links]
+        for _ in range(5):
+            q = rng.uniform(hand.lower, hand.upper)
+            palm2obj = case.palm2obj.copy()
+            palm2obj[:3, 3] += rng.normal(scale=0.05, size=3)
+            sim.set_state(palm2obj, q)
+            got = pad_centres(sim, spec, rows)
+            pose = hand.fk(q[None])
+            want = pose.pad_centres[0] @ palm2obj[:3, :3].T + palm2obj[:3, 3]
+            np.testing.assert_allclose(got, want, atol=1e-6)
+            frames = sim.link_frames()
+            np.testing.assert_allclose(frames, palm2obj @ pose.link_frames[0], atol=1e-6)
+
+
+def test_distances_are_exact_on_a_mesh(hand, urdf):
+    """The mesh's collision margin is removed: a flat pad on a flat face reads 0, not -1 mm."""
+    case = synthetic.box_case(hand)
+    with Simulator(urdf, JOINT_NAMES, case.vertices, case.faces) as sim:
+        sim.set_state(case.palm2obj, case.joints)
+        d = sim.distances(0.01)
+        pads = [sim.link_index(n) for n in from_hand_model(hand).pad_links]
+        np.testing.assert_allclose(d.distance[pads], 0.0, atol=2e-5)
+        pts = np.array([[0.0, 0.0, 0.03], [0.0, 0.0, 0.5]])
+        dist, near = sim.surface_points(pts, 0.05)
+        np.testing.assert_allclose(dist[0], 0.015, atol=1e-6)
+        np.testing.assert_allclose(near[0], [0, 0, 0.015], atol=1e-6)
+        assert np.isinf(dist[1]) and np.isnan(near[1]).all()
+
+
+@pytest.mark.parametrize("joint_error", [0.0, 0.05])
+def test_box_grasp_realizes(hand, urdf, spec, joint_error):
+    case = synthetic.box_case(hand, joint_error=joint_error, rng=np.random.default_rng(1))
+    res = _run(case, urdf, spec)
+    assert res.ok, res.reason
+    assert res.stable and res.q > 0
+    assert set(res.touching) == set(spec.pad_links)
+    assert res.max_penetration <= 1e-3
+    err = np.linalg.norm(res.contacts - case.hypothesis.contacts, axis=1)
+    assert err.max() < 5e-3
+    np.testing.assert_allclose(np.abs(res.normals[:, 1]), 1.0, atol=1e-6)  # the box's y faces
+    assert len(res.error_trace) >= 1 and res.error_trace[-1] <= res.error_trace[0] + 1e-9
+
+
+def test_intersecting_hypothesis_is_rejected(hand, urdf, spec):
+    case = synthetic.intersecting_case(hand)
+    res = _run(case, urdf, spec)
+    assert not res.ok and not res.stable
+    assert res.reason.startswith("aligned hand intersects the object")
+    assert "palm" in res.reason
+
+
+def test_colliding_finger_is_opened_then_closed(hand, urdf, spec):
+    """A finger closed too far penetrates; step 2 opens it, step 3 closes it onto the face."""
+    case = synthetic.box_case(hand)
+    q = case.hypothesis.joints.copy()
+    f3 = spec.fingers[2]
+    q[f3.proximal] += 0.15
+    q[f3.distal] += 0.05
+    h = case.hypothesis
+    case = synthetic.Case(case.name, case.vertices, case.faces,
+                          Hypothesis(h.contacts, h.contact_normals, h.palm2obj, q),
+                          case.joints, case.palm2obj)
+    res = _run(case, urdf, spec)
+    assert res.opened[2] > 0 and res.opened[0] == 0
+    assert res.ok, res.reason
+    assert np.linalg.norm(res.contacts - h.contacts, axis=1).max() < 5e-3
+
+
+def test_realization_is_deterministic(hand, urdf, spec):
+    case = synthetic.box_case(hand, joint_error=0.05, rng=np.random.default_rng(4))
+    a, b = _run(case, urdf, spec), _run(case, urdf, spec)
+    np.testing.assert_array_equal(a.joints, b.joints)
+    np.testing.assert_array_equal(a.palm2obj, b.palm2obj)
+    np.testing.assert_array_equal(a.error_trace, b.error_trace)
+    assert a.reason == b.reason
+
+
+def test_run_walks_rounds_until_one_realizes(hand, urdf, spec):
+    bad = synthetic.intersecting_case(hand).hypothesis
+    good = synthetic.box_case(hand).hypothesis
+    case = synthetic.box_case(hand)
+    hyps = [Hypothesis(bad.contacts, bad.contact_normals, bad.palm2obj, bad.joints, round=1,
+                       plan_time_s=0.5),
+            Hypothesis(good.contacts, good.contact_normals, good.palm2obj, good.joints, round=3,
+                       plan_time_s=1.0)]
+    c, lam = mass_properties(case.vertices, case.faces)
+    with Simulator(urdf, JOINT_NAMES, case.vertices, case.faces) as sim:
+        run = realize_run(sim, spec, hyps, RealizeConfig(), quality_function(c, lam, 0.5, 8),
+                          SurfaceNormals(case.vertices, case.faces))
+    assert run.chosen == 1 and run.attempted_rounds == (1, 3)
+    assert run.rounds == 4 and run.stable
+    assert run.time_s >= 1.0
+    assert not run.attempts[0].ok and run.attempts[0].reason
