@@ -78,6 +78,7 @@ realize:
   close_step_deg: 1.0
   descent_iters: 50
   descent_step: 0.5
+  descent_tolerance: 0.0005
   contact_distance: 0.001
   max_penetration: 0.001
 
