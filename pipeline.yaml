@@ -53,11 +53,14 @@ hierarchy:
 
 reach:
   hand: barrett_bh8_282
-  samples: 200000
-  batch: 50000
+  # K = 1e5: median R of fresh reachable contact sets 0.074 (~7 mm / ~4 deg), 99.6 % below
+  # plan.residual_max; 3e5 only reaches 0.060 at 3x the build time (docs/hand.md, coverage).
+  samples: 100000
+  batch: 8192
   length_scale: 0.1
   min_pad_distance: 0.023
   facing_min_cos: 0.0
+  max_draws: 50000000
 
 quality:
   friction: 0.5

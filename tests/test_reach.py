@@ -134,6 +134,11 @@ def test_query_matches_brute_force(reach_set):
     r, idx = index.query_codes(codes)
     brute = np.linalg.norm(codes[:, None] - reach_set.codes[None], axis=-1)
     assert np.allclose(r, brute.min(axis=1)) and np.array_equal(idx, brute.argmin(axis=1))
+    cap = float(np.median(r))
+    rc, ic = index.query_codes(codes, upper_bound=cap)
+    near = r < cap
+    assert np.allclose(rc[near], r[near]) and np.array_equal(ic[near], idx[near])
+    assert np.all(rc[~near] == cap) and np.all(ic[~near] == -1)
 
 
 def test_determinism():

@@ -11,11 +11,14 @@ from fgs.configtypes import param
 class ReachConfig:
     """The sampled reachability manifold of the hand (SPEC.md §4)."""
 
-    hand: str = param("barrett_bh8_282", "hand description: a name in data/hands/ or a path to a .yaml")
-    samples: int = param(200_000, "number K of accepted configurations to keep", ge=1)
-    batch: int = param(8192, "postures drawn per rejection-sampling batch (small batches stay in cache)", ge=1)
+    hand: str = param("barrett_bh8_282",
+                      "hand description: a name in data/hands/ or a path to a .yaml")
+    samples: int = param(100_000, "number K of accepted postures to keep", ge=1)
+    batch: int = param(8192, "postures drawn per rejection-sampling batch (small batches stay "
+                       "in cache)", ge=1)
     length_scale: float = param(0.1, "L_h, m: divides pad distances in the 6-number code", gt=0)
-    min_pad_distance: float = param(0.023, "pads closer than this (m, one pad width) are rejected", ge=0)
+    min_pad_distance: float = param(0.023, "pads closer than this (m, one pad width) are "
+                                    "rejected", ge=0)
     facing_min_cos: float = param(
         0.0, "each pad normal must point into the pad triangle: min cosine to the direction "
         "towards the other pads' centroid", ge=-1, le=1)

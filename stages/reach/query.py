@@ -32,20 +32,34 @@ class ReachIndex:
         """``(B, 6)`` codes of contact sets (with this manifold's length scale)."""
         return contact_code(positions, normals, self.length_scale)
 
-    def query_codes(self, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(residual (B,) float64, index (B,) int64)`` of codes ``(B, 6)``."""
-        c = np.asarray(codes, dtype=float).reshape(-1, 6)
-        dist, idx = self.tree.query(c, k=1, workers=self.workers)
-        return np.asarray(dist, dtype=float), np.asarray(idx, dtype=np.int64)
+    def query_codes(self, codes: np.ndarray,
+                    upper_bound: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(residual (B,) float64, index (B,) int64)`` of codes ``(B, 6)``.
 
-    def query(self, positions: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        With ``upper_bound`` the search stops at that residual (much faster for codes far
+        from the manifold): such codes get ``residual = upper_bound`` and ``index = -1``.
+        """
+        c = np.asarray(codes, dtype=float).reshape(-1, 6)
+        if upper_bound is None:
+            dist, idx = self.tree.query(c, k=1, workers=self.workers)
+            return np.asarray(dist, dtype=float), np.asarray(idx, dtype=np.int64)
+        dist, idx = self.tree.query(c, k=1, workers=self.workers,
+                                    distance_upper_bound=float(upper_bound))
+        far = ~np.isfinite(dist)
+        dist = np.where(far, float(upper_bound), dist)
+        idx = np.where(far, -1, idx).astype(np.int64)
+        return dist, idx
+
+    def query(self, positions: np.ndarray, normals: np.ndarray,
+              upper_bound: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Residual R and nearest sample of contact sets.
 
         positions : (B, 3, 3) float64, m, contact points of F1, F2, F3 (any frame)
         normals   : (B, 3, 3) float64, unit, object normals at the contacts, outward
         returns   : residual (B,) float64 (unitless code distance), index (B,) int64 into the set
+        ``upper_bound``: see :meth:`query_codes`.
         """
-        return self.query_codes(self.codes(positions, normals))
+        return self.query_codes(self.codes(positions, normals), upper_bound)
 
     def joints(self, index: np.ndarray) -> np.ndarray:
         """``(B, 8)`` joints (rad) of samples ``index (B,)``."""
