@@ -124,3 +124,20 @@ def test_error_unknown_fingertip(tmp_path, box_stl, capsys):
     out = tmp_path / "ft.h5"
     code, _, err = run(["extract", str(box_stl), "-o", str(out), "--fingertip", "r9"], capsys)
     _one_line_error(code, err, out, "r9")
+
+
+def test_viewpoint_orients_estimated_normals(tmp_path, capsys):
+    # The visible cap of a sphere, as a sensor at +z would see it.
+    mesh = trimesh.creation.icosphere(4, 0.05)
+    pts = np.asarray(mesh.sample(8000, seed=3))
+    pts = pts[pts[:, 2] > 0.01]
+    src = tmp_path / "cap.xyz"
+    np.savetxt(src, pts)
+    out = tmp_path / "cap.h5"
+    code, _, err = run(["extract", str(src), "-o", str(out), "--viewpoint", "0,0,0.6"], capsys)
+    assert code == 0, err
+    space, prov = fingertips.read(out)
+    assert space.normals_source == "estimated-viewpoint"
+    assert prov.config["viewpoint"] == [0.0, 0.0, 0.6]
+    radial = space.points / np.linalg.norm(space.points, axis=1, keepdims=True)
+    assert np.einsum("ij,ij->i", radial, space.normals).min() > 0.9

@@ -108,6 +108,12 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[FingertipSpace,
     return space, prov
 
 
+def fingertip_name(path: str | Path) -> str:
+    """The fingertip size's name recorded by ``fgs extract`` (``r1``, ``r2``, ``0.015m``)."""
+    with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=False) as (f, _):
+        return attr_str(f.attrs, "fingertip")
+
+
 def summary(path: str | Path) -> dict:
     """Headline figures for ``fgs inspect``."""
     with h5py.File(path, "r") as f:

@@ -14,16 +14,27 @@ from fgs.cliutil import config_options, echo_kv, output_option, record_option, r
 @click.option("--fingertip", default=None, metavar="r1|r2|METRES",
               help="Fingertip size: a name from pipeline.yaml `fingertips` or a radius in m "
                    "(default: extract.fingertip).")
+@click.option("--viewpoint", default=None, metavar="X,Y,Z",
+              help="Sensor position (m, object frame) to orient the estimated normals of a "
+                   "cloud without normals (default: consistent orientation, outward).")
 @record_option
 @config_options
-def command(object_spec: str, output: Path, fingertip: str | None, record: Path | None,
-            cfg) -> None:
+def command(object_spec: str, output: Path, fingertip: str | None, viewpoint: str | None,
+            record: Path | None, cfg) -> None:
     """Sample OBJECT (a catalogue name or a mesh/cloud file) and extract its fingertip units."""
     from fgs.artifacts import fingertips as artifact
     from fgs.extract.pipeline import run_extract
 
     label, radius = cfg.fingertip_radius(fingertip)
-    space, provenance = run_extract(cfg, object_spec, radius, label)
+    eye = None
+    if viewpoint is not None:
+        try:
+            eye = [float(v) for v in viewpoint.split(",")]
+        except ValueError:
+            eye = []
+        if len(eye) != 3:
+            raise click.BadParameter(f"{viewpoint!r} is not X,Y,Z in metres", param_hint="--viewpoint")
+    space, provenance = run_extract(cfg, object_spec, radius, label, viewpoint=eye)
     artifact.write(output, space, provenance, fingertip=label)
     with recording(record, "fgs extract") as rec:
         if rec is not None:

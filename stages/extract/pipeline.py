@@ -6,6 +6,7 @@ path (catalogue lookup, loading, sampling, normals, extraction, provenance).
 
 from __future__ import annotations
 
+import numpy as np
 from fgs.artifacts.core import InputRef, Provenance
 from fgs.config import PipelineConfig
 from fgs.errors import NoResultError
@@ -22,16 +23,24 @@ def smallest_radius(cfg: PipelineConfig, radius: float) -> float:
 
 
 def run_extract(
-    cfg: PipelineConfig, object_spec: str, radius: float, label: str = ""
+    cfg: PipelineConfig,
+    object_spec: str,
+    radius: float,
+    label: str = "",
+    viewpoint: np.ndarray | None = None,
 ) -> tuple[FingertipSpace, Provenance]:
     """Resolve, load and sample ``object_spec``, then extract units for a disc of ``radius`` m.
+
+    viewpoint : (3,) m, object frame — the sensor position, used to orient estimated normals
+    of a cloud that has none (ignored for meshes and clouds with normals).
 
     Raises :class:`NoResultError` when no candidate becomes a unit (naming the reasons).
     """
     source = resolve_object(cfg, object_spec)
     geometry = load_object(source.path, source.scale)
     points, normals, normals_source = object_cloud(
-        geometry, smallest_radius(cfg, radius), cfg.extract, run_rng(cfg.seed, "extract.sample")
+        geometry, smallest_radius(cfg, radius), cfg.extract, run_rng(cfg.seed, "extract.sample"),
+        viewpoint=viewpoint,
     )
     space = extract_units(points, normals, radius, cfg.extract, normals_source=normals_source,
                           rng=run_rng(cfg.seed, "extract.candidates"))
@@ -46,7 +55,8 @@ def run_extract(
     provenance = Provenance(
         stage="extract",
         config={"extract": cfg.section("extract"), "fingertips": cfg.section("fingertips"),
-                "fingertip": {"name": label, "radius": radius}},
+                "fingertip": {"name": label, "radius": radius},
+                "viewpoint": None if viewpoint is None else [float(v) for v in viewpoint]},
         seed=cfg.seed,
         inputs=(InputRef.of("object", source.path),),
         object=source.provenance(),

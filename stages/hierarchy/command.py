@@ -17,16 +17,13 @@ def command(fingertips_path: Path, output: Path, record: Path | None, cfg) -> No
     """Cluster the fingertip units of FINGERTIPS.h5 into a hierarchy."""
     from fgs.artifacts import fingertips
     from fgs.artifacts import hierarchy as artifact
-    from fgs.artifacts.core import InputRef, Provenance, attr_str
+    from fgs.artifacts.core import InputRef, Provenance
     from fgs.hierarchy.core import build_hierarchy
 
     space, ft_prov = fingertips.read(fingertips_path)
     tree = build_hierarchy(space.unit_positions, space.unit_normals, space.centroid,
                            space.object_radius, cfg.hierarchy)
-    import h5py
-
-    with h5py.File(fingertips_path, "r") as f:
-        label = attr_str(f.attrs, "fingertip")
+    label = fingertips.fingertip_name(fingertips_path)
     provenance = Provenance(
         stage="hierarchy",
         config={"hierarchy": cfg.section("hierarchy")},
