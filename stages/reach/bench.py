@@ -1,0 +1,112 @@
+"""Benchmarks of ``fgs reach``: sampling rate, default build time, coverage vs K, query rate.
+
+- accepted samples per second while building (target >= 2e4/s);
+- build time of the default manifold (``reach.samples`` of pipeline.yaml, target <= 30 s);
+- coverage: the median residual R of fresh reachable contact sets (a second, independent set
+  of accepted samples) against the first K samples of one large set, for growing K — the curve
+  that justifies the default K;
+- batched query rate on fresh reachable codes (target >= 1e5/s) and on codes far from the
+  manifold (perturbed by N(0, 0.3) per code entry, as random unit triples often are);
+- peak traced memory (``tracemalloc``, numpy included) of building the default manifold.
+
+The machine is shared: timings are the best of a few repeats and still noisy.
+"""
+
+from __future__ import annotations
+
+import time
+import tracemalloc
+from dataclasses import replace
+
+import numpy as np
+from fgs.config import load_config
+from fgs.hand import load_hand
+from fgs.reach.core import ReachSet, build_reach_set
+from fgs.reach.query import ReachIndex
+
+RATE_TARGET = 2e4
+BUILD_TARGET_S = 30.0
+QUERY_TARGET = 1e5
+
+
+def _subset(rs: ReachSet, k: int) -> ReachSet:
+    return replace(rs, joints=rs.joints[:k], pad_centres=rs.pad_centres[:k],
+                   pad_normals=rs.pad_normals[:k], codes=rs.codes[:k])
+
+
+def _timed(fn, repeats: int = 1):
+    best, out = float("inf"), None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def run(quick: bool = False) -> list[dict]:
+    cfg = load_config()
+    rc = cfg.reach
+    hand = load_hand(rc.hand)
+    rows: list[dict] = []
+
+    # Build rate and the default build.
+    k_default = 20_000 if quick else rc.samples
+    cfg_default = replace(rc, samples=k_default)
+    t_build, default = _timed(lambda: build_reach_set(hand, cfg_default,
+                                                      np.random.default_rng(1)), 1 if quick else 2)
+    rate = default.n_samples / t_build
+    rows.append({"name": "accepted samples per second (build)", "value": round(rate),
+                 "unit": "1/s", "target": f">= {RATE_TARGET:.0e}", "ok": rate >= RATE_TARGET})
+    rows.append({"name": f"build time, K = {k_default}" + ("" if quick else " (default)"),
+                 "value": round(t_build, 2), "unit": "s", "target": f"<= {BUILD_TARGET_S:g}",
+                 "ok": t_build <= BUILD_TARGET_S})
+    rows.append({"name": "acceptance rate", "value": round(default.acceptance_rate, 4),
+                 "unit": "", "note": ", ".join(f"{k} {v}" for k, v in default.rejected.items())})
+    t_tree, index = _timed(lambda: ReachIndex(default), 3)
+    rows.append({"name": f"kd-tree rebuild, K = {k_default}", "value": round(t_tree, 3),
+                 "unit": "s"})
+
+    # Coverage: fresh samples against the first K of one large set.
+    ks = [10_000, 30_000, 100_000] if quick else [10_000, 30_000, 100_000, 300_000, 1_000_000]
+    big = build_reach_set(hand, replace(rc, samples=ks[-1]), np.random.default_rng(2))
+    fresh = build_reach_set(hand, replace(rc, samples=5_000 if quick else 20_000),
+                            np.random.default_rng(3))
+    for k in ks:
+        r, _ = ReachIndex(_subset(big, k)).query_codes(fresh.codes)
+        rows.append({"name": f"coverage: median R of fresh samples, K = {k}",
+                     "value": round(float(np.median(r)), 4), "unit": "",
+                     "note": f"p90 {np.percentile(r, 90):.4f}, "
+                             f"{(r < cfg.plan.residual_max).mean():.3f} below "
+                             f"plan.residual_max {cfg.plan.residual_max}"})
+    del big
+
+    # Query rates against the default manifold.
+    t_near, _ = _timed(lambda: index.query_codes(fresh.codes), 3)
+    q_near = len(fresh.codes) / t_near
+    rows.append({"name": f"query rate, fresh reachable codes, K = {k_default}",
+                 "value": round(q_near), "unit": "1/s", "target": f">= {QUERY_TARGET:.0e}",
+                 "ok": q_near >= QUERY_TARGET})
+    far = fresh.codes + np.random.default_rng(4).normal(0.0, 0.3, fresh.codes.shape)
+    t_far, _ = _timed(lambda: index.query_codes(far), 2)
+    rows.append({"name": f"query rate, codes far from the manifold, K = {k_default}",
+                 "value": round(len(far) / t_far), "unit": "1/s"})
+    t_cap, _ = _timed(lambda: index.query_codes(far, upper_bound=cfg.plan.residual_max), 2)
+    rows.append({"name": "query rate, far codes, upper_bound = plan.residual_max",
+                 "value": round(len(far) / t_cap), "unit": "1/s"})
+
+    # FK throughput (postures per second, all links + pads).
+    q = default.joints[: min(20_000, default.n_samples)]
+    t_fk, _ = _timed(lambda: hand.fk(q), 3)
+    rows.append({"name": "forward kinematics (all frames + pads)", "value": round(len(q) / t_fk),
+                 "unit": "postures/s"})
+
+    # Peak memory of the default build (untimed: tracemalloc slows allocation).
+    tracemalloc.start()
+    try:
+        build_reach_set(hand, cfg_default, np.random.default_rng(1))
+        peak = tracemalloc.get_traced_memory()[1] / 2**20
+    finally:
+        tracemalloc.stop()
+    rows.append({"name": f"peak traced memory, build K = {k_default}", "value": round(peak, 1),
+                 "unit": "MiB"})
+    return rows
