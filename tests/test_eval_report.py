@@ -55,7 +55,8 @@ class FakePipeline:
                 realize_time_s=0.5, reason="" if i % 2 == 0 else "links touch: palm",
                 trace={"theta": np.linspace(0, 0.2, 40), "q": np.linspace(0, 0.25, 40),
                        "r": np.linspace(0.2, 0.1, 40), "level": np.repeat([3, 2, 1, 0], 10)},
-                error_trace=np.array([0.01, 0.006, 0.007, 0.002])))
+                error_trace=np.array([0.01, 0.006, 0.007, 0.002]),
+                round_reasons=("collision",) * (i % 3) + ("",)))
             if tick:
                 tick(space.name)
         return out
@@ -141,6 +142,9 @@ def test_report_puts_paper_numbers_beside_ours(results):
     assert "50 % here against 100 % in the paper (lower by 50 points)" in text
     assert "Θ rises from 0.000 to 0.200" in text
     assert "1 overshoots" in text
+    # bunny r1 + r2, runs 0..3: rounds 1, 2, 3, 1 -> 3 collisions of 7 rounds each.
+    assert "Final check over all 14 rounds: passed 57 %, collision 43 %." in text
+    assert "4× links touch: palm" in text
     for title in ("Fig. 6", "Fig. 9", "Fig. 11", "Fig. 12", "Fig. 13", "Ablation"):
         assert title in text
 

@@ -62,13 +62,17 @@ def _summary(outcomes: list[RunOutcome]) -> dict[str, float]:
     }
 
 
-def _reasons(outcomes: list[RunOutcome]) -> dict[str, int]:
-    out: dict[str, int] = {}
+def _reasons(outcomes: list[RunOutcome]) -> dict[str, Any]:
+    """Why runs did not end stable, and the final-check outcome of every round."""
+    runs: dict[str, int] = {}
+    rounds: dict[str, int] = {}
     for o in outcomes:
         if not o.stable:
             key = (o.reason or "unstable")[:100]
-            out[key] = out.get(key, 0) + 1
-    return out
+            runs[key] = runs.get(key, 0) + 1
+        for r in o.round_reasons:
+            rounds[r or "passed"] = rounds.get(r or "passed", 0) + 1
+    return {"runs": runs, "rounds": rounds}
 
 
 def _series(prefix: str, outcomes: list[RunOutcome]) -> dict[str, np.ndarray]:

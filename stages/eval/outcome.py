@@ -49,7 +49,8 @@ class RunOutcome:
     q_real : Q of the realized contacts; realized_contacts (3,3) m (NaN when a pad is off);
     realize_time_s; reason : '' or why the run did not end stable;
     trace : per-iteration arrays of the final round (theta, q, r, level);
-    error_trace : contact error per descent iteration, m.
+    error_trace : contact error per descent iteration, m;
+    round_reasons : the final-check outcome of every round ('' = passed).
     """
 
     planned: bool
@@ -68,6 +69,7 @@ class RunOutcome:
     reason: str = ""
     trace: dict[str, np.ndarray] = field(default_factory=dict)
     error_trace: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    round_reasons: tuple[str, ...] = ()
 
     @property
     def time_per_round_s(self) -> float:

@@ -321,7 +321,8 @@ def _outcome(run, rz) -> RunOutcome:
         q_plan=hyp.q if hyp is not None else float("nan"),
         r_plan=hyp.r if hyp is not None else float("nan"),
         theta_plan=hyp.theta if hyp is not None else float("nan"),
-        reason=run.reason, trace=trace)
+        reason=run.reason, trace=trace,
+        round_reasons=tuple(h.reason for h in run.rounds))
     if rz is None:
         return RunOutcome(**base)
     reason = rz.reason or ("" if rz.stable else "realized contacts are not force closure (Q = 0)")

@@ -59,6 +59,30 @@ def _pair(ours, theirs) -> tuple[np.ndarray, np.ndarray]:
 
 # --- sections -------------------------------------------------------------------------------
 
+def _reason_notes(meta: dict) -> list[str]:
+    """What rejected rounds and what made runs end unstable, summed over the experiment."""
+    rounds: dict[str, int] = {}
+    runs: dict[str, int] = {}
+    for entry in (meta.get("reasons") or {}).values():
+        if not isinstance(entry, dict):
+            continue
+        for k, v in (entry.get("rounds") or {}).items():
+            rounds[k] = rounds.get(k, 0) + int(v)
+        for k, v in (entry.get("runs") or {}).items():
+            runs[k] = runs.get(k, 0) + int(v)
+    notes = []
+    total = sum(rounds.values())
+    if total:
+        parts = ", ".join(f"{k} {100.0 * v / total:.0f} %"
+                          for k, v in sorted(rounds.items(), key=lambda kv: -kv[1]))
+        notes.append(f"Final check over all {total} rounds: {parts}.")
+    if runs:
+        top = sorted(runs.items(), key=lambda kv: -kv[1])[:4]
+        notes.append("Runs that did not end in a stable grasp, by cause: "
+                     + "; ".join(f"{v}× {k}" for k, v in top) + ".")
+    return notes
+
+
 def _table_section(res: EvalResult) -> tuple[str, list[str]]:
     rows = table_rows(res.tables["table"])
     body = md_table(
@@ -112,6 +136,7 @@ def _table_section(res: EvalResult) -> tuple[str, list[str]]:
         c = float(np.corrcoef(np.log(units[ok]), tpr[ok])[0, 1])
         notes.append(f"Time per round vs log |Ω| correlates at {c:.2f} (the paper: larger spaces "
                      "take longer).")
+    notes += _reason_notes(res.meta)
     fails = res.meta.get("failures") or {}
     if fails:
         notes.append("Without a result: " + "; ".join(f"{k}: {v}" for k, v in fails.items()) + ".")
@@ -185,6 +210,7 @@ def _scanned_section(res: EvalResult, table_res: EvalResult | None) -> tuple[str
             notes.append(f"Planned contacts lie on the observed surface in {po.mean():.0f} % of cases "
                          "(they are fingertip units of the observed cloud); after execution on the "
                          f"true mesh {ro.mean():.0f} % do." if len(ro) else "")
+    notes += _reason_notes(res.meta)
     return body, [n for n in notes if n]
 
 
