@@ -47,8 +47,8 @@ def test_plane_patch_interior_accepted_border_band_rejected_by_support(plate):
     interior = to_border >= R
     assert interior.sum() > 50
     assert (fs.reason[interior] == ACCEPTED).all()
-    # Within 0.4 r of the border the disc overhangs by > 25 % of its area: never a unit.
-    band = (to_border < 0.4 * R) & (fs.n_neighbours >= CFG.min_points_per_disc)
+    # Within 0.5 r of the border the disc overhangs by > 19 % of its area: never a unit.
+    band = (to_border < 0.5 * R) & (fs.n_neighbours >= CFG.min_points_per_disc)
     assert band.sum() > 20
     assert (fs.reason[band] == SUPPORT).all()
     # Switching support off accepts the band: it is the support criterion that rejects it.
