@@ -152,3 +152,36 @@ def test_candidates_are_spaced_and_cover_the_cloud(plate):
     assert d[:, 1].min() >= fs.spacing * (1 - 1e-9)
     gap, _ = cKDTree(cand).query(pts)
     assert gap.max() < 2 * fs.spacing
+
+
+def test_radius_neighbourhoods_match_brute_force():
+    from fgs.geometry.neighbours import radius_neighbourhoods
+
+    rng = np.random.default_rng(4)
+    pts = rng.random((400, 3))
+    queries = rng.random((30, 3))
+    nb = radius_neighbourhoods(queries, pts, 0.2)
+    for q in range(30):
+        ref = np.flatnonzero(np.linalg.norm(pts - queries[q], axis=1) <= 0.2)
+        assert np.array_equal(nb.index[nb.indptr[q]:nb.indptr[q + 1]], ref)
+    np.testing.assert_allclose(nb.sum(np.ones(len(nb.index))), nb.counts)
+    empty = radius_neighbourhoods(queries[:0], pts, 0.2)
+    assert len(empty.indptr) == 1 and len(empty.index) == 0
+
+
+def test_artifact_round_trip(tmp_path, plate):
+    from fgs.artifacts import fingertips
+    from fgs.artifacts.core import Provenance
+
+    pts, nrm = plate
+    fs = extract_units(pts, nrm, R, CFG, normals_source="file")
+    path = fingertips.write(tmp_path / "ft.h5", fs, Provenance(stage="extract", seed=3), "r1")
+    back, prov = fingertips.read(path)
+    assert prov.stage == "extract" and prov.seed == 3
+    for f in dataclasses.fields(fs):
+        a, b = getattr(fs, f.name), getattr(back, f.name)
+        if isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype and np.array_equal(a, b), f.name
+        else:
+            assert a == b, f.name
+    assert fingertips.fingertip_name(path) == "r1"

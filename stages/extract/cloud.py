@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import logging
-import math
 
 import numpy as np
 from fgs.errors import InputError
@@ -76,13 +75,3 @@ def object_cloud(
     log.info("estimated normals for %d points (%s)", len(points), source)
     return points, normals, source
 
-
-def expected_points_per_disc(points: np.ndarray, radius: float, sample: int = 256) -> float:
-    """Median number of cloud points within ``radius`` of a few cloud points (a density probe)."""
-    from scipy.spatial import cKDTree
-
-    if len(points) == 0:
-        return 0.0
-    idx = np.linspace(0, len(points) - 1, min(sample, len(points))).astype(int)
-    counts = cKDTree(points).query_ball_point(points[idx], radius, return_length=True)
-    return float(np.median(counts)) if math.isfinite(radius) else 0.0
