@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 from fgs.errors import InputError
-from fgs.quality.facets import epsilon_three
+from fgs.quality.facets import epsilon_polygons, epsilon_three, polygons
 from scipy.spatial import ConvexHull, QhullError
 
 
@@ -140,13 +140,21 @@ class GraspQuality:
                  torque_scale: float, mu: float = 0.5, k: int = 8) -> None:
         self.unit_wrenches = cone_wrenches(positions, -np.asarray(outward_normals, dtype=float),
                                            centroid, torque_scale, mu, k)
+        # Each unit's cone as a wrench-space polygon, so a grasp only gathers three of them.
+        self.polygons = polygons(self.unit_wrenches)
         self.evaluations = 0
 
-    def __call__(self, units: np.ndarray) -> np.ndarray:
+    def __call__(self, units: np.ndarray, chunk: int = 256) -> np.ndarray:
         """ε of contact sets ``units : (B, n) int`` (indices into the contacts) -> (B,)."""
         units = np.asarray(units, dtype=np.int64)
         self.evaluations += len(units)
-        return epsilon(self.unit_wrenches[units])
+        if units.ndim != 2 or units.shape[1] != 3:
+            return epsilon(self.unit_wrenches[units])
+        out = np.empty(len(units))
+        for s in range(0, len(units), chunk):
+            part = units[s:s + chunk]
+            out[s:s + chunk] = epsilon_polygons(self.polygons.take(part), self.unit_wrenches[part])
+        return out
 
 
 __all__ = ["tangent_basis", "cone_wrenches", "epsilon", "epsilon_reference", "GraspQuality"]

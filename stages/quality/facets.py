@@ -28,63 +28,122 @@ polygons) or where no candidate is valid is handed to qhull.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 _TOL = 1e-9
+
+# The six orders (whole c, edge d, vertex e) and, for (whole, whole, none), the free contact.
+_EDGE_OF = np.array([1, 2, 0, 2, 0, 1])
+_VERTEX_OF = np.array([2, 1, 2, 0, 1, 0])
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # np.cross costs ~30 µs of axis handling per call; the search calls this thousands of times.
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
 
 
 def _cramer(a: np.ndarray, b: np.ndarray, c: np.ndarray, q: np.ndarray
             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Solve [a b c] x = q for broadcast (..., 3) columns; returns x0, x1, x2 and a validity mask."""
-    bxc = np.cross(b, c)
-    det = np.einsum("...i,...i->...", a, bxc)
-    scale = (np.linalg.norm(a, axis=-1) * np.linalg.norm(b, axis=-1)
-             * np.linalg.norm(c, axis=-1))
+    bxc = _cross(b, c)
+    det = _dot(a, bxc)
+    scale = np.sqrt(_dot(a, a) * _dot(b, b) * _dot(c, c))
     ok = np.abs(det) > 1e-12 * scale
-    det = np.where(ok, det, 1.0)
-    x0 = np.einsum("...i,...i->...", q, bxc) / det
-    x1 = np.einsum("...i,...i->...", a, np.cross(q, c)) / det
-    x2 = np.einsum("...i,...i->...", a, np.cross(b, q)) / det
+    inv = 1.0 / np.where(ok, det, 1.0)
+    x0 = _dot(q, bxc) * inv
+    x1 = _dot(a, _cross(q, c)) * inv
+    x2 = _dot(a, _cross(b, q)) * inv
     return x0, x1, x2, ok
 
 
 def _distance(y: np.ndarray, x0: np.ndarray) -> np.ndarray:
     """Signed distance of the origin to y · (x − x0) = 1 (positive on the inner side)."""
-    return (1.0 + np.einsum("...i,...i->...", y, x0)) / np.linalg.norm(y, axis=-1)
+    return (1.0 + np.einsum("...i,...i->...", y, x0)) / np.sqrt(np.einsum("...i,...i->...", y, y))
+
+
+@dataclass(frozen=True)
+class Polygons:
+    """Each contact's cone edges as a planar convex polygon in wrench space (leading dims ...).
+
+    centre (..., 6); basis (..., 2, 6) orthonormal; s (..., k, 2) vertex coordinates;
+    faces (..., 3k, 3): the r-blocks of the k edges ([ν, −ρ]) then the 2 × k vertex columns;
+    to_next, to_prev (..., k, 2): s_{j±1} − s_j; ok (...): planar and convex.
+    """
+
+    centre: np.ndarray
+    basis: np.ndarray
+    s: np.ndarray
+    faces: np.ndarray
+    to_next: np.ndarray
+    to_prev: np.ndarray
+    ok: np.ndarray
+
+    def take(self, index: np.ndarray) -> Polygons:
+        return Polygons(*(getattr(self, f)[index] for f in
+                          ("centre", "basis", "s", "faces", "to_next", "to_prev", "ok")))
+
+
+def polygons(wrenches: np.ndarray) -> Polygons:
+    """The :class:`Polygons` of per-contact cone wrenches ``(..., k, 6)`` in angular order."""
+    w = np.asarray(wrenches, dtype=float)
+    k = w.shape[-2]
+    centre = w.mean(axis=-2)
+    d = w - centre[..., None, :]
+    _, sv, vt = np.linalg.svd(d, full_matrices=False)
+    basis = vt[..., :2, :]
+    s = np.einsum("...kx,...px->...kp", d, basis)
+    planar = (sv[..., 2] <= 1e-9 * sv[..., 0]) & (sv[..., 1] > 1e-12)
+    s_next = np.roll(s, -1, axis=-2)
+    s_prev = np.roll(s, 1, axis=-2)
+    area = np.sum(s[..., 0] * s_next[..., 1] - s[..., 1] * s_next[..., 0], axis=-1)
+    sgn = np.where(area >= 0, 1.0, -1.0)[..., None]
+    e = s_next - s
+    nu = np.stack([e[..., 1] * sgn, -e[..., 0] * sgn], axis=-1)
+    nu /= np.linalg.norm(nu, axis=-1, keepdims=True)
+    rho = np.einsum("...kp,...kp->...k", nu, s)
+    support = np.einsum("...ip,...jp->...ij", nu, s)
+    tol = 1e-9 * np.abs(rho).max(axis=-1, keepdims=True)[..., None]
+    convex = (support <= rho[..., None] + tol).all(axis=(-2, -1))
+    zeros = np.zeros_like(s[..., 0])
+    faces = np.concatenate([
+        np.concatenate([nu, -rho[..., None]], axis=-1),
+        np.stack([1.0 + zeros, zeros, -s[..., 0]], axis=-1),
+        np.stack([zeros, 1.0 + zeros, -s[..., 1]], axis=-1),
+    ], axis=-2)
+    del k
+    return Polygons(centre=centre, basis=basis, s=s, faces=faces, to_next=s_next - s,
+                    to_prev=s_prev - s, ok=planar & convex)
 
 
 def epsilon_three(wrenches: np.ndarray) -> np.ndarray:
     """ε of three-contact grasps. ``wrenches : (B, 3, k, 6)``, per contact its k cone edges in
     angular order. Returns (B,) float64 ε ≥ 0. Equals :func:`fgs.quality.core.epsilon_reference`.
     """
+    w = np.asarray(wrenches, dtype=float)
+    if len(w) == 0:
+        return np.zeros(0)
+    return epsilon_polygons(polygons(w), w)
+
+
+def epsilon_polygons(poly: Polygons, wrenches: np.ndarray | None = None) -> np.ndarray:
+    """ε of three-contact grasps given their contacts' polygons (leading dims (B, 3)).
+    ``wrenches (B, 3, k, 6)`` are only needed for the qhull fallback (rebuilt from poly if None)."""
     from fgs.quality.core import epsilon_reference  # the fallback; a cycle only at call time
 
-    w = np.asarray(wrenches, dtype=float)
-    nb, nc, k, _ = w.shape
-    out = np.zeros(nb)
+    nb = poly.centre.shape[0]
+    k = poly.s.shape[-2]
     if nb == 0:
-        return out
-    centre = w.mean(axis=2)                                   # (B, 3, 6)
-    x0 = centre.mean(axis=1)                                  # (B, 6)
-    d = w - centre[:, :, None, :]
-    _, sv, vt = np.linalg.svd(d, full_matrices=False)         # sv (B,3,6), vt (B,3,6,6)
-    basis = vt[:, :, :2, :]                                   # (B, 3, 2, 6)
-    s = np.einsum("bckx,bcpx->bckp", d, basis)                # (B, 3, k, 2)
-    planar = (sv[:, :, 2] <= 1e-9 * sv[:, :, 0]) & (sv[:, :, 1] > 1e-12)
-    planar = planar.all(axis=1)
-
-    # Polygon edges: outward normals nu (B,3,k,2) and offsets rho (B,3,k).
-    s_next = np.roll(s, -1, axis=2)
-    area = np.sum(s[..., 0] * s_next[..., 1] - s[..., 1] * s_next[..., 0], axis=2)
-    sgn = np.where(area >= 0, 1.0, -1.0)[:, :, None]
-    e = s_next - s
-    nu = np.stack([e[..., 1], -e[..., 0]], axis=-1) * sgn[..., None]
-    nu /= np.linalg.norm(nu, axis=-1, keepdims=True)
-    rho = np.einsum("bckp,bckp->bck", nu, s)
-    # Convexity (and angular order): every vertex on the inner side of every edge.
-    support = np.einsum("bcip,bcjp->bcij", nu, s)
-    convex = (support <= rho[..., None] + 1e-9 * np.abs(rho).max()).all(axis=(1, 2, 3))
-
+        return np.zeros(0)
+    centre, basis, s = poly.centre, poly.basis, poly.s
+    x0 = centre.mean(axis=1)                                              # (B, 6)
     # Bm (B, 6, 9): columns [E_c0, E_c1, p_c − x0] per contact.
     cols = np.concatenate([basis, (centre - x0[:, None, :])[:, :, None, :]], axis=2)  # (B,3,3,6)
     bm = cols.reshape(nb, 9, 6).transpose(0, 2, 1)
@@ -95,79 +154,64 @@ def epsilon_three(wrenches: np.ndarray) -> np.ndarray:
     mm = (u / sb_safe[:, None, :]) @ vb[:, :6, :]                         # (B, 6, 9)
     mm = mm.reshape(nb, 6, 3, 3).transpose(0, 2, 1, 3)                    # (B, c, x, r)
 
-    # Face-type columns, in null-space coordinates (a*, v*) and in y (m*).
-    r_edge = np.concatenate([nu, -rho[..., None]], axis=-1)              # (B, c, k, r)
-    a_edge = np.einsum("bcrd,bckr->bckd", nsp, r_edge)
-    m_edge = np.einsum("bcxr,bckr->bckx", mm, r_edge)
-    zeros = np.zeros_like(s[..., 0])
-    r_v0 = np.stack([1.0 + zeros, zeros, -s[..., 0]], axis=-1)
-    r_v1 = np.stack([zeros, 1.0 + zeros, -s[..., 1]], axis=-1)
-    a_v0 = np.einsum("bcrd,bckr->bckd", nsp, r_v0)
-    a_v1 = np.einsum("bcrd,bckr->bckd", nsp, r_v1)
-    m_v0 = np.einsum("bcxr,bckr->bckx", mm, r_v0)
-    m_v1 = np.einsum("bcxr,bckr->bckx", mm, r_v1)
+    # Face-type columns in null-space coordinates (a_*) and in y (m_*).
+    a_all = np.einsum("bcrd,bckr->bckd", nsp, poly.faces)                # (B, c, 3k, d)
+    m_all = np.einsum("bcxr,bckr->bckx", mm, poly.faces)                 # (B, c, 3k, x)
+    a_edge, a_v0, a_v1 = a_all[:, :, :k], a_all[:, :, k:2 * k], a_all[:, :, 2 * k:]
+    m_edge, m_v0, m_v1 = m_all[:, :, :k], m_all[:, :, k:2 * k], m_all[:, :, 2 * k:]
     n_whole = nsp[:, :, 2, :]                                             # (B, c, d)
     m_whole = mm[:, :, :, 2]                                              # (B, c, x)
     q = -n_whole.sum(axis=1)                                              # (B, d)
     y0 = m_whole.sum(axis=1)                                              # (B, x)
 
-    best = np.full(nb, np.inf)
-    any_valid = np.zeros(nb, dtype=bool)
-
     # (edge, edge, edge): indices (B, i, j, l).
-    A = a_edge[:, 0, :, None, None, :]
-    Bc = a_edge[:, 1, None, :, None, :]
-    C = a_edge[:, 2, None, None, :, :]
-    lam0, lam1, lam2, ok = _cramer(A, Bc, C, q[:, None, None, None, :])
+    lam0, lam1, lam2, ok = _cramer(a_edge[:, 0, :, None, None, :], a_edge[:, 1, None, :, None, :],
+                                   a_edge[:, 2, None, None, :, :], q[:, None, None, None, :])
     y = (y0[:, None, None, None, :] + lam0[..., None] * m_edge[:, 0, :, None, None, :]
          + lam1[..., None] * m_edge[:, 1, None, :, None, :]
          + lam2[..., None] * m_edge[:, 2, None, None, :, :])
     valid = ok & (lam0 >= -_TOL) & (lam1 >= -_TOL) & (lam2 >= -_TOL)
     dist = np.where(valid, _distance(y, x0[:, None, None, None, :]), np.inf)
+    best = dist.reshape(nb, -1).min(axis=1)
+    any_valid = valid.reshape(nb, -1).any(axis=1)
+
+    # (whole c, edge d, vertex e), the six orders at once: indices (B, order, i, j).
+    de, ve = _EDGE_OF, _VERTEX_OF
+    lam, g1, g2, ok = _cramer(a_edge[:, de, :, None, :], a_v0[:, ve, None, :, :],
+                              a_v1[:, ve, None, :, :], q[:, None, None, None, :])
+    y = (y0[:, None, None, None, :] + lam[..., None] * m_edge[:, de, :, None, :]
+         + g1[..., None] * m_v0[:, ve, None, :, :] + g2[..., None] * m_v1[:, ve, None, :, :])
+    tn = poly.to_next[:, ve, None, :, :]
+    tp = poly.to_prev[:, ve, None, :, :]
+    in_cone = ((g1 * tn[..., 0] + g2 * tn[..., 1] <= _TOL)
+               & (g1 * tp[..., 0] + g2 * tp[..., 1] <= _TOL))
+    valid = ok & (lam >= -_TOL) & in_cone
+    dist = np.where(valid, _distance(y, x0[:, None, None, None, :]), np.inf)
     best = np.minimum(best, dist.reshape(nb, -1).min(axis=1))
     any_valid |= valid.reshape(nb, -1).any(axis=1)
 
-    # (whole c, edge d, vertex e): indices (B, i, j) with i the edge of d, j the vertex of e.
-    s_prev = np.roll(s, 1, axis=2)
-    for c, dd, ee in ((0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0)):
-        del c  # the whole contact only enters through q and y0
-        A = a_edge[:, dd, :, None, :]
-        Bc = a_v0[:, ee, None, :, :]
-        C = a_v1[:, ee, None, :, :]
-        lam, g1, g2, ok = _cramer(A, Bc, C, q[:, None, None, :])
-        y = (y0[:, None, None, :] + lam[..., None] * m_edge[:, dd, :, None, :]
-             + g1[..., None] * m_v0[:, ee, None, :, :] + g2[..., None] * m_v1[:, ee, None, :, :])
-        sj = s[:, ee, None, :, :]
-        to_next = s_next[:, ee, None, :, :] - sj
-        to_prev = s_prev[:, ee, None, :, :] - sj
-        in_cone = ((g1 * to_next[..., 0] + g2 * to_next[..., 1] <= _TOL)
-                   & (g1 * to_prev[..., 0] + g2 * to_prev[..., 1] <= _TOL))
-        valid = ok & (lam >= -_TOL) & in_cone
-        dist = np.where(valid, _distance(y, x0[:, None, None, :]), np.inf)
-        best = np.minimum(best, dist.reshape(nb, -1).min(axis=1))
-        any_valid |= valid.reshape(nb, -1).any(axis=1)
+    # (whole, whole, none e) for e = 0, 1, 2: the free block of e is [g1, g2, alpha].
+    rhs = q[:, None, :] + n_whole                                         # (B, e, d)
+    g1, g2, alpha, ok = _cramer(nsp[:, :, 0], nsp[:, :, 1], nsp[:, :, 2], rhs)
+    theta = np.stack([g1, g2, alpha], axis=-1)                            # (B, e, r)
+    y = y0[:, None, :] - m_whole + np.einsum("bexr,ber->bex", mm, theta)
+    top = alpha + np.max(g1[..., None] * s[..., 0] + g2[..., None] * s[..., 1], axis=-1)
+    valid = ok & (top <= 1.0 + _TOL)
+    dist = np.where(valid, _distance(y, x0[:, None, :]), np.inf)
+    best = np.minimum(best, dist.min(axis=1))
+    any_valid |= valid.any(axis=1)
 
-    # (whole c, whole d, none e): the free block of e is [g1, g2, alpha].
-    for ee in range(3):
-        c, dd = [i for i in range(3) if i != ee]
-        rhs = -(n_whole[:, c] + n_whole[:, dd])
-        ne = nsp[:, ee]                                                   # (B, r, d)
-        g1, g2, alpha, ok = _cramer(ne[:, 0], ne[:, 1], ne[:, 2], rhs)
-        theta = np.stack([g1, g2, alpha], axis=-1)
-        y = m_whole[:, c] + m_whole[:, dd] + np.einsum("bxr,br->bx", mm[:, ee], theta)
-        top = alpha + np.max(g1[:, None] * s[:, ee, :, 0] + g2[:, None] * s[:, ee, :, 1], axis=1)
-        valid = ok & (top <= 1.0 + _TOL)
-        dist = np.where(valid, _distance(y, x0), np.inf)
-        best = np.minimum(best, dist)
-        any_valid |= valid
-
-    good = planar & convex
+    good = poly.ok.all(axis=1)
     out = np.where(full & good & any_valid, np.maximum(best, 0.0), 0.0)
     # Data outside the method's assumptions (or, in theory, a grasp with no valid candidate
     # although its hull is full-dimensional) go to qhull.
-    for b in np.flatnonzero(~good | (full & ~any_valid)):
-        out[b] = epsilon_reference(w[b])
+    fallback = np.flatnonzero(~good | (full & ~any_valid))
+    if len(fallback):
+        if wrenches is None:
+            wrenches = centre[..., None, :] + np.einsum("bckp,bcpx->bckx", s, basis)
+        for b in fallback:
+            out[b] = epsilon_reference(wrenches[b])
     return out
 
 
-__all__ = ["epsilon_three"]
+__all__ = ["Polygons", "polygons", "epsilon_three", "epsilon_polygons"]
