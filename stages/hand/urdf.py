@@ -129,6 +129,9 @@ def write_urdf(hand: HandModel, path: str | Path) -> Path:
     try:
         with os.fdopen(fd, "w") as fh:
             fh.write(urdf_text(hand))
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp creates 0600; a URDF is a shareable file
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
