@@ -80,12 +80,16 @@ def recording(path: Path | None, app_id: str) -> Iterator[Any]:
     tmp = path.with_name(f".{path.name}.tmp")
     rec = rr.RecordingStream(application_id=app_id)
     rec.save(str(tmp))
+    ok = False
     try:
         yield rec
         rec.flush()
+        ok = True
     finally:
         # Disconnecting closes the file sink; only a complete recording is renamed into place.
         rec.disconnect()
+        if not ok:
+            tmp.unlink(missing_ok=True)
     tmp.replace(path)
     click.echo(f"recording written: {path}", err=True)
 

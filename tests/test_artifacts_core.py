@@ -95,3 +95,12 @@ def test_non_artifacts(tmp_path):
         f["x"] = 1
     with pytest.raises(ArtifactError, match="not an fgs artifact"):
         peek_kind(plain)
+
+
+def test_artifact_permissions_follow_the_umask(tmp_path):
+    import os
+
+    out = write_artifact(tmp_path / "a.h5", "fingertips", 1, Provenance(stage="extract"), _fill)
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask

@@ -136,6 +136,10 @@ def write_artifact(
             for k, v in provenance.to_attrs().items():
                 f.attrs[k] = v
             fill(f)
+        # mkstemp creates 0600; an artifact is an ordinary file, readable as the umask allows.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
