@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+
 from fgs.artifacts import evalresults
 from fgs.artifacts.core import Provenance
 from fgs.config import load_config

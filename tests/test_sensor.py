@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 import trimesh
+
 from fgs.errors import InputError
 from fgs.sensor.camera import Intrinsics, full_scan_poses, look_at, orbit_pose, pixel_rays
 from fgs.sensor.config import SensorConfig

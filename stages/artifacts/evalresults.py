@@ -27,6 +27,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+
 from fgs.artifacts.core import Provenance, attr_str, open_artifact, write_array, write_artifact
 from fgs.eval.results import EvalResult
 

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+
 from fgs.artifacts.core import Provenance, open_artifact, read_array, write_array, write_artifact
 from fgs.sensor.camera import Intrinsics
 from fgs.sensor.core import Scan

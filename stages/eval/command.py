@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import click
+
 from fgs.cliutil import config_options, echo_kv
 
 NAMES = ("table", "tolerance", "noisy", "partial", "curves", "ablation")

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
+
 from fgs.errors import FgsError
 from fgs.eval import paper
 from fgs.eval.outcome import RunOutcome, Space
@@ -208,7 +209,9 @@ def _scanned(pipe: Pipeline, runs: int, tick: Tick, source: str) -> EvalResult:
                 row.update(paper_units=pu, paper_stable_pct=ps, paper_rounds=pr,
                            paper_time_per_round_s=pt)
             series.update(_series(name, outs))
-            series[f"{name}/cloud"] = np.hstack([space.points, space.normals])
+            # A regular subsample of the scanned cloud, for the figure (the eval file stays small).
+            stride = max(1, len(space.points) // 20000)
+            series[f"{name}/cloud"] = np.hstack([space.points, space.normals])[::stride]
             reasons[name] = _reasons(outs)
         rows.append(row)
     cols = ["object", "size", "units", "cloud_points", "runs", "stable_pct", "planned_pct",

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from fgs.artifacts.core import InputRef, Provenance
 from fgs.config import PipelineConfig
 from fgs.errors import FgsError, InputError, NoResultError
@@ -54,6 +55,7 @@ class MeshNormals:
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
         import open3d as o3d
+
         from fgs.geometry.sampling import outward_winding_sign
 
         self._o3d = o3d

@@ -13,6 +13,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+
 from fgs.eval.results import EvalResult  # noqa: E402
 
 _DPI = 110
@@ -92,6 +93,7 @@ def _plot_scanned(res: EvalResult, out: Path, name: str) -> list[Path]:
             ax3 = fig.add_subplot(1, len(clouds), i + 1, projection="3d")
             sel = cloud[:: max(1, len(cloud) // 4000)]
             ax3.scatter(sel[:, 0], sel[:, 1], sel[:, 2], s=0.5, c="0.5")
+            ax3.set_box_aspect(np.maximum(np.ptp(sel[:, :3], axis=0), 1e-6))
             con = res.series.get(f"{o}/realized_contacts")
             stable = res.series.get(f"{o}/stable")
             if con is not None and stable is not None and stable.any():

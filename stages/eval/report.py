@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from fgs.eval.results import EvalResult, table_rows
 
 ORDER = ("table", "tolerance", "noisy", "partial", "curves", "ablation")

@@ -12,8 +12,9 @@ normal turns more than 90° away from the contact's normal is not a candidate.
 from __future__ import annotations
 
 import numpy as np
-from fgs.quality.core import cone_wrenches, epsilon, epsilon_reference
 from scipy.spatial import cKDTree
+
+from fgs.quality.core import cone_wrenches, epsilon, epsilon_reference
 
 
 def _candidates(tree: cKDTree, normals: np.ndarray, contact: np.ndarray, normal: np.ndarray,

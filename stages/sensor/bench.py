@@ -6,6 +6,7 @@ import dataclasses
 import time
 
 import numpy as np
+
 from fgs.config import load_config
 from fgs.objects.catalogue import resolve_object
 from fgs.objects.load import load_object

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from fgs.sensor.config import SensorConfig
 
 _AXES = {"x": 0, "y": 1, "z": 2}

@@ -16,6 +16,7 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
+
 from fgs.errors import InputError, NoResultError
 from fgs.sensor.camera import (
     Intrinsics,

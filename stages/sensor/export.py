@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
 from fgs.errors import InputError
 
 CLOUD_SUFFIXES = (".npy", ".ply", ".xyz")
