@@ -26,6 +26,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from fgs.realize.config import RealizeConfig
 from fgs.realize.descent import descend, evaluate_state
 from fgs.realize.handspec import HandSpec
@@ -333,3 +334,22 @@ def realize_run(
         rounds = rounds_total if rounds_total is not None else last_round + 1
         plan_time = plan_time_total if rounds_total is not None else plan_time
     return RunResult(tuple(attempts), tuple(ids), chosen, max(rounds, 1), plan_time + realize_time)
+
+
+def hypotheses_of(plan_run) -> tuple[list[Hypothesis], int, float]:
+    """A planner run (``fgs.plan.core.RunResult``) as realization input.
+
+    Returns ``(hypotheses, rounds_total, plan_time_total_s)``: the rounds that passed the plan's
+    final checks, in order, each with its round index and the run's cumulative planning time
+    up to it, and the run's whole round count and planning time (for a run none realizes).
+    """
+    hyps = []
+    cum = 0.0
+    for i, h in enumerate(plan_run.rounds):
+        cum += float(h.time_s)
+        if h.reason == "":
+            hyps.append(Hypothesis(
+                contacts=np.asarray(h.contacts, float), contact_normals=np.asarray(h.contact_normals, float),
+                palm2obj=np.asarray(h.palm2obj, float), joints=np.asarray(h.joints, float),
+                round=i, plan_time_s=cum))
+    return hyps, len(plan_run.rounds), cum

@@ -5,11 +5,10 @@ vector (3) scaled by ``LEVER`` m, translation (3) m, both in the object frame) a
 actuated joint values (spread; proximal F1..F3; distal F1..F3) scaled by ``LEVER``, so every
 coordinate is roughly "metres moved at the fingertip" and one step size fits all.
 
-Objective (m^2), from the simulator's closest points, with the paper's fingertip model (a disc
-at the pad centre resting on the surface): ``sum_i |c_i - s_i|^2`` (c_i = the object point closest
-to pad centre i, s_i the synthesized contact) ``+ sum_i |c_i - pad_i|^2`` (the pad centre on the
-surface) ``+ W * [sum_i min(d_i, 0)^2 + sum_links max(2 tol - d_l, 0)^2]`` (no pad link
-penetrates, d_i its signed distance; non-pad links kept clear). The gradient is a forward
+Objective (m^2), from the simulator's closest points: ``sum_i |c_i - s_i|^2`` (c_i = the
+simulated contact of pad i, :func:`simulated_contacts`, s_i the synthesized contact) ``+ sum_i max(d_i, 0)^2``
+(each pad link touching: d_i its signed distance) ``+ W * [sum_i min(d_i, 0)^2 + sum_links
+max(2 tol - d_l, 0)^2]`` (no pad link penetrates; non-pad links kept clear). The gradient is a forward
 difference; a step that does not decrease the objective is halved (backtracking). The error
 recorded per iteration is the mean |c_i - s_i| (paper Fig. 13 right).
 """
@@ -19,6 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from fgs.geometry.transforms import make_transform, rot_axis_angle
 from fgs.realize.config import RealizeConfig
 from fgs.realize.handspec import HandSpec
@@ -29,6 +29,8 @@ LEVER = 0.1
 PENALTY = 10.0
 #: pads are searched up to this far from the object (m)
 PAD_REACH = 0.02
+#: a pad face with at least this many probes on the surface lies flush (a patch contact)
+FLUSH_PROBES = 3
 
 
 @dataclass(frozen=True)
@@ -49,17 +51,45 @@ def pad_centres(world, spec: HandSpec, pad_rows: list[int]) -> np.ndarray:
     return np.einsum("kij,kj->ki", frames[:, :3, :3], spec.pad_centres) + frames[:, :3, 3]
 
 
-def simulated_contacts(world, spec: HandSpec, pad_rows: list[int], links, tol: float):
-    """(3,3) simulated contact of each pad, object frame (NaN where unknown).
+def patch_contacts(world, spec: HandSpec, pad_rows: list[int], sigma: float):
+    """Where each pad's face touches: ``(contacts (3,3) m, weight (3,), flush (3,) int)``.
 
-    The object point closest to the pad centre when the surface passes within ``tol`` of the
-    centre (a flat pad resting on a face: the centre of the patch, where a link-to-mesh closest
-    point would be an arbitrary corner of it); otherwise the point where the pad link itself is
-    closest to the object (a curved surface, an edge, or the tip round touching).
+    Every probe point of the pad face (``spec.pad_grid``) is projected onto the object; the
+    contact is the mean of those projections weighted by ``exp(-((distance - nearest) /
+    sigma)^2)`` (``nearest`` = the pad's smallest probe distance, so a pad hovering within the
+    contact distance counts like one resting), so a flat pad on a face gives the centre of the
+    patch and a tilted pad the middle of its touching edge. ``weight`` = sum of the weights (0:
+    no part of the face is near), ``flush`` = probes within ``sigma / 2`` of the nearest one
+    (several: the face lies on the surface over an area).
     """
-    dist, near = world.surface_points(pad_centres(world, spec, pad_rows), PAD_REACH)
+    frames = world.link_frames(pad_rows)
+    m = len(spec.pad_grid)
+    probes = np.einsum("kij,mj->kmi", frames[:, :3, :3], spec.pad_grid) + frames[:, None, :3, 3]
+    dist, near = world.surface_points(probes.reshape(-1, 3), PAD_REACH)
+    dist = dist.reshape(len(pad_rows), m)
+    near = np.nan_to_num(near.reshape(len(pad_rows), m, 3))
+    finite = np.isfinite(dist)
+    nearest = np.where(finite, dist, np.inf).min(1, keepdims=True)
+    rel = np.where(finite, dist - np.where(np.isfinite(nearest), nearest, 0.0), np.inf)
+    w = np.exp(-((rel / sigma) ** 2))
+    total = w.sum(1)
+    c = np.einsum("km,kmi->ki", w, near) / np.where(total > 0, total, 1.0)[:, None]
+    c[total <= 1e-12] = np.nan
+    return c, total, (rel <= 0.5 * sigma).sum(1)
+
+
+def simulated_contacts(world, spec: HandSpec, pad_rows: list[int], links, tol: float):
+    """(3,3) realized contact of each pad, object frame (NaN where unknown).
+
+    The patch contact (:func:`patch_contacts`) when the pad face lies flush on the surface
+    (at least :data:`FLUSH_PROBES` face probes within tol/2 of it); for a point-like touch — a
+    curved surface, a corner, the tip round — the exact point where the pad link is closest
+    to the object (a mean of probes would be biased towards the pad centre there).
+    """
+    c, _, flush = patch_contacts(world, spec, pad_rows, tol)
     touch_pt = links.on_object[pad_rows]
-    return np.where((dist <= tol)[:, None] | ~np.isfinite(touch_pt), near, touch_pt)
+    use_patch = (flush >= FLUSH_PROBES) | ~np.isfinite(touch_pt).all(1)
+    return np.where(use_patch[:, None], c, touch_pt)
 
 
 def evaluate_state(world, spec: HandSpec, palm2obj, joints, cfg: RealizeConfig) -> StateEval:
@@ -124,20 +154,18 @@ class _Objective:
         w.set_state(palm, q)
         pads = w.distances(PAD_REACH, self.pad_rows)
         near = w.distances(2 * self.tol)
-        centre_d, cp = w.surface_points(pad_centres(w, self.spec, self.pad_rows), PAD_REACH)
-        # A pad centre beyond reach counts as PAD_REACH off the surface and off its target.
-        centre_d = np.where(np.isfinite(centre_d), centre_d, PAD_REACH)
-        err = np.linalg.norm(cp - self.targets, axis=1)
-        err = np.where(np.isfinite(err), err, PAD_REACH)
-        f = float((err**2).sum() + (centre_d**2).sum())
+        cp = simulated_contacts(w, self.spec, self.pad_rows, pads, self.tol)
         dp = pads.distance[self.pad_rows]
         dp = np.where(np.isfinite(dp), dp, PAD_REACH)
+        # A pad with no face probe near the surface counts as PAD_REACH off its target.
+        err = np.linalg.norm(cp - self.targets, axis=1)
+        err = np.where(np.isfinite(err), err, PAD_REACH)
+        f = float((err**2).sum() + (np.maximum(dp, 0.0) ** 2).sum())
         others = np.ones(len(near.distance), bool)
         others[self.pad_rows] = False
         clear = np.maximum(2 * self.tol - near.distance[others], 0.0)
         penalty = float((np.minimum(dp, 0.0) ** 2).sum() + (clear**2).sum())
-        # "done" = no penalty and every pad centre resting on the surface
-        done = penalty == 0.0 and bool((centre_d <= 0.5 * self.tol).all())
+        done = penalty == 0.0 and bool((dp <= self.tol).all())
         return f + PENALTY * penalty, float(err.mean()), done
 
 

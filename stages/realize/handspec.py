@@ -34,7 +34,9 @@ class FingerSpec:
 class HandSpec:
     """joint_names (8,), lower/upper (8,) rad, fingers (F1, F2, F3), spread joint indices,
     pad_centres / pad_normals (3,3): each pad's centre (m) and outward face normal in its pad
-    link's URDF frame, ``coupling`` = distal/proximal ratio before breakaway (Barrett: 1/3)."""
+    link's URDF frame; pad_grid (m,3): probe points spread over the pad face (pad link frame,
+    the same for every finger) that locate the contact patch; ``coupling`` = distal/proximal
+    ratio before breakaway (Barrett: 1/3)."""
 
     joint_names: tuple[str, ...]
     lower: np.ndarray
@@ -43,6 +45,7 @@ class HandSpec:
     spread: tuple[int, ...]
     pad_centres: np.ndarray
     pad_normals: np.ndarray
+    pad_grid: np.ndarray
     coupling: float = 1.0 / 3.0
 
     @property
@@ -69,6 +72,12 @@ def from_hand_model(hand: Any) -> HandSpec:
         fingers.append(FingerSpec(f.name.upper(), links, names[f.distal_link], f.proximal, f.distal))
     centre = (pad.face2link @ centre_face)[:3]
     normal = pad.face2link[:3, 1]
+    # 5 x 3 probes over the face: every 1/5 of its length, the centre line and +-1/3 width.
+    uu, ww = np.meshgrid(pad.centre_u + pad.length * np.linspace(-0.4, 0.4, 5),
+                         pad.width * np.array([-1 / 3, 0.0, 1 / 3]), indexing="ij")
+    face_pts = np.stack([uu.ravel(), np.full(uu.size, pad.offset), ww.ravel(),
+                         np.ones(uu.size)], 1)
+    grid = (face_pts @ pad.face2link.T)[:, :3]
     n = len(fingers)
     return HandSpec(
         joint_names=tuple(hand.joint_names),
@@ -78,5 +87,6 @@ def from_hand_model(hand: Any) -> HandSpec:
         spread=tuple(int(j) for j in hand.spread_joints),
         pad_centres=np.tile(centre, (n, 1)),
         pad_normals=np.tile(normal, (n, 1)),
+        pad_grid=grid,
         coupling=float(hand.distal_ratio),
     )

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from fgs.errors import InputError
 from fgs.geometry.transforms import (
     invert,
@@ -96,7 +97,10 @@ class Simulator:
             raise InputError("realization needs the object as a triangle mesh (vertices (v,3), faces (f,3))")
         self.client = pb.connect(pb.DIRECT)
         try:
-            self.hand = pb.loadURDF(str(urdf), useFixedBase=True, physicsClientId=self.client)
+            # Without URDF_USE_IMPLICIT_CYLINDER pybullet turns URDF cylinders into tessellated
+            # convex hulls with a 1 mm margin: the tip rounds would sit ~1 mm proud of the model.
+            self.hand = pb.loadURDF(str(urdf), useFixedBase=True,
+                                    flags=pb.URDF_USE_IMPLICIT_CYLINDER, physicsClientId=self.client)
             col = pb.createCollisionShape(
                 pb.GEOM_MESH,
                 vertices=vertices.tolist(),

@@ -10,6 +10,7 @@ uniform surface sample (area-weighted triangle centroids), as the paper's cloud 
 from __future__ import annotations
 
 import numpy as np
+
 from fgs.geometry.sampling import outward_winding_sign
 
 

@@ -13,9 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import trimesh
+from scipy.optimize import minimize_scalar
+
 from fgs.geometry.transforms import fit_rigid
 from fgs.realize.core import Hypothesis
-from scipy.optimize import minimize_scalar
 
 
 @dataclass(frozen=True)
@@ -77,10 +78,52 @@ def box_case(hand, *, depth: float = 0.06, height: float = 0.03, joint_error: fl
     return Case("box", np.asarray(box.vertices), np.asarray(box.faces), hyp, q, palm2obj)
 
 
-def sphere_case(hand, *, radius: float = 0.03, subdivisions: int = 4) -> Case:
-    """A sphere held by the three tip rounds (see docs/realize.md: the flat pads cannot hold a
-    sphere clear of the palm)."""
-    raise NotImplementedError
+#: A drive-reachable posture (spread, F1 prox/dist, F2 prox/dist, F3 prox/dist; rad) whose three
+#: distal links touch a 47.4 mm sphere clear of every other link, with Q > 0. Found by random
+#: search (see docs/realize.md: the *flat* pad faces of this hand cannot hold a sphere clear of
+#: the palm — the pads are parallel only at a 185 mm gap — so the distal links touch it near
+#: their tips).
+SPHERE_JOINTS = np.array([1.045, 1.179, 0.457, 1.045, 1.123, 0.608, 1.203, 0.485])
+SPHERE_RADIUS = 0.0474
+
+
+def sphere_case(hand, *, subdivisions: int = 4, joint_error: float = 0.0,
+                rng: np.random.Generator | None = None) -> Case:
+    """A sphere of :data:`SPHERE_RADIUS` held by the three distal links at :data:`SPHERE_JOINTS`.
+
+    The sphere centre solves ``signed_distance(c, distal_i) = R`` for the three distal links;
+    the synthesized contacts are the touch points ``c - R grad sd_i(c)`` (object frame = sphere
+    centre at the origin).
+    """
+    from scipy.optimize import least_squares
+
+    rng = rng or np.random.default_rng(0)
+    q = SPHERE_JOINTS.copy()
+    frames = hand.fk(q[None]).link_frames[0]
+    pads = list(hand.pad_links)
+    radius = SPHERE_RADIUS
+
+    def sd(c):
+        return hand.signed_distance(np.atleast_2d(c), frames)[pads, 0]
+
+    sol = least_squares(lambda c: sd(c) - radius, hand.fk(q[None]).pad_centres[0].mean(0),
+                        xtol=1e-12, ftol=1e-12)
+    centre = sol.x
+    h = 1e-6
+    grad = np.stack([(sd(centre + h * e) - sd(centre - h * e)) / (2 * h) for e in np.eye(3)], 1)
+    grad /= np.linalg.norm(grad, axis=1, keepdims=True)
+    contacts = -radius * grad  # sphere centred on the object origin
+    normals = -grad
+    sphere = trimesh.creation.icosphere(subdivisions, radius)
+    palm2obj = np.eye(4)
+    palm2obj[:3, 3] = -centre
+    q_h = q.copy()
+    if joint_error > 0:
+        noise = rng.uniform(-joint_error, joint_error, size=q.shape)
+        noise[list(hand.spread_joints)] = noise[hand.spread_joints[0]]
+        q_h = hand.clip(q + noise)
+    hyp = Hypothesis(contacts, normals, palm2obj, q_h)
+    return Case("sphere", np.asarray(sphere.vertices), np.asarray(sphere.faces), hyp, q, palm2obj)
 
 
 def intersecting_case(hand) -> Case:

@@ -1,0 +1,61 @@
+"""``fgs realize plans.h5 -o grasps.h5``: execute planned grasps with the hand in pybullet."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from fgs.cliutil import config_options, echo_kv, output_option, record_option, recording
+
+
+@click.command("realize")
+@click.argument("plans", type=click.Path(dir_okay=False, path_type=Path))
+@output_option()
+@click.option("--object", "object_spec", default=None, metavar="NAME",
+              help="Catalogue object to realize on (default: the plan's object).")
+@click.option("--mesh", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Mesh file of the planned object (must be the same file content).")
+@click.option("--hand", default=None, help="Hand name or .yaml (default: reach.hand).")
+@click.option("--runs", type=int, default=None, help="Realize only the first N runs.")
+@record_option
+@config_options
+def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | None,
+            hand: str | None, runs: int | None, record: Path | None, cfg) -> None:
+    """Realize every run of PLANS on the true object mesh (SPEC.md §7) and write grasps.h5."""
+    from fgs.artifacts import grasps as artifact
+    from fgs.artifacts.plans import read as read_plans
+    from fgs.realize.pipeline import run_realize
+
+    n = runs
+    if n is None:
+        result, _ = read_plans(plans)
+        n = len(result.runs)
+    with click.progressbar(length=n, label="realize", file=sys.stderr) as bar:
+        done = [0]
+
+        def progress(k: int) -> None:
+            bar.update(k - done[0])
+            done[0] = k
+
+        grasps, prov, hand_model, geom = run_realize(cfg, plans, object_spec, mesh, hand, runs,
+                                                     progress)
+    artifact.write(output, grasps, prov)
+    with recording(record, "fgs realize") as rec:
+        if rec is not None:
+            from fgs.viz.realize import log_grasps
+
+            log_grasps(rec, hand_model, grasps, geom.vertices, geom.faces)
+    s = artifact.summary(output)
+    echo_kv([
+        ("object", s["object"]),
+        ("runs", s["runs"]),
+        ("stable", f"{100 * s['stable_rate']:.0f} %"),
+        ("realized", f"{100 * s['realized_rate']:.0f} %"),
+        ("rounds", f"{s['rounds_mean']:.2f} (plan + realize)"),
+        ("time/round", f"{s['time_per_round_s']:.3f} s"),
+        ("realize/attempt", f"{s['realize_time_per_attempt_s']:.3f} s"),
+        ("failures", ", ".join(f"{k} {v}" for k, v in s["failure_reasons"].items()) or "none"),
+        ("written", output),
+    ])

@@ -1,0 +1,129 @@
+"""``fgs realize`` without the CLI: plans.h5 + the true mesh -> a :class:`GraspSet`.
+
+Finds the object (the plan's provenance ``object`` dict unless given), refuses a mesh whose
+sha256 differs from the planned object's, writes the hand's URDF to a temporary directory, and
+realizes every run's rounds in order (:func:`fgs.realize.core.realize_run`).
+"""
+
+from __future__ import annotations
+
+import logging
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from fgs.artifacts.core import InputRef, Provenance, file_sha256
+from fgs.config import PipelineConfig
+from fgs.errors import ArtifactError, InputError
+from fgs.objects.catalogue import ObjectSource, resolve_object
+from fgs.objects.load import ObjectGeometry, load_object
+from fgs.realize.core import hypotheses_of, realize_run
+from fgs.realize.handspec import from_hand_model
+from fgs.realize.surface import SurfaceNormals, mass_properties, quality_function
+
+log = logging.getLogger(__name__)
+
+
+def resolve_mesh(cfg: PipelineConfig, planned: dict, object_spec: str | None,
+                 mesh: Path | None) -> ObjectSource:
+    """The object to realize on; one-line error when it is not the planned object's file."""
+    if object_spec is not None and mesh is not None:
+        raise InputError("give either --object or --mesh, not both")
+    if mesh is not None:
+        if not Path(mesh).is_file():
+            raise InputError(f"mesh {mesh} does not exist (expected the object's mesh file)")
+        src = ObjectSource(Path(mesh).stem, Path(mesh).resolve(), float(planned.get("scale", 1.0)))
+    elif object_spec is not None:
+        src = resolve_object(cfg, object_spec)
+    else:
+        path = planned.get("path")
+        if not path:
+            raise InputError("the plans do not name their object; pass --object NAME or --mesh FILE")
+        if not Path(path).is_file():
+            raise InputError(f"the planned object's file {path} is missing; pass --mesh FILE")
+        src = ObjectSource(str(planned.get("name", Path(path).stem)), Path(path),
+                           float(planned.get("scale", 1.0)))
+    want = planned.get("sha256")
+    if want:
+        got = file_sha256(src.path)
+        if got != want:
+            raise InputError(
+                f"mesh {src.path} (sha256 {got[:12]}) is not the planned object "
+                f"{planned.get('name', '?')} (sha256 {want[:12]}); realize on the mesh that was planned"
+            )
+    return src
+
+
+def load_mesh(src: ObjectSource) -> ObjectGeometry:
+    geom = load_object(src.path, src.scale)
+    if not geom.is_mesh:
+        raise InputError(
+            f"{src.path} is a point cloud; realization needs the object's triangle mesh (--mesh FILE)"
+        )
+    return geom
+
+
+def centre_of_mass(plans_prov: Provenance, geom: ObjectGeometry) -> tuple[np.ndarray, float]:
+    """(c (3,), λ) as the planner used them: the hierarchy's cloud centroid and object radius
+    when its artifact is still there, else the mesh's surface centroid and radius."""
+    ref = plans_prov.input("hierarchy")
+    if ref is not None and Path(ref.path).is_file():
+        try:
+            from fgs.artifacts import hierarchy as hier_art
+
+            h, _ = hier_art.read(ref.path, check_fresh=False)
+            return np.asarray(h.centroid, float), float(h.object_radius)
+        except (ArtifactError, InputError, ImportError, AttributeError) as exc:
+            log.warning("cannot read the plan's hierarchy %s (%s); using the mesh", ref.path, exc)
+    return mass_properties(geom.vertices, geom.faces)
+
+
+def run_realize(
+    cfg: PipelineConfig,
+    plans_path: Path,
+    object_spec: str | None = None,
+    mesh: Path | None = None,
+    hand_name: str | None = None,
+    runs: int | None = None,
+    progress: Callable[[int], None] | None = None,
+):
+    """Realize the runs of ``plans_path``; returns ``(GraspSet, Provenance, hand, geometry)``."""
+    from fgs.artifacts import plans as plans_art
+    from fgs.artifacts.grasps import GraspSet
+    from fgs.hand import load_hand
+    from fgs.hand.model import hand_path
+    from fgs.hand.urdf import write_urdf
+    from fgs.realize.sim import Simulator
+
+    plan_result, plan_prov = plans_art.read(plans_path)
+    src = resolve_mesh(cfg, dict(plan_prov.object), object_spec, mesh)
+    geom = load_mesh(src)
+    hand_spec = hand_name or cfg.reach.hand
+    hand = load_hand(hand_spec)
+    spec = from_hand_model(hand)
+    centroid, lam = centre_of_mass(plan_prov, geom)
+    quality = quality_function(centroid, lam, cfg.quality.friction, cfg.quality.cone_edges)
+    normals = SurfaceNormals(geom.vertices, geom.faces)
+    plan_runs = list(plan_result.runs)[: runs if runs is not None else None]
+    results = []
+    with tempfile.TemporaryDirectory(prefix="fgs-realize-") as tmp:
+        urdf = write_urdf(hand, Path(tmp) / f"{hand.name}.urdf")
+        with Simulator(urdf, hand.joint_names, geom.vertices, geom.faces) as sim:
+            for k, run in enumerate(plan_runs):
+                hyps, total, plan_time = hypotheses_of(run)
+                results.append(realize_run(sim, spec, hyps, cfg.realize, quality, normals,
+                                           rounds_total=total, plan_time_total=plan_time))
+                if progress is not None:
+                    progress(k + 1)
+    grasps = GraspSet(tuple(results), hand.name, tuple(hand.link_names), centroid, lam)
+    prov = Provenance(
+        stage="realize",
+        config={"realize": cfg.section("realize"), "quality": cfg.section("quality")},
+        seed=-1,
+        inputs=(InputRef.of("plans", plans_path), InputRef.of("mesh", src.path),
+                InputRef.of("hand", hand_path(hand_spec))),
+        object=src.provenance(),
+    )
+    return grasps, prov, hand, geom
