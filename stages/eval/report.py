@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from fgs.eval.results import EvalResult, table_rows
 
@@ -87,7 +88,7 @@ def _reason_notes(meta: dict) -> list[str]:
 def _table_section(res: EvalResult) -> tuple[str, list[str]]:
     rows = table_rows(res.tables["table"])
     body = md_table(
-        ["object (size)", "|Ω| fgs", "|Ω| paper", "stable % fgs", "stable % paper",
+        ["object (size)", "#units fgs", "#units paper", "stable % fgs", "stable % paper",
          "rounds fgs", "rounds paper", "s/round fgs", "s/round paper"],
         [[f"{r['object']} ({r['size']})", _f(r["units"], 0), _f(r["paper_units"], 0),
           _f(r["stable_pct"], 0), _f(r["paper_stable_pct"], 0), _f(r["rounds_mean"]),
@@ -170,7 +171,7 @@ def _scanned_section(res: EvalResult, table_res: EvalResult | None) -> tuple[str
     name = res.experiment
     rows = table_rows(res.tables[name])
     if name == "noisy":
-        body = md_table(["object", "|Ω| fgs", "|Ω| paper", "stable % fgs", "stable % paper",
+        body = md_table(["object", "#units fgs", "#units paper", "stable % fgs", "stable % paper",
                          "rounds fgs", "rounds paper", "s/round fgs", "s/round paper"],
                         [[r["object"], _f(r["units"], 0), _f(r.get("paper_units"), 0),
                           _f(r.get("stable_pct"), 0), _f(r.get("paper_stable_pct"), 0),
@@ -178,7 +179,7 @@ def _scanned_section(res: EvalResult, table_res: EvalResult | None) -> tuple[str
                           _f(r.get("time_per_round_s")), _f(r.get("paper_time_per_round_s"))]
                          for r in rows])
     else:
-        body = md_table(["object", "|Ω|", "cloud points", "stable %", "rounds",
+        body = md_table(["object", "#units", "cloud points", "stable %", "rounds",
                          "planned contacts on observed surface %",
                          "realized contacts on observed surface %"],
                         [[r["object"], _f(r["units"], 0), _f(r.get("cloud_points"), 0),
@@ -267,7 +268,10 @@ def _ablation_section(res: EvalResult) -> tuple[str, list[str]]:
 def _config_block(results: dict[str, tuple[EvalResult, Any]]) -> str:
     for _, prov in results.values():
         if prov.config:
-            return "```json\n" + json.dumps(prov.config, indent=1, sort_keys=True) + "\n```"
+            cfg = {k: v for k, v in prov.config.items() if k != "experiment"}
+            text = yaml.safe_dump(json.loads(json.dumps(cfg)), sort_keys=False,
+                                  default_flow_style=None, width=100)
+            return "```yaml\n" + text + "```"
     return "(no configuration recorded)"
 
 
