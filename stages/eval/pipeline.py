@@ -41,36 +41,6 @@ SECTIONS = ("fingertips", "extract", "hierarchy", "reach", "quality", "plan", "r
             "sensor", "eval")
 
 
-def mesh_mass_properties(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, float]:
-    """(centroid (3,) m, radius m) of the mesh *surface*: the expectation of a uniform surface
-    sample's centroid (the paper's centre of mass) and the max vertex distance from it."""
-    tri = vertices[faces]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    c = (area[:, None] * tri.mean(1)).sum(0) / area.sum()
-    return c, float(np.linalg.norm(vertices - c, axis=1).max())
-
-
-class MeshNormals:
-    """Outward normal of the true mesh at the closest surface point (open3d closest points)."""
-
-    def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
-        import open3d as o3d
-
-        from fgs.geometry.sampling import outward_winding_sign
-
-        self._o3d = o3d
-        self.scene = o3d.t.geometry.RaycastingScene()
-        self.scene.add_triangles(o3d.core.Tensor(vertices.astype(np.float32)),
-                                 o3d.core.Tensor(faces.astype(np.uint32)))
-        self.sign = outward_winding_sign(vertices, faces)
-
-    def __call__(self, points: np.ndarray) -> np.ndarray:
-        q = self._o3d.core.Tensor(np.asarray(points, np.float32).reshape(-1, 3))
-        n = self.scene.compute_closest_points(q)["primitive_normals"].numpy().astype(float)
-        n *= self.sign
-        return n / np.linalg.norm(n, axis=1, keepdims=True)
-
-
 class EvalPipeline:
     """The stage cores for ``fgs eval``, with caching. ``close()`` releases the simulators."""
 
@@ -84,7 +54,7 @@ class EvalPipeline:
         self._plans: dict[tuple, list] = {}
         self._real: dict[tuple, dict[int, Any]] = {}
         self._sims: dict[str, Any] = {}
-        self._normals: dict[str, MeshNormals] = {}
+        self._normals: dict[str, Any] = {}
         self._hand = None
         self._reach = None
         self._inputs: dict[str, InputRef] = {}
@@ -255,33 +225,37 @@ class EvalPipeline:
         if name not in self._sims:
             from fgs.hand.urdf import write_urdf
             from fgs.realize.sim import Simulator
+            from fgs.realize.surface import SurfaceNormals
 
             _, geom = self._object(name)
             urdf = write_urdf(self.hand(), self.cache_dir / "hands" / f"{self.hand().name}.urdf")
             self._sims[name] = Simulator(urdf, self.hand().joint_names, geom.vertices, geom.faces)
-            self._normals[name] = MeshNormals(geom.vertices, geom.faces)
+            self._normals[name] = SurfaceNormals(geom.vertices, geom.faces)
         return self._sims[name], self._normals[name]
 
     def _realize(self, sp: Space, run) -> Any:
-        from fgs.quality.core import cone_wrenches, epsilon
-        from fgs.realize.core import Hypothesis, realize_hypothesis
+        """Execute the run's passing hypothesis on the true mesh, as ``fgs realize`` does.
+
+        Q uses the planner's centre of mass and radius for a mesh cloud (as ``fgs realize``);
+        for a scan, the true mesh's surface centroid and radius: the grasp holds the real object.
+        """
+        from fgs.realize.core import hypotheses_of, realize_run
         from fgs.realize.handspec import from_hand_model
+        from fgs.realize.surface import mass_properties, quality_function
 
-        hyp = run.chosen
         world, normals = self._world(sp.name)
-        centroid, radius = mesh_mass_properties(sp.vertices, sp.faces)
+        if sp.source == "mesh":
+            centroid, radius = sp.centroid, sp.object_radius
+        else:
+            centroid, radius = mass_properties(sp.vertices, sp.faces)
         q_cfg = self.cfg.quality
-
-        def quality(positions: np.ndarray, outward: np.ndarray) -> float:
-            w = cone_wrenches(positions, -outward, centroid, radius, q_cfg.friction,
-                              q_cfg.cone_edges)
-            return float(epsilon(w[None])[0])
-
-        h = Hypothesis(contacts=hyp.contacts, contact_normals=hyp.contact_normals,
-                       palm2obj=hyp.palm2obj, joints=hyp.joints, round=len(run.rounds) - 1,
-                       plan_time_s=run.time_s)
-        return realize_hypothesis(world, from_hand_model(self.hand()), h, self.cfg.realize,
-                                  quality, normals)
+        quality = quality_function(centroid, radius, q_cfg.friction, q_cfg.cone_edges)
+        hyps, total, plan_time = hypotheses_of(run)
+        result = realize_run(world, from_hand_model(self.hand()), hyps, self.cfg.realize,
+                             quality, normals, rounds_total=total, plan_time_total=plan_time)
+        if result.attempts:
+            return result.attempts[result.chosen if result.chosen >= 0 else -1]
+        return None
 
     def runs(self, sp: Space, n: int, method: str, stream: str = "", realize: bool = True,
              tick=None) -> list[RunOutcome]:
