@@ -7,7 +7,8 @@ coordinate is roughly "metres moved at the fingertip" and one step size fits all
 
 Objective (m^2), from the simulator's closest points: ``sum_i |c_i - s_i|^2`` (c_i = the
 simulated contact of pad i, :func:`simulated_contacts`, s_i the synthesized contact) ``+ sum_i max(d_i, 0)^2``
-(each pad link touching: d_i its signed distance) ``+ W * [sum_i min(d_i, 0)^2 + sum_links
+(each pad touching: d_i the pad link's signed distance, or its nearest face probe's when the
+link is farther than 2 tol) ``+ W * [sum_i min(d_i, 0)^2 + sum_links
 max(2 tol - d_l, 0)^2]`` (no pad link penetrates; non-pad links kept clear). The gradient is a forward
 difference; a step that does not decrease the objective is halved (backtracking). The error
 recorded per iteration is the mean |c_i - s_i| (paper Fig. 13 right).
@@ -27,8 +28,10 @@ from fgs.realize.handspec import HandSpec
 LEVER = 0.1
 #: weight of the penetration / clearance penalties
 PENALTY = 10.0
-#: pads are searched up to this far from the object (m)
-PAD_REACH = 0.02
+#: descent stops when the error improved by less than STALL_GAIN m over STALL_ITERS iterations
+STALL_ITERS, STALL_GAIN = 4, 2e-4
+#: pad-face probes are projected onto the object up to this far (m)
+PAD_REACH = 0.01
 #: a pad face with at least this many probes on the surface lies flush (a patch contact)
 FLUSH_PROBES = 3
 
@@ -52,7 +55,8 @@ def pad_centres(world, spec: HandSpec, pad_rows: list[int]) -> np.ndarray:
 
 
 def patch_contacts(world, spec: HandSpec, pad_rows: list[int], sigma: float):
-    """Where each pad's face touches: ``(contacts (3,3) m, weight (3,), flush (3,) int)``.
+    """Where each pad's face touches: ``(contacts (3,3) m, weight (3,), flush (3,) int,
+    nearest (3,) m)``.
 
     Every probe point of the pad face (``spec.pad_grid``) is projected onto the object; the
     contact is the mean of those projections weighted by ``exp(-((distance - nearest) /
@@ -60,7 +64,8 @@ def patch_contacts(world, spec: HandSpec, pad_rows: list[int], sigma: float):
     contact distance counts like one resting), so a flat pad on a face gives the centre of the
     patch and a tilted pad the middle of its touching edge. ``weight`` = sum of the weights (0:
     no part of the face is near), ``flush`` = probes within ``sigma / 2`` of the nearest one
-    (several: the face lies on the surface over an area).
+    (several: the face lies on the surface over an area), ``nearest`` the smallest probe
+    distance (inf when no probe is within :data:`PAD_REACH`).
     """
     frames = world.link_frames(pad_rows)
     m = len(spec.pad_grid)
@@ -75,7 +80,7 @@ def patch_contacts(world, spec: HandSpec, pad_rows: list[int], sigma: float):
     total = w.sum(1)
     c = np.einsum("km,kmi->ki", w, near) / np.where(total > 0, total, 1.0)[:, None]
     c[total <= 1e-12] = np.nan
-    return c, total, (rel <= 0.5 * sigma).sum(1)
+    return c, total, (rel <= 0.5 * sigma).sum(1), nearest[:, 0]
 
 
 def simulated_contacts(world, spec: HandSpec, pad_rows: list[int], links, tol: float):
@@ -86,7 +91,7 @@ def simulated_contacts(world, spec: HandSpec, pad_rows: list[int], links, tol: f
     curved surface, a corner, the tip round — the exact point where the pad link is closest
     to the object (a mean of probes would be biased towards the pad centre there).
     """
-    c, _, flush = patch_contacts(world, spec, pad_rows, tol)
+    c, _, flush, _ = patch_contacts(world, spec, pad_rows, tol)
     touch_pt = links.on_object[pad_rows]
     use_patch = (flush >= FLUSH_PROBES) | ~np.isfinite(touch_pt).all(1)
     return np.where(use_patch[:, None], c, touch_pt)
@@ -152,20 +157,23 @@ class _Objective:
         palm, q = self.state(x)
         w = self.world
         w.set_state(palm, q)
-        pads = w.distances(PAD_REACH, self.pad_rows)
         near = w.distances(2 * self.tol)
-        cp = simulated_contacts(w, self.spec, self.pad_rows, pads, self.tol)
-        dp = pads.distance[self.pad_rows]
-        dp = np.where(np.isfinite(dp), dp, PAD_REACH)
+        c_patch, _, flush, nearest = patch_contacts(w, self.spec, self.pad_rows, self.tol)
+        touch = near.on_object[self.pad_rows]
+        point = (flush < FLUSH_PROBES) & np.isfinite(touch).all(1)
+        cp = np.where(point[:, None], touch, c_patch)
         # A pad with no face probe near the surface counts as PAD_REACH off its target.
         err = np.linalg.norm(cp - self.targets, axis=1)
         err = np.where(np.isfinite(err), err, PAD_REACH)
-        f = float((err**2).sum() + (np.maximum(dp, 0.0) ** 2).sum())
+        dp = near.distance[self.pad_rows]
+        # Beyond the link query's reach the nearest face probe measures the pad's gap.
+        gap = np.where(np.isfinite(dp), dp, np.where(np.isfinite(nearest), nearest, PAD_REACH))
+        f = float((err**2).sum() + (np.maximum(gap, 0.0) ** 2).sum())
         others = np.ones(len(near.distance), bool)
         others[self.pad_rows] = False
         clear = np.maximum(2 * self.tol - near.distance[others], 0.0)
-        penalty = float((np.minimum(dp, 0.0) ** 2).sum() + (clear**2).sum())
-        done = penalty == 0.0 and bool((dp <= self.tol).all())
+        penalty = float((np.minimum(gap, 0.0) ** 2).sum() + (clear**2).sum())
+        done = penalty == 0.0 and bool((gap <= self.tol).all())
         return f + PENALTY * penalty, float(err.mean()), done
 
 
@@ -198,6 +206,9 @@ def descend(world, spec: HandSpec, palm0: np.ndarray, q0: np.ndarray, targets: n
             step *= 0.5
         trace.append(e)
         if not improved:
+            break
+        # Stalled: the error fell by less than STALL_GAIN over the last STALL_ITERS iterations.
+        if done and len(trace) > STALL_ITERS and trace[-STALL_ITERS - 1] - e < STALL_GAIN:
             break
     palm, q = obj.state(x)
     return palm, q, np.asarray(trace)
