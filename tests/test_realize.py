@@ -108,7 +108,7 @@ def test_intersecting_hypothesis_is_rejected(hand, urdf, spec):
     case = synthetic.intersecting_case(hand)
     res = _run(case, urdf, spec)
     assert not res.ok and not res.stable
-    assert res.reason.startswith("aligned hand intersects the object")
+    assert res.reason.startswith("aligned palm intersects the object: ")
     assert "palm" in res.reason
 
 

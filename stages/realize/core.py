@@ -33,6 +33,15 @@ from fgs.realize.handspec import HandSpec
 
 log = logging.getLogger(__name__)
 
+#: Why a round does not realize: every reason is "<one of these>: <details>".
+REASONS = (
+    "aligned palm intersects the object",  # step 1: palm / knuckles inside the object
+    "aligned finger intersects the object",  # step 2: a finger collides even fully open
+    "pad does not reach the object",  # step 3: a finger closes to its limits untouched
+    "pad off the object after descent",  # step 4 result: a pad no longer touches
+    "links other than the pads touch",  # step 4 result
+    "penetration too deep",  # step 4 result: deeper than cfg.max_penetration
+)
 #: a link deeper than this in the object (m) collides (below it: round-off of an exact touch)
 COLLIDE_EPS = 1e-6
 #: quality(positions (3,3), outward normals (3,3)) -> Q
@@ -151,7 +160,7 @@ def _open_fingers(world, spec, palm2obj, q0, rows, cfg) -> tuple[np.ndarray, np.
         colliding = [bool((d[r] < -COLLIDE_EPS).any()) for r in rows]
     if any(colliding):
         names = ", ".join(f.name for f, c in zip(spec.fingers, colliding, strict=True) if c)
-        return q, opened, f"aligned hand intersects the object: {names} collide(s) even fully open"
+        return q, opened, f"{REASONS[1]}: {names} collide(s) even fully open"
     return q, opened, ""
 
 
@@ -213,7 +222,7 @@ def _close_fingers(world, spec, palm2obj, q0, rows, cfg) -> tuple[np.ndarray, np
             failed.append(f.name)
     world.set_state(palm2obj, q)
     if failed:
-        return q, locked, f"{', '.join(failed)} closed to the joint limits without the pad touching"
+        return q, locked, f"{REASONS[2]}: {', '.join(failed)} closed to the limits"
     return q, locked, ""
 
 
@@ -250,12 +259,12 @@ def realize_hypothesis(
         ok = not reason
         if ok and not pads_on:
             off = [f.name for f, c in zip(spec.fingers, contacts, strict=True) if not np.isfinite(c).all()]
-            ok, reason = False, f"pad(s) of {', '.join(off)} do not touch the object after descent"
+            ok, reason = False, f"{REASONS[3]}: {', '.join(off)}"
         if ok and not only_pads:
             bad = sorted(set(ev.touching) - pad_set)
-            ok, reason = False, f"links other than the pads touch the object: {', '.join(bad)}"
+            ok, reason = False, f"{REASONS[4]}: {', '.join(bad)}"
         if ok and ev.max_penetration > cfg.max_penetration:
-            ok, reason = False, (f"penetration {ev.max_penetration * 1e3:.2f} mm exceeds "
+            ok, reason = False, (f"{REASONS[5]}: {ev.max_penetration * 1e3:.2f} mm > "
                                  f"{cfg.max_penetration * 1e3:.2f} mm")
         stable = bool(ok and q_val > 0)
         n = len(spec.fingers)
@@ -276,7 +285,7 @@ def realize_hypothesis(
     d = world.distances(cfg.contact_distance).distance
     if (d[palm_rows] < -COLLIDE_EPS).any():
         bad = [world.link_names[r] for r in palm_rows if d[r] < -COLLIDE_EPS]
-        return result(f"aligned hand intersects the object at {', '.join(bad)}", palm, q_align)
+        return result(f"{REASONS[0]}: {', '.join(bad)}", palm, q_align)
     # 2. open
     q_open, opened, reason = _open_fingers(world, spec, palm, q_align, rows, cfg)
     stage_j.append(q_open)
