@@ -161,3 +161,29 @@ def test_make_table_and_md_table():
     assert np.isnan(t["a"][1]) and list(t["b"]) == ["x", "y"]
     assert md_table(["a"], [[1.234]]).splitlines()[-1] == "| 1.23 |"
     _ = dataclasses  # keep the import for fixtures that may replace configs
+
+
+class BrokenPipeline(FakePipeline):
+    """The planner refuses every space: each experiment still finishes with the failure noted."""
+
+    def runs(self, space, n, method, stream, realize=True, tick=None):
+        from fgs.errors import InputError
+
+        if tick:
+            tick(space.name)  # one run done before the failure
+        raise InputError(f"the hierarchy of {space.name} has 2 fingertip unit(s)")
+
+
+def test_a_failing_stage_is_a_noted_result_not_a_crash(cfg):
+    pipe = BrokenPipeline(cfg)
+    prov = Provenance(stage="eval", seed=7)
+    results = {}
+    for name, fn in experiments.EXPERIMENTS.items():
+        ticks = []
+        res = fn(pipe, 3, ticks.append)
+        assert len(ticks) == experiments.work_units(cfg, name, 3), name
+        assert any("2 fingertip unit(s)" in v for v in res.meta["failures"].values()), name
+        results[name] = (res, prov)
+    text = build_report(None, results, {}, {})
+    assert "No run to show." in text
+    assert "2 fingertip unit(s)" in text

@@ -98,6 +98,27 @@ def _space_or_none(pipe: Pipeline, name: str, size: str, source: str,
         return None
 
 
+def _try_runs(pipe: Pipeline, space: Space, n: int, method: str, stream: str, realize: bool,
+              tick: Tick, failures: dict[str, str]) -> list[RunOutcome] | None:
+    """``pipe.runs`` with a stage's one-line error recorded as a failure of this object (the
+    experiment goes on with the next); the ticks still add up to ``n``."""
+    done = 0
+
+    def counted(label: str) -> None:
+        nonlocal done
+        done += 1
+        tick(label)
+
+    try:
+        return pipe.runs(space, n, method, stream, realize, counted)
+    except FgsError as exc:
+        failures[f"{space.name}/{space.size}/{space.source}/{method}"] = str(exc)
+        log.warning("%s/%s (%s, %s): %s", space.name, space.size, space.source, method, exc)
+        for _ in range(n - done):
+            tick(space.name)
+        return None
+
+
 # --- Fig. 6 ---------------------------------------------------------------------------------
 
 def table(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
@@ -109,14 +130,18 @@ def table(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
             p_units, p_stable, p_rounds, p_time = paper.table_row(name, size)
             row: dict[str, Any] = {"object": name, "size": size}
             space = _space_or_none(pipe, name, size, "mesh", failures)
+            outs = None
+            t_obj = time.perf_counter()
             if space is None:
                 row.update(units=0, runs=0)
                 for _ in range(runs):
                     tick(f"{name} {size}")
             else:
-                t_obj = time.perf_counter()
-                outs = pipe.runs(space, runs, "multilevel", f"eval/table/{name}/{size}", True, tick)
-                row.update(units=space.units, **_summary(outs))
+                outs = _try_runs(pipe, space, runs, "multilevel", f"eval/table/{name}/{size}",
+                                 True, tick, failures)
+                row.update(units=space.units)
+            if outs is not None:
+                row.update(**_summary(outs))
                 row["wall_s"] = time.perf_counter() - t_obj
                 series.update(_series(f"{name}/{size}", outs))
                 reasons[f"{name}/{size}"] = _reasons(outs)
@@ -145,10 +170,11 @@ def tolerance(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
                 tick(name)
             continue
         # The same stream as the table experiment: the same synthesized grasps.
-        outs = pipe.runs(space, runs, "multilevel", f"eval/table/{name}/{cfg.fingertip}", False, tick)
-        good = [o for o in outs if o.planned and o.q_plan > 0]
+        outs = _try_runs(pipe, space, runs, "multilevel", f"eval/table/{name}/{cfg.fingertip}",
+                         False, tick, failures)
+        good = [o for o in outs or [] if o.planned and o.q_plan > 0]
         if not good:
-            failures[name] = "no synthesized grasp passed the final check"
+            failures.setdefault(name, "no synthesized grasp passed the final check")
             continue
         contacts = np.array([o.contacts for o in good])
         normals = np.array([o.contact_normals for o in good])
@@ -188,14 +214,22 @@ def _scanned(pipe: Pipeline, runs: int, tick: Tick, source: str) -> EvalResult:
     rows, series, failures, reasons = [], {}, {}, {}
     for name in cfg.tolerance_objects:
         row: dict[str, Any] = {"object": name, "size": cfg.fingertip}
+        if source == "noisy" and name in paper.NOISY:
+            pu, ps, pr, pt = paper.NOISY[name]
+            row.update(paper_units=pu, paper_stable_pct=ps, paper_rounds=pr,
+                       paper_time_per_round_s=pt)
         space = _space_or_none(pipe, name, cfg.fingertip, source, failures)
         if space is None:
             row.update(units=0, runs=0)
             for _ in range(runs):
                 tick(name)
-        else:
-            outs = pipe.runs(space, runs, "multilevel", f"eval/{source}/{name}", True, tick)
-            row.update(units=space.units, cloud_points=len(space.points), **_summary(outs))
+        outs = None
+        if space is not None:
+            row.update(units=space.units, cloud_points=len(space.points))
+            outs = _try_runs(pipe, space, runs, "multilevel", f"eval/{source}/{name}", True, tick,
+                             failures)
+        if outs is not None:
+            row.update(**_summary(outs))
             planned = np.array([o.contacts for o in outs if o.planned]).reshape(-1, 3, 3)
             realized = np.array([o.realized_contacts for o in outs if o.realized]).reshape(-1, 3, 3)
             tol = cfg.observed_distance
@@ -204,10 +238,6 @@ def _scanned(pipe: Pipeline, runs: int, tick: Tick, source: str) -> EvalResult:
                 # realized ones may slide off them onto parts the camera never saw.
                 row["planned_observed_pct"] = _share_pct(planned, space.observed, tol)
                 row["realized_observed_pct"] = _share_pct(realized, space.observed, tol)
-            if source == "noisy" and name in paper.NOISY:
-                pu, ps, pr, pt = paper.NOISY[name]
-                row.update(paper_units=pu, paper_stable_pct=ps, paper_rounds=pr,
-                           paper_time_per_round_s=pt)
             series.update(_series(name, outs))
             # A regular subsample of the scanned cloud, for the figure (the eval file stays small).
             stride = max(1, len(space.points) // 20000)
@@ -240,9 +270,20 @@ def curves(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
     """One run on ``eval.curves_object``: the first run whose grasp is stable (else the first)."""
     cfg = pipe.cfg.eval
     t0 = time.perf_counter()
-    space = pipe.space(cfg.curves_object, cfg.fingertip, "mesh")
-    outs = pipe.runs(space, max(1, min(runs, 10)), "multilevel",
-                     f"eval/curves/{cfg.curves_object}", True, tick)
+    n = max(1, min(runs, 10))
+    failures: dict[str, str] = {}
+    space = _space_or_none(pipe, cfg.curves_object, cfg.fingertip, "mesh", failures)
+    outs = None
+    if space is not None:
+        outs = _try_runs(pipe, space, n, "multilevel", f"eval/curves/{cfg.curves_object}", True,
+                         tick, failures)
+    else:
+        for _ in range(n):
+            tick(cfg.curves_object)
+    if not outs:
+        row = {"object": cfg.curves_object, "size": cfg.fingertip, "iterations": 0}
+        return EvalResult("curves", {"curves": make_table([row])}, {},
+                          {"runs": n, "failures": failures}, time.perf_counter() - t0)
     pick = next((i for i, o in enumerate(outs) if o.stable), 0)
     o = outs[pick]
     series = {f"trace/{k}": np.asarray(v) for k, v in o.trace.items()}
@@ -259,7 +300,8 @@ def curves(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
            "error_first_m": float(err[0]) if len(err) else np.nan,
            "error_last_m": float(err[-1]) if len(err) else np.nan}
     return EvalResult("curves", {"curves": make_table([row])}, series,
-                      {"runs": len(outs), "reason": o.reason}, time.perf_counter() - t0)
+                      {"runs": len(outs), "reason": o.reason, "failures": failures},
+                      time.perf_counter() - t0)
 
 
 # --- ablation ---------------------------------------------------------------------------------
@@ -278,7 +320,11 @@ def ablation(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
                     tick(f"{name} {method}")
                 rows.append(row)
                 continue
-            outs = pipe.runs(space, runs, method, f"eval/ablation/{name}", True, tick)
+            outs = _try_runs(pipe, space, runs, method, f"eval/ablation/{name}", True, tick,
+                             failures)
+            if outs is None:
+                rows.append(row)
+                continue
             s = _summary(outs)
             first = [o.plan_time_s for o in outs if o.planned]
             row.update(units=space.units, runs=s["runs"], planned_pct=s["planned_pct"],

@@ -218,6 +218,9 @@ def _scanned_section(res: EvalResult, table_res: EvalResult | None) -> tuple[str
 
 def _curves_section(res: EvalResult) -> tuple[str, list[str]]:
     r = table_rows(res.tables["curves"])[0]
+    if not r.get("iterations"):
+        fails = res.meta.get("failures") or {}
+        return "No run to show.", [f"{k}: {v}" for k, v in fails.items()]
     body = md_table(["object", "iterations", "Θ first → last", "Q last", "R last",
                      "descent iterations", "contact error first → last (mm)"],
                     [[f"{r['object']} ({r['size']})", _f(r["iterations"], 0),
