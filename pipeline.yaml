@@ -61,6 +61,8 @@ reach:
   min_pad_distance: 0.023
   facing_min_cos: 0.0
   max_draws: 50000000
+  # pad_centre (SPEC §4) | pad | pad_and_tip: where a finger may touch (docs/hand.md, small objects)
+  contact_region: pad_centre
 
 quality:
   friction: 0.5
@@ -94,7 +96,7 @@ sensor:
   views: 8
   elevation_deg: 30.0
   up_axis: z
-  partial_azimuth_deg: 0.0
+  partial_azimuth_deg: 45.0
   max_incidence_deg: 80.0
   normals_k: 24
 

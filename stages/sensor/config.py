@@ -25,6 +25,6 @@ class SensorConfig:
     views: int = param(8, "views placed around the object for a full (multi-view) scan", ge=1)
     elevation_deg: float = param(30.0, "camera elevation above the object's horizontal plane, degrees", ge=-89, le=89)
     up_axis: str = param("z", "object axis that the elevation is measured from", choices=("x", "y", "z"))
-    partial_azimuth_deg: float = param(0.0, "azimuth of the single view of a partial scan, degrees")
+    partial_azimuth_deg: float = param(45.0, "azimuth of the single view of a partial scan, degrees (45: an oblique view that sees two sides of a box)")
     max_incidence_deg: float = param(80.0, "rays meeting the surface more obliquely than this return nothing (degrees from the normal)", gt=0, le=90)
     normals_k: int = param(24, "k nearest neighbours (of the same view) for PCA normal estimation", ge=3)
