@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+
 from fgs.artifacts import reach as artifact
 from fgs.artifacts.core import InputRef, Provenance
 from fgs.cli import main
@@ -188,3 +189,38 @@ def test_cli_reach_inspect_and_record(tmp_path, capsys):
     assert main(["reach", "--hand", "nope", "--samples", "10", "-o", str(tmp_path / "x.h5")]) == 2
     assert "unknown hand 'nope'" in capsys.readouterr().err
     assert not (tmp_path / "x.h5").exists()
+
+
+@pytest.mark.parametrize("region", ["pad", "pad_and_tip"])
+def test_contacts_on_the_finger_surface(region):
+    from fgs.reach.core import draw_contacts
+
+    rng = np.random.default_rng(9)
+    pts, nrm = draw_contacts(HAND, rng, 400, region)
+    assert pts.shape == nrm.shape == (400, 3, 3)
+    assert np.allclose(np.linalg.norm(nrm, axis=-1), 1)
+    rest = np.broadcast_to(np.eye(4), (HAND.n_links, 4, 4)).copy()
+    link = HAND.pad_links[0]
+    flat = pts.reshape(-1, 3)
+    # On the distal link's collision surface, and the normal points out of it.
+    assert np.abs(HAND.signed_distance(flat, rest)[link]).max() < 1e-9
+    out = HAND.signed_distance(flat + 0.002 * nrm.reshape(-1, 3), rest)[link]
+    assert np.allclose(out, 0.002, atol=1e-9)
+    face_normal = HAND.pad.face2link[:3, 1]
+    on_tip = np.abs(nrm.reshape(-1, 3) @ face_normal - 1) > 1e-9
+    assert on_tip.any() == (region == "pad_and_tip")
+
+
+def test_pad_and_tip_set_round_trip(tmp_path):
+    cfg = ReachConfig(samples=800, batch=1000, contact_region="pad_and_tip")
+    rs = build_reach_set(HAND, cfg, np.random.default_rng(6))
+    assert rs.contact_region == "pad_and_tip" and rs.local_points.shape == (800, 3, 3)
+    frames = HAND.fk(rs.joints).link_frames[:, list(HAND.pad_links)]  # (K, 3, 4, 4)
+    pts = np.einsum("kfij,kfj->kfi", frames[..., :3, :3], rs.local_points) + frames[..., :3, 3]
+    assert np.allclose(pts, rs.pad_centres)
+    assert (facing_cosines(rs.pad_centres, rs.pad_normals) > 0).all()
+    out = artifact.write(tmp_path / "r.h5", rs, Provenance(stage="reach"))
+    back, _ = artifact.read(out)
+    assert back.contact_region == "pad_and_tip"
+    assert np.array_equal(back.local_normals, rs.local_normals)
+    assert artifact.summary(out)["contact_region"] == "pad_and_tip"

@@ -8,10 +8,16 @@ path                        shape          dtype    meaning
 ``/`` attr ``hand``         str                     hand name
 ``/`` attr ``length_scale`` float                   L_h, m, of the codes
 ``/samples/joints``         (K, 8)         float64  rad, ``fgs.hand.JOINT_NAMES`` order
-``/samples/pad_centres``    (K, 3, 3)      float64  m, palm frame, fingers F1, F2, F3
-``/samples/pad_normals``    (K, 3, 3)      float64  unit, palm frame, out of the pad faces
+``/samples/pad_centres``    (K, 3, 3)      float64  m, palm frame, fingers F1, F2, F3: the
+                                                    contact points (pad centres by default)
+``/samples/pad_normals``    (K, 3, 3)      float64  unit, palm frame, out of the finger surface
 ``/samples/codes``          (K, 6)         float64  [|p1-p2|, |p1-p3|, |p2-p3|] / L_h and
                                                     [|n1-n2|, |n1-n3|, |n2-n3|]
+``/samples/local_points``   (K, 3, 3)      float64  m, each contact in its distal link's
+                                                    frame (only when contact_region is not
+                                                    ``pad_centre``)
+``/samples/local_normals``  (K, 3, 3)      float64  unit, the same, contact normals
+``/`` attr ``contact_region`` str                   ``pad_centre``, ``pad`` or ``pad_and_tip``
 ``/stats`` attr ``drawn``   int                     postures drawn to keep the K samples
 ``/stats/reasons``          (R,)           str      rejection reasons (``REASONS[1:]``)
 ``/stats/rejected``         (R,)           int64    postures rejected for each reason
@@ -27,6 +33,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+
 from fgs.artifacts.core import (
     Provenance,
     attr_str,
@@ -51,6 +58,10 @@ def write(path: str | Path, record: ReachSet, provenance: Provenance) -> Path:
         write_array(g, "pad_centres", record.pad_centres, unit="m", frame="palm")
         write_array(g, "pad_normals", record.pad_normals, unit="1", frame="palm")
         write_array(g, "codes", record.codes, unit="1", doc="pair distances / L_h, normal diffs")
+        f.attrs["contact_region"] = record.contact_region
+        if record.local_points is not None and record.local_normals is not None:
+            write_array(g, "local_points", record.local_points, unit="m", frame="distal link")
+            write_array(g, "local_normals", record.local_normals, unit="1", frame="distal link")
         s = f.create_group("stats")
         s.attrs["drawn"] = int(record.drawn)
         reasons = list(record.rejected)
@@ -74,6 +85,11 @@ def read(path: str | Path, check_fresh: bool = True) -> tuple[ReachSet, Provenan
         if (joints.shape != (k, 8) or centres.shape != (k, 3, 3) or normals.shape != (k, 3, 3)
                 or codes.shape != (k, 6)):
             raise ArtifactError(f"{path}: reach datasets have inconsistent shapes")
+        local_p = read_array(g, "local_points", float) if "local_points" in g else None
+        local_n = read_array(g, "local_normals", float) if "local_normals" in g else None
+        for arr in (local_p, local_n):
+            if arr is not None and arr.shape != (k, 3, 3):
+                raise ArtifactError(f"{path}: reach local contact datasets have the wrong shape")
         reasons = [r.decode() if isinstance(r, bytes) else str(r)
                    for r in read_array(s, "reasons")]
         rejected = read_array(s, "rejected", np.int64)
@@ -83,6 +99,9 @@ def read(path: str | Path, check_fresh: bool = True) -> tuple[ReachSet, Provenan
             rejected={r: int(n) for r, n in zip(reasons, rejected, strict=True)},
             length_scale=float(f.attrs.get("length_scale", 0.1)),
             hand=attr_str(f.attrs, "hand"),
+            contact_region=attr_str(f.attrs, "contact_region", "pad_centre"),
+            local_points=local_p,
+            local_normals=local_n,
         )
     return record, prov
 
@@ -101,4 +120,5 @@ def summary(path: str | Path) -> dict:
             "acceptance_rate": k / drawn if drawn else 0.0,
             "rejected": dict(zip(reasons, rejected, strict=True)),
             "length_scale": float(f.attrs.get("length_scale", 0.1)),
+            "contact_region": attr_str(f.attrs, "contact_region", "pad_centre"),
         }

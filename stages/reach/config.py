@@ -24,3 +24,6 @@ class ReachConfig:
         "towards the other pads' centroid", ge=-1, le=1)
     max_draws: int = param(50_000_000, "give up (NoResultError) after drawing this many postures",
                            ge=1)
+    contact_region: str = param(
+        "pad_centre", "where a finger touches: the pad centre (SPEC §4), anywhere along the pad "
+        "face, or along the face and round the tip", choices=("pad_centre", "pad", "pad_and_tip"))

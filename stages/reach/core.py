@@ -12,6 +12,12 @@ breakaway). A drawn posture is kept when, tested in this order:
 
 The first failed test is the posture's rejection reason. A kept posture is stored with its pad
 centres, pad normals (palm frame) and its 6-number code (:func:`contact_code`).
+
+``reach.contact_region`` chooses where a finger touches. ``pad_centre`` (default, SPEC §4): the
+centre of the distal link's inner face. ``pad`` / ``pad_and_tip`` (our extension) also draw,
+per finger, a contact point along the face (and round the fingertip), so the tests and the code
+use that point and its surface normal: the Barrett's pads are parallel to each other only when
+they are >= ~13 cm apart, and small objects are pinched on the tilted pad or the tip round.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from fgs.errors import NoResultError
 from fgs.hand.coupling import joints_from_parts
 from fgs.hand.kinematics import chain, pads_from_chain
@@ -47,6 +54,11 @@ class ReachSet:
     rejected    : {reason: count} over ``REASONS[1:]``
     length_scale: float, m, L_h of the codes
     hand        : str, hand name
+    contact_region: str, where the contacts lie (``reach.contact_region``); with
+        ``pad_centre`` the contacts are the pad centres and normals; otherwise ``pad_centres``
+        and ``pad_normals`` hold the sampled contact points and normals on the distal links
+    local_points, local_normals : (K, 3, 3) float64 or None, the same contacts in each distal
+        link's frame (m, unit), so a simulator knows which point of the finger should touch
     """
 
     joints: np.ndarray
@@ -57,6 +69,9 @@ class ReachSet:
     rejected: dict[str, int] = field(default_factory=dict)
     length_scale: float = 0.1
     hand: str = ""
+    contact_region: str = "pad_centre"
+    local_points: np.ndarray | None = None
+    local_normals: np.ndarray | None = None
 
     @property
     def n_samples(self) -> int:
@@ -97,14 +112,56 @@ def facing_cosines(centres: np.ndarray, normals: np.ndarray) -> np.ndarray:
     return np.einsum("...i,...i->...", normals, to) / norm
 
 
-def classify(hand: HandModel, joints: np.ndarray, cfg: ReachConfig):
-    """Test drawn postures ``joints (n, 8)``.
+def draw_contacts(hand: HandModel, rng: np.random.Generator, n: int,
+                  region: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """Contact points and normals on the distal links, distal-link frame, ``(n, 3, 3)`` each.
 
-    Returns ``(reason (n,) int8 into REASONS, pad_centres (n,3,3), pad_normals (n,3,3))``.
+    ``pad_centre``: ``None`` (the pad centre and face normal, SPEC §4). ``pad``: a point
+    uniform along the face's centre line (u in [0, pad length]), face normal. ``pad_and_tip``:
+    the same face line continued round the tip (the arc of radius ``pad.offset`` about
+    (u = length, v = 0), normal turning from the face normal to the finger's direction), a
+    point uniform over the whole line's length.
+    """
+    if region == "pad_centre":
+        return None
+    pad = hand.pad
+    face_len = pad.length
+    arc_len = pad.offset * np.pi / 2 if region == "pad_and_tip" else 0.0
+    s = rng.random((n, 3)) * (face_len + arc_len)
+    beta = np.clip((s - face_len) / max(pad.offset, 1e-12), 0.0, np.pi / 2)
+    on_face = s <= face_len
+    u = np.where(on_face, s, face_len + pad.offset * np.sin(beta))
+    v = np.where(on_face, pad.offset, pad.offset * np.cos(beta))
+    nu = np.where(on_face, 0.0, np.sin(beta))
+    nv = np.where(on_face, 1.0, np.cos(beta))
+    r = pad.face2link[:3, :3]
+    pts = np.stack([u, v, np.zeros_like(u)], -1) @ r.T
+    nrm = np.stack([nu, nv, np.zeros_like(u)], -1) @ r.T
+    return pts, nrm
+
+
+def contacts_from_chain(hand: HandModel, rots: np.ndarray, trans: np.ndarray,
+                        local: tuple[np.ndarray, np.ndarray] | None):
+    """Palm-frame contacts ``(points (n,3,3), normals (n,3,3))`` of :func:`draw_contacts`."""
+    if local is None:
+        return pads_from_chain(hand, rots, trans)
+    idx = list(hand.pad_links)
+    r = rots[idx]  # (3, n, 3, 3)
+    pts = np.einsum("fkij,kfj->kfi", r, local[0]) + trans[idx].transpose(1, 0, 2)
+    nrm = np.einsum("fkij,kfj->kfi", r, local[1])
+    return pts, nrm
+
+
+def classify(hand: HandModel, joints: np.ndarray, cfg: ReachConfig,
+             local: tuple[np.ndarray, np.ndarray] | None = None):
+    """Test drawn postures ``joints (n, 8)`` with contacts ``local`` (:func:`draw_contacts`,
+    ``None`` = pad centres).
+
+    Returns ``(reason (n,) int8 into REASONS, contact points (n,3,3), normals (n,3,3))``.
     The expensive collision test runs only on postures that passed the cheap tests.
     """
     rots, trans = chain(hand, joints)
-    c, nrm = pads_from_chain(hand, rots, trans)
+    c, nrm = contacts_from_chain(hand, rots, trans, local)
     reason = np.zeros(len(joints), dtype=np.int8)
     close = pair_distances(c).min(axis=1) < cfg.min_pad_distance
     reason[close] = REASONS.index("pads_close")
@@ -128,7 +185,7 @@ def build_reach_set(
     ``progress(n_new)`` is called after each batch with the number of newly kept postures.
     Raises :class:`NoResultError` when ``cfg.max_draws`` postures give fewer than requested.
     """
-    kept_j, kept_c, kept_n = [], [], []
+    kept_j, kept_c, kept_n, kept_lp, kept_ln = [], [], [], [], []
     counts = np.zeros(len(REASONS), dtype=np.int64)
     n_kept = drawn = 0
     while n_kept < cfg.samples:
@@ -140,7 +197,8 @@ def build_reach_set(
             )
         n = min(cfg.batch, cfg.max_draws - drawn)
         q = draw_postures(hand, rng, n)
-        reason, c, nrm = classify(hand, q, cfg)
+        local = draw_contacts(hand, rng, n, cfg.contact_region)
+        reason, c, nrm = classify(hand, q, cfg, local)
         ok = np.flatnonzero(reason == 0)
         take = ok[: cfg.samples - n_kept]
         # Count only up to the last posture used, so the statistics describe the kept set.
@@ -150,6 +208,9 @@ def build_reach_set(
         kept_j.append(q[take])
         kept_c.append(c[take])
         kept_n.append(nrm[take])
+        if local is not None:
+            kept_lp.append(local[0][take])
+            kept_ln.append(local[1][take])
         n_kept += take.size
         log.debug("reach batch: %d drawn, %d kept (total %d)", used, take.size, n_kept)
         if progress is not None:
@@ -165,4 +226,7 @@ def build_reach_set(
         rejected={r: int(n) for r, n in zip(REASONS[1:], counts[1:], strict=True)},
         length_scale=cfg.length_scale,
         hand=hand.name,
+        contact_region=cfg.contact_region,
+        local_points=np.concatenate(kept_lp) if kept_lp else None,
+        local_normals=np.concatenate(kept_ln) if kept_ln else None,
     )
