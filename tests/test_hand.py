@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import yaml
+
 from fgs.cli import main
 from fgs.errors import InputError
 from fgs.geometry.transforms import apply
@@ -78,6 +79,7 @@ def test_fk_matches_scalar_reference():
 
 def test_fk_equals_pybullet_on_generated_urdf(tmp_path):
     import pybullet as p
+
     from fgs.hand.urdf import write_urdf
 
     urdf = write_urdf(HAND, tmp_path / "hand.urdf")

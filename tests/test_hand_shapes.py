@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from fgs.hand import load_hand
 from fgs.hand.coupling import coupled_joints
 from fgs.hand.shapes import (

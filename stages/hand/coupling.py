@@ -16,6 +16,7 @@ distal joints with these functions.
 from __future__ import annotations
 
 import numpy as np
+
 from fgs.hand.model import HandModel
 
 

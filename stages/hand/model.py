@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+
 from fgs.errors import InputError
 from fgs.geometry.transforms import make_transform, rot_axis_angle, rpy_matrix
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+
 from fgs.hand.model import HandModel, Shape
 
 #: Points per capsule axis used against the palm's primitives.

@@ -15,6 +15,7 @@ from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
+
 from fgs.geometry.transforms import apply
 from fgs.hand.model import HandModel, Shape
 

@@ -19,6 +19,7 @@ import tracemalloc
 from dataclasses import replace
 
 import numpy as np
+
 from fgs.config import load_config
 from fgs.hand import load_hand
 from fgs.reach.core import ReachSet, build_reach_set

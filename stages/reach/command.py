@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import click
+
 from fgs.cliutil import config_options, echo_kv, output_option, record_option, recording
 
 

@@ -9,9 +9,10 @@ initial joints and pad poses for realization. The kd-tree is rebuilt from the co
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
+
 from fgs.reach.code import contact_code
 from fgs.reach.core import ReachSet
-from scipy.spatial import cKDTree
 
 
 class ReachIndex:

@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+
 from fgs.geometry.transforms import matrix_to_quat
 from fgs.hand.model import HandModel
 

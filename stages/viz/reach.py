@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+
 from fgs.hand.model import HandModel
 from fgs.reach.core import ReachSet
 from fgs.viz.hand import log_hand
