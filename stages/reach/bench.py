@@ -7,6 +7,8 @@
   that justifies the default K;
 - batched query rate on fresh reachable codes (target >= 1e5/s) and on codes far from the
   manifold (perturbed by N(0, 0.3) per code entry, as random unit triples often are);
+- R of canonical small-object contact sets (spheres, box pinches) with contacts at the pad
+  centres (SPEC) and with ``reach.contact_region = pad_and_tip``;
 - peak traced memory (``tracemalloc``, numpy included) of building the default manifold.
 
 The machine is shared: timings are the best of a few repeats and still noisy.
@@ -42,6 +44,24 @@ def _timed(fn, repeats: int = 1):
         out = fn()
         best = min(best, time.perf_counter() - t0)
     return best, out
+
+
+def probe_sets() -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """Canonical contact sets ``(label, positions (B,3,3), outward normals (B,3,3))``: three
+    contacts 120 deg apart on spheres (latitudes 0 ... 60 deg; the best one counts) and a box
+    pinch (F1, F2 50 mm apart on one face, F3 on the opposite face) of several widths."""
+    out = []
+    phi = np.radians([210.0, 330.0, 90.0])
+    for r in (0.03, 0.05, 0.08):
+        lat = np.radians([0.0, 20.0, 40.0, 60.0])[:, None]
+        n = np.stack([np.cos(lat) * np.cos(phi), np.cos(lat) * np.sin(phi),
+                      np.broadcast_to(np.sin(lat), (4, 3))], -1)
+        out.append((f"sphere d = {2 * r * 100:.0f} cm", r * n, n))
+    for w in (0.01, 0.03, 0.07, 0.12):
+        p = np.array([[[-0.025, 0, 0], [0.025, 0, 0], [0, w, 0]]])
+        n = np.array([[[0, -1.0, 0], [0, -1.0, 0], [0, 1.0, 0]]])
+        out.append((f"box pinch, width {w * 100:.0f} cm", p, n))
+    return out
 
 
 def run(quick: bool = False) -> list[dict]:
@@ -94,6 +114,16 @@ def run(quick: bool = False) -> list[dict]:
     t_cap, _ = _timed(lambda: index.query_codes(far, upper_bound=cfg.plan.residual_max), 2)
     rows.append({"name": "query rate, far codes, upper_bound = plan.residual_max",
                  "value": round(len(far) / t_cap), "unit": "1/s"})
+
+    # Small objects: R of canonical contact sets, pad centres (SPEC) vs pad and tip contacts.
+    tip_set = build_reach_set(hand, replace(cfg_default, contact_region="pad_and_tip"),
+                              np.random.default_rng(1))
+    tip_index = ReachIndex(tip_set)
+    for label, p, n in probe_sets():
+        r_c = float(index.query(p, n)[0].min())
+        r_t = float(tip_index.query(p, n)[0].min())
+        rows.append({"name": f"R of {label}, pad centres", "value": round(r_c, 3), "unit": ""})
+        rows.append({"name": f"R of {label}, pad_and_tip", "value": round(r_t, 3), "unit": ""})
 
     # FK throughput (postures per second, all links + pads).
     q = default.joints[: min(20_000, default.n_samples)]
