@@ -6,10 +6,10 @@ actuated joint values (spread; proximal F1..F3; distal F1..F3) scaled by ``LEVER
 coordinate is roughly "metres moved at the fingertip" and one step size fits all.
 
 Objective (m^2), from the simulator's closest points: ``sum_i |c_i - s_i|^2`` (c_i = the
-simulated contact of pad i, :func:`simulated_contacts`, s_i the synthesized contact) ``+ sum_i max(d_i, 0)^2``
-(each pad touching: d_i the pad link's signed distance, or its nearest face probe's when the
-link is farther than 2 tol) ``+ W * [sum_i min(d_i, 0)^2 + sum_links
-max(2 tol - d_l, 0)^2]`` (no pad link penetrates; non-pad links kept clear). The gradient is a forward
+simulated contact of pad i, :func:`simulated_contacts`, s_i the synthesized contact)
+``+ W * [sum_i max(d_i - tol/2, 0)^2 + sum_i min(d_i, 0)^2 + sum_links max(2 tol - d_l, 0)^2]``
+(each pad touching without penetrating: d_i the pad link's signed distance, or its nearest face
+probe's when the link is farther than 2 tol; non-pad links kept clear). The gradient is a forward
 difference; a step that does not decrease the objective is halved (backtracking). The error
 recorded per iteration is the mean |c_i - s_i| (paper Fig. 13 right).
 """
@@ -26,12 +26,15 @@ from fgs.realize.handspec import HandSpec
 
 #: metres per radian used to scale angles into the common unit
 LEVER = 0.1
-#: weight of the penetration / clearance penalties
-PENALTY = 10.0
+#: weight of the touch / penetration / clearance penalties: 1 mm of violation costs as
+#: much as 10 mm of contact error
+PENALTY = 100.0
 #: descent stops when the error improved by less than STALL_GAIN m over STALL_ITERS iterations
 STALL_ITERS, STALL_GAIN = 4, 2e-4
 #: pad-face probes are projected onto the object up to this far (m)
 PAD_REACH = 0.01
+#: contact error and gap charged to a pad that has left the object (m)
+LOST = 0.1
 #: a pad face with at least this many probes on the surface lies flush (a patch contact)
 FLUSH_PROBES = 3
 
@@ -162,18 +165,20 @@ class _Objective:
         touch = near.on_object[self.pad_rows]
         point = (flush < FLUSH_PROBES) & np.isfinite(touch).all(1)
         cp = np.where(point[:, None], touch, c_patch)
-        # A pad with no face probe near the surface counts as PAD_REACH off its target.
+        # A pad with no face probe near the surface is worse than any pad on it: LOST m off.
         err = np.linalg.norm(cp - self.targets, axis=1)
-        err = np.where(np.isfinite(err), err, PAD_REACH)
+        err = np.where(np.isfinite(err), err, LOST)
         dp = near.distance[self.pad_rows]
         # Beyond the link query's reach the nearest face probe measures the pad's gap.
-        gap = np.where(np.isfinite(dp), dp, np.where(np.isfinite(nearest), nearest, PAD_REACH))
-        f = float((err**2).sum() + (np.maximum(gap, 0.0) ** 2).sum())
+        gap = np.where(np.isfinite(dp), dp, np.where(np.isfinite(nearest), nearest, LOST))
+        f = float((err**2).sum())
         others = np.ones(len(near.distance), bool)
         others[self.pad_rows] = False
         clear = np.maximum(2 * self.tol - near.distance[others], 0.0)
-        penalty = float((np.minimum(gap, 0.0) ** 2).sum() + (clear**2).sum())
-        done = penalty == 0.0 and bool((gap <= self.tol).all())
+        # touching (gap <= tol/2), not penetrating, non-pad links clear
+        penalty = float((np.maximum(gap - 0.5 * self.tol, 0.0) ** 2).sum()
+                        + (np.minimum(gap, 0.0) ** 2).sum() + (clear**2).sum())
+        done = bool((gap <= self.tol).all() and (gap >= -1e-4).all() and (clear == 0).all())
         return f + PENALTY * penalty, float(err.mean()), done
 
 
@@ -195,7 +200,7 @@ def descend(world, spec: HandSpec, palm0: np.ndarray, q0: np.ndarray, targets: n
             xk[k] += h
             g[k] = (obj(xk)[0] - f) / h
         improved = False
-        for _ in range(6):
+        for _ in range(10):
             xn = x - step * g
             fn, en, dn = obj(xn)
             if fn < f:

@@ -135,3 +135,33 @@ def intersecting_case(hand) -> Case:
     palm[:3, 3] += palm[:3, 2] * 0.09
     hyp = Hypothesis(h.contacts, h.contact_normals, palm, h.joints)
     return Case("intersecting box", case.vertices, case.faces, hyp, case.joints, palm)
+
+
+def random_hypotheses(hand, vertices: np.ndarray, faces: np.ndarray, n: int,
+                      rng: np.random.Generator) -> list[Hypothesis]:
+    """``n`` crude hypotheses on a mesh, for timing: a random coupled posture, turned randomly
+    and centred on the object, its pad centres projected onto the surface (contacts, outward
+    normals) and the palm aligned to them as the planner aligns it. Many collide: realistic
+    work for every step of the realization, not a planner's success rate."""
+    import open3d as o3d
+
+    from fgs.geometry.transforms import random_rotation
+    from fgs.realize.surface import SurfaceNormals, mass_properties
+
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(np.asarray(vertices, np.float32)),
+                        o3d.core.Tensor(np.asarray(faces, np.uint32)))
+    normals_of = SurfaceNormals(vertices, faces)
+    centre, _ = mass_properties(vertices, faces)
+    out = []
+    for i in range(n):
+        q = _coupled(hand, rng.uniform(0, np.pi), rng.uniform(0.4, 1.4))
+        pc, pn = _pads(hand, q)
+        rot = random_rotation(rng)
+        placed = (pc - pc.mean(0)) @ rot.T + centre
+        hit = scene.compute_closest_points(o3d.core.Tensor(placed.astype(np.float32)))
+        contacts = hit["points"].numpy().astype(float)
+        normals = normals_of(contacts)
+        palm2obj = fit_rigid(pc, contacts, pn, -normals)
+        out.append(Hypothesis(contacts, normals, palm2obj, q, round=i))
+    return out
