@@ -68,3 +68,74 @@ def test_missing_planned_file_and_cloud_are_refused(meshes, tmp_path):
     src = resolve_mesh(load_config(), {"name": "c", "path": str(cloud)}, None, None)
     with pytest.raises(InputError, match="point cloud"):
         load_mesh(src)
+
+
+def _plans_file(tmp_path, mesh_path, cases):
+    """A plans.h5 whose runs each have one failed and one passing round (the synthetic cases)."""
+    plans = pytest.importorskip("fgs.artifacts.plans")
+    from fgs.artifacts.core import Provenance
+    from fgs.plan.core import Hypothesis, PlanResult, RunResult
+
+    def hyp(h, reason):
+        return Hypothesis(units=np.arange(3), contacts=h.contacts, contact_normals=h.contact_normals,
+                          theta=0.1, q=0.2, r=0.01, sample=0, palm2obj=h.palm2obj, joints=h.joints,
+                          penetration=0.0, reason=reason, time_s=0.05)
+
+    runs = []
+    for i, h in enumerate(cases):
+        rounds = (hyp(h, "no_force_closure"), hyp(h, ""))
+        runs.append(RunResult(run=i, success=True, reason="", rounds=rounds,
+                              trace_theta=np.zeros(2), trace_q=np.zeros(2), trace_r=np.zeros(2),
+                              trace_level=np.zeros(2, np.int64), trace_round=np.array([0, 1]),
+                              trace_contacts=np.zeros((2, 3, 3)), evaluations=2, time_s=0.1))
+    obj = {"name": "box", "path": str(mesh_path), "sha256": file_sha256(mesh_path), "scale": 1.0}
+    path = tmp_path / "plans.h5"
+    plans.write(path, PlanResult("multilevel", 1, 3, tuple(runs)),
+                Provenance(stage="plan", object=obj))
+    return path
+
+
+def test_cli_realizes_plans(tmp_path):
+    from fgs.artifacts import grasps
+    from fgs.cli import main
+    from fgs.hand import load_hand
+    from fgs.realize import synthetic
+
+    hand = load_hand("barrett_bh8_282")
+    case = synthetic.box_case(hand)
+    mesh = tmp_path / "box.stl"
+    trimesh.Trimesh(case.vertices, case.faces).export(mesh)
+    bad = synthetic.intersecting_case(hand).hypothesis
+    plans = _plans_file(tmp_path, mesh, [case.hypothesis, bad])
+    out = tmp_path / "grasps.h5"
+    rec = tmp_path / "realize.rrd"
+    assert main(["realize", str(plans), "-o", str(out), "--record", str(rec)]) == 0
+    s = grasps.summary(out)
+    assert s["runs"] == 2 and s["stable_rate"] == 0.5
+    assert s["rounds_mean"] == 2.0 and s["time_per_round_s"] > 0
+    g, prov = grasps.read(out)
+    assert g.runs[0].final.round == 1 and g.runs[0].stable
+    assert g.runs[1].final is None
+    assert g.runs[1].attempts[0].reason.startswith("aligned palm intersects the object")
+    assert {r.role for r in prov.inputs} == {"plans", "mesh", "hand"}
+    assert prov.object["sha256"] == file_sha256(mesh)
+    assert rec.is_file() and rec.stat().st_size > 0
+
+
+def test_cli_refuses_a_foreign_mesh(tmp_path, capsys):
+    from fgs.cli import main
+    from fgs.hand import load_hand
+    from fgs.realize import synthetic
+
+    hand = load_hand("barrett_bh8_282")
+    case = synthetic.box_case(hand)
+    mesh = tmp_path / "box.stl"
+    trimesh.Trimesh(case.vertices, case.faces).export(mesh)
+    plans = _plans_file(tmp_path, mesh, [case.hypothesis])
+    other = tmp_path / "other.stl"
+    trimesh.creation.icosphere(2, 0.05).export(other)
+    out = tmp_path / "grasps.h5"
+    assert main(["realize", str(plans), "-o", str(out), "--mesh", str(other)]) != 0
+    err = capsys.readouterr().err
+    assert "is not the planned object box" in err and err.count("\n") == 1
+    assert not out.exists()

@@ -25,13 +25,10 @@ def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | Non
             hand: str | None, runs: int | None, record: Path | None, cfg) -> None:
     """Realize every run of PLANS on the true object mesh (SPEC.md §7) and write grasps.h5."""
     from fgs.artifacts import grasps as artifact
-    from fgs.artifacts.plans import read as read_plans
-    from fgs.realize.pipeline import run_realize
+    from fgs.realize.pipeline import prepare_realize, run_realize
 
-    n = runs
-    if n is None:
-        result, _ = read_plans(plans)
-        n = len(result.runs)
+    job = prepare_realize(cfg, plans, object_spec, mesh, hand)
+    n = len(job.plan_result.runs) if runs is None else min(runs, len(job.plan_result.runs))
     with click.progressbar(length=n, label="realize", file=sys.stderr) as bar:
         done = [0]
 
@@ -39,14 +36,13 @@ def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | Non
             bar.update(k - done[0])
             done[0] = k
 
-        grasps, prov, hand_model, geom = run_realize(cfg, plans, object_spec, mesh, hand, runs,
-                                                     progress)
+        grasps, prov = run_realize(cfg, job, runs, progress)
     artifact.write(output, grasps, prov)
     with recording(record, "fgs realize") as rec:
         if rec is not None:
             from fgs.viz.realize import log_grasps
 
-            log_grasps(rec, hand_model, grasps, geom.vertices, geom.faces)
+            log_grasps(rec, job.hand, grasps, job.geometry.vertices, job.geometry.faces)
     s = artifact.summary(output)
     echo_kv([
         ("object", s["object"]),

@@ -10,7 +10,9 @@ from __future__ import annotations
 import logging
 import tempfile
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -80,33 +82,51 @@ def centre_of_mass(plans_prov: Provenance, geom: ObjectGeometry) -> tuple[np.nda
     return mass_properties(geom.vertices, geom.faces)
 
 
-def run_realize(
-    cfg: PipelineConfig,
-    plans_path: Path,
-    object_spec: str | None = None,
-    mesh: Path | None = None,
-    hand_name: str | None = None,
-    runs: int | None = None,
-    progress: Callable[[int], None] | None = None,
-):
-    """Realize the runs of ``plans_path``; returns ``(GraspSet, Provenance, hand, geometry)``."""
+@dataclass(frozen=True)
+class RealizeJob:
+    """Everything ``fgs realize`` needs, validated before any work starts."""
+
+    plans_path: Path
+    plan_result: Any
+    plan_prov: Provenance
+    source: ObjectSource
+    geometry: ObjectGeometry
+    hand: Any
+    hand_file: Path
+    centroid: np.ndarray
+    torque_scale: float
+
+
+def prepare_realize(cfg: PipelineConfig, plans_path: Path, object_spec: str | None = None,
+                    mesh: Path | None = None, hand_name: str | None = None) -> RealizeJob:
+    """Read the plans, find and check the mesh, load the hand: every one-line error up front."""
     from fgs.artifacts import plans as plans_art
-    from fgs.artifacts.grasps import GraspSet
     from fgs.hand import load_hand
     from fgs.hand.model import hand_path
-    from fgs.hand.urdf import write_urdf
-    from fgs.realize.sim import Simulator
 
     plan_result, plan_prov = plans_art.read(plans_path)
     src = resolve_mesh(cfg, dict(plan_prov.object), object_spec, mesh)
     geom = load_mesh(src)
-    hand_spec = hand_name or cfg.reach.hand
-    hand = load_hand(hand_spec)
-    spec = from_hand_model(hand)
+    spec = hand_name or cfg.reach.hand
+    hand = load_hand(spec)
     centroid, lam = centre_of_mass(plan_prov, geom)
-    quality = quality_function(centroid, lam, cfg.quality.friction, cfg.quality.cone_edges)
+    return RealizeJob(Path(plans_path), plan_result, plan_prov, src, geom, hand, hand_path(spec),
+                      centroid, lam)
+
+
+def run_realize(cfg: PipelineConfig, job: RealizeJob, runs: int | None = None,
+                progress: Callable[[int], None] | None = None):
+    """Realize the job's plan runs (the first ``runs``); returns ``(GraspSet, Provenance)``."""
+    from fgs.artifacts.grasps import GraspSet
+    from fgs.hand.urdf import write_urdf
+    from fgs.realize.sim import Simulator
+
+    hand, geom = job.hand, job.geometry
+    spec = from_hand_model(hand)
+    quality = quality_function(job.centroid, job.torque_scale, cfg.quality.friction,
+                               cfg.quality.cone_edges)
     normals = SurfaceNormals(geom.vertices, geom.faces)
-    plan_runs = list(plan_result.runs)[: runs if runs is not None else None]
+    plan_runs = list(job.plan_result.runs)[: runs if runs is not None else None]
     results = []
     with tempfile.TemporaryDirectory(prefix="fgs-realize-") as tmp:
         urdf = write_urdf(hand, Path(tmp) / f"{hand.name}.urdf")
@@ -117,13 +137,14 @@ def run_realize(
                                            rounds_total=total, plan_time_total=plan_time))
                 if progress is not None:
                     progress(k + 1)
-    grasps = GraspSet(tuple(results), hand.name, tuple(hand.link_names), centroid, lam)
+    grasps = GraspSet(tuple(results), hand.name, tuple(hand.link_names), job.centroid,
+                      job.torque_scale)
     prov = Provenance(
         stage="realize",
         config={"realize": cfg.section("realize"), "quality": cfg.section("quality")},
         seed=-1,
-        inputs=(InputRef.of("plans", plans_path), InputRef.of("mesh", src.path),
-                InputRef.of("hand", hand_path(hand_spec))),
-        object=src.provenance(),
+        inputs=(InputRef.of("plans", job.plans_path), InputRef.of("mesh", job.source.path),
+                InputRef.of("hand", job.hand_file)),
+        object=job.source.provenance(),
     )
-    return grasps, prov, hand, geom
+    return grasps, prov
