@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+
 from fgs.errors import InputError
 from fgs.geometry.transforms import random_rotation
 from fgs.quality.core import (

@@ -31,9 +31,10 @@ Two evaluators that agree (tests check it on random and symmetric grasps):
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
 from fgs.errors import InputError
 from fgs.quality.facets import epsilon_polygons, epsilon_three, polygons
-from scipy.spatial import ConvexHull, QhullError
 
 
 def tangent_basis(inward_normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

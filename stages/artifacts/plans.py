@@ -1,0 +1,195 @@
+"""``plans.h5`` (kind ``plans``): the grasp hypotheses of ``fgs plan``, every round of every run.
+
+Written by ``fgs plan``, read by ``fgs realize`` and ``fgs eval``. Root attributes: the
+provenance of :mod:`fgs.artifacts.core` (inputs with roles ``hierarchy`` and ``reach``; config
+sections ``plan`` and ``quality``; the hierarchy's ``object`` dict) plus
+
+==============  ================================================================================
+``method``      str, ``multilevel``, ``flat`` or ``random``
+``levels``      int, hierarchy levels searched
+``units``       int, fingertip units (level-0 nodes) of the hierarchy
+==============  ================================================================================
+
+Ragged per-run data are flat arrays with CSR offsets. Object frame; lengths m, angles rad;
+finger order F1, F2, F3 (F3 the opposing thumb). R runs, N rounds in all, T trace entries.
+
+==========================  ============  =======  ================================================
+``runs/run``                (R,)          int64    run index i (its generator: run_rng(seed, "plan", i))
+``runs/success``            (R,)          bool     a round's hypothesis passed the final checks
+``runs/reason``             (R,)          str      '' on success, else why the run failed
+``runs/time_s``             (R,)          float64  wall time of the run's rounds, s
+``runs/evaluations``        (R,)          int64    Θ evaluations made
+``runs/rounds_indptr``      (R+1,)        int64    the run's rounds are rounds[indptr[i]:indptr[i+1]]
+``runs/trace_indptr``       (R+1,)        int64    the run's trace entries, likewise
+``rounds/units``            (N, 3)        int64    unit ids (level 0 of the hierarchy)
+``rounds/contacts``         (N, 3, 3)     float64  contact points, m
+``rounds/contact_normals``  (N, 3, 3)     float64  object normals there, unit, **outward**
+``rounds/theta|q|r``        (N,)          float64  Θ = Q − βR, Q = ε, R (reachability residual)
+``rounds/sample``           (N,)          int64    nearest reachability sample (−1: none)
+``rounds/palm2obj``         (N, 4, 4)     float64  the sample's hand aligned to the contacts
+``rounds/joints``           (N, 8)        float64  the sample's joints, rad (fgs.hand.JOINT_NAMES)
+``rounds/penetration``      (N,)          float64  deepest non-fingertip cloud penetration, m
+``rounds/reason``           (N,)          str      '' passed, else ``no_force_closure``,
+                                                   ``residual`` or ``collision``
+``rounds/time_s``           (N,)          float64  the round's share of wall time, s
+``trace/theta|q|r``         (T,)          float64  Θ, Q, R of the current grasp per iteration
+                                                   (−inf / 0 / inf for an inadmissible grasp)
+``trace/level``             (T,)          int64    hierarchy level of the iteration
+``trace/round``             (T,)          int64    round of the run the iteration belongs to
+``trace/contacts``          (T, 3, 3)     float32  the current grasp's (representative) contacts, m
+==========================  ============  =======  ================================================
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from fgs.artifacts.core import (
+    Provenance,
+    attr_str,
+    open_artifact,
+    read_array,
+    write_array,
+    write_artifact,
+)
+from fgs.errors import ArtifactError
+from fgs.plan.core import Hypothesis, PlanResult, RunResult
+
+KIND = "plans"
+SCHEMA_VERSION = 1
+
+_ROUND_FLOATS = ("theta", "q", "r", "penetration", "time_s")
+_TRACE = ("theta", "q", "r")
+
+
+def _strings(group: h5py.Group, name: str, values: list[str]) -> None:
+    group.create_dataset(name, data=np.array(values, dtype=object), dtype=h5py.string_dtype())
+
+
+def _read_strings(group: h5py.Group, name: str) -> list[str]:
+    if name not in group:
+        raise ArtifactError(f"{group.file.filename}: dataset {group.name}/{name} is missing")
+    return [v.decode() if isinstance(v, bytes) else str(v) for v in group[name][()]]
+
+
+def write(path: str | Path, result: PlanResult, provenance: Provenance) -> Path:
+    """Write ``result`` atomically to ``path``."""
+    runs = result.runs
+    rounds = [h for r in runs for h in r.rounds]
+
+    def fill(f: h5py.File) -> None:
+        f.attrs["method"] = result.method
+        f.attrs["levels"] = int(result.levels)
+        f.attrs["units"] = int(result.units)
+        g = f.create_group("runs")
+        write_array(g, "run", np.array([r.run for r in runs], dtype=np.int64))
+        write_array(g, "success", np.array([r.success for r in runs], dtype=bool))
+        _strings(g, "reason", [r.reason for r in runs])
+        write_array(g, "time_s", np.array([r.time_s for r in runs], dtype=float), unit="s")
+        write_array(g, "evaluations", np.array([r.evaluations for r in runs], dtype=np.int64))
+        write_array(g, "rounds_indptr", np.r_[0, np.cumsum([len(r.rounds) for r in runs])]
+                    .astype(np.int64))
+        write_array(g, "trace_indptr", np.r_[0, np.cumsum([len(r.trace_theta) for r in runs])]
+                    .astype(np.int64))
+        h = f.create_group("rounds")
+        n = len(rounds)
+        write_array(h, "units", np.array([x.units for x in rounds], dtype=np.int64).reshape(n, 3))
+        write_array(h, "contacts", np.array([x.contacts for x in rounds]).reshape(n, 3, 3),
+                    unit="m", frame="object")
+        write_array(h, "contact_normals",
+                    np.array([x.contact_normals for x in rounds]).reshape(n, 3, 3),
+                    frame="object", doc="unit, outward")
+        for name in _ROUND_FLOATS:
+            write_array(h, name, np.array([getattr(x, name) for x in rounds], dtype=float))
+        write_array(h, "sample", np.array([x.sample for x in rounds], dtype=np.int64))
+        write_array(h, "palm2obj", np.array([x.palm2obj for x in rounds]).reshape(n, 4, 4),
+                    doc="palm frame -> object frame")
+        write_array(h, "joints", np.array([x.joints for x in rounds]).reshape(n, 8), unit="rad")
+        _strings(h, "reason", [x.reason for x in rounds])
+        t = f.create_group("trace")
+        for name in _TRACE:
+            write_array(t, name, np.concatenate([getattr(r, f"trace_{name}") for r in runs])
+                        if runs else np.zeros(0))
+        write_array(t, "level", np.concatenate([r.trace_level for r in runs]).astype(np.int64)
+                    if runs else np.zeros(0, np.int64))
+        write_array(t, "round", np.concatenate([r.trace_round for r in runs]).astype(np.int64)
+                    if runs else np.zeros(0, np.int64))
+        write_array(t, "contacts", np.concatenate([r.trace_contacts for r in runs])
+                    .astype(np.float32) if runs else np.zeros((0, 3, 3), np.float32),
+                    unit="m", frame="object")
+
+    return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
+
+
+def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Provenance]:
+    """The plan result and provenance stored in ``path`` (kind/version/freshness checked)."""
+    with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
+        for group in ("runs", "rounds", "trace"):
+            if group not in f:
+                raise ArtifactError(f"{path}: group /{group} is missing")
+        g, h, t = f["runs"], f["rounds"], f["trace"]
+        rounds_ptr = read_array(g, "rounds_indptr", np.int64)
+        trace_ptr = read_array(g, "trace_indptr", np.int64)
+        rd = {name: read_array(h, name) for name in
+              ("units", "contacts", "contact_normals", "sample", "palm2obj", "joints",
+               *_ROUND_FLOATS)}
+        rd_reason = _read_strings(h, "reason")
+        tr = {name: read_array(t, name) for name in (*_TRACE, "level", "round", "contacts")}
+        run_ids = read_array(g, "run", np.int64)
+        success = read_array(g, "success", bool)
+        reasons = _read_strings(g, "reason")
+        times = read_array(g, "time_s", np.float64)
+        evals = read_array(g, "evaluations", np.int64)
+        runs = []
+        for i in range(len(run_ids)):
+            hyps = tuple(
+                Hypothesis(units=rd["units"][j], contacts=rd["contacts"][j],
+                           contact_normals=rd["contact_normals"][j], theta=float(rd["theta"][j]),
+                           q=float(rd["q"][j]), r=float(rd["r"][j]), sample=int(rd["sample"][j]),
+                           palm2obj=rd["palm2obj"][j], joints=rd["joints"][j],
+                           penetration=float(rd["penetration"][j]), reason=rd_reason[j],
+                           time_s=float(rd["time_s"][j]))
+                for j in range(rounds_ptr[i], rounds_ptr[i + 1]))
+            s = slice(trace_ptr[i], trace_ptr[i + 1])
+            runs.append(RunResult(
+                run=int(run_ids[i]), success=bool(success[i]), reason=reasons[i], rounds=hyps,
+                trace_theta=tr["theta"][s], trace_q=tr["q"][s], trace_r=tr["r"][s],
+                trace_level=tr["level"][s], trace_round=tr["round"][s],
+                trace_contacts=tr["contacts"][s].astype(np.float64),
+                evaluations=int(evals[i]), time_s=float(times[i])))
+        result = PlanResult(method=attr_str(f.attrs, "method"), levels=int(f.attrs["levels"]),
+                            units=int(f.attrs["units"]), runs=tuple(runs))
+    return result, prov
+
+
+def summary(path: str | Path) -> dict:
+    """Headline figures for ``fgs inspect``."""
+    with h5py.File(path, "r") as f:
+        success = f["runs/success"][()]
+        ptr = f["runs/rounds_indptr"][()]
+        n_rounds = np.diff(ptr)
+        times = f["runs/time_s"][()]
+        reasons = [v.decode() if isinstance(v, bytes) else str(v) for v in f["rounds/reason"][()]]
+        q = f["rounds/q"][()]
+        chosen = ptr[1:][success] - 1
+        out = {
+            "runs": int(len(success)),
+            "success_rate": float(success.mean()) if len(success) else 0.0,
+            "rounds_mean": float(n_rounds[success].mean()) if success.any() else float("nan"),
+            "time_per_round_s": float(times.sum() / n_rounds.sum()) if n_rounds.sum() else
+            float("nan"),
+            "method": attr_str(f.attrs, "method"),
+            "levels": int(f.attrs["levels"]),
+            "units": int(f.attrs["units"]),
+            "rounds_total": int(n_rounds.sum()),
+            "q_mean_chosen": float(q[chosen].mean()) if len(chosen) else float("nan"),
+            "round_failures": {name: reasons.count(name) for name in
+                               ("no_force_closure", "residual", "collision")},
+        }
+    return out
+
+
+__all__ = ["KIND", "SCHEMA_VERSION", "write", "read", "summary"]

@@ -1,0 +1,209 @@
+"""The planner's pure core: runs of rounds of the multilevel search, each round ending with the
+final checks (SPEC.md §6). No files, no CLI: arrays and records in, a :class:`PlanResult` out.
+
+A run repeats rounds — each from a new random start — until a hypothesis passes the checks or
+``max_rounds`` is exhausted; the latter is a failed run with its reason, not an error. Run i draws
+every random number from its own generator ``fgs.rng.run_rng(seed, "plan", i)``.
+
+Runs advance in lockstep (see :mod:`fgs.plan.search`): the round's wall time is shared by the
+runs in it, so a hypothesis' ``time_s`` is the batch round time divided by the runs that took
+part (the throughput figure; one run alone pays numpy's per-call overhead on every step).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fgs.errors import InputError
+from fgs.plan.checks import FinalCheck
+from fgs.plan.config import PlanConfig
+from fgs.plan.search import draw_round, run_round
+from fgs.plan.space import SearchSpace
+from fgs.quality.config import QualityConfig
+from fgs.rng import run_rng
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """One round's level-0 grasp hypothesis (finger order F1, F2, F3; object frame).
+
+    units (3,) int64 unit ids; contacts (3, 3) m; contact_normals (3, 3) unit, outward;
+    theta, q, r: Θ, Q = ε, R; sample: nearest reachability sample (−1 if none);
+    palm2obj (4, 4) aligned palm pose; joints (8,) rad (the sample's); penetration: m, deepest
+    non-pad cloud point inside the hand (0 when not checked); reason: '' = passed, else one of
+    ``fgs.plan.checks.REASONS``; time_s: the round's share of wall time, s.
+    """
+
+    units: np.ndarray
+    contacts: np.ndarray
+    contact_normals: np.ndarray
+    theta: float
+    q: float
+    r: float
+    sample: int
+    palm2obj: np.ndarray
+    joints: np.ndarray
+    penetration: float
+    reason: str
+    time_s: float
+
+    @property
+    def passed(self) -> bool:
+        return self.reason == ""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One run: its rounds, the per-iteration trace of every round, and its outcome.
+
+    trace_theta/q/r (T,) float64 (−inf / inf for inadmissible states), trace_level (T,) int64,
+    trace_round (T,) int64, trace_contacts (T, 3, 3) float64 m: the current grasp's contacts.
+    """
+
+    run: int
+    success: bool
+    reason: str
+    rounds: tuple[Hypothesis, ...]
+    trace_theta: np.ndarray
+    trace_q: np.ndarray
+    trace_r: np.ndarray
+    trace_level: np.ndarray
+    trace_round: np.ndarray
+    trace_contacts: np.ndarray
+    evaluations: int
+    time_s: float
+
+    @property
+    def chosen(self) -> Hypothesis | None:
+        return self.rounds[-1] if self.success else None
+
+
+@dataclass(frozen=True)
+class PlanResult:
+    """All runs of one plan: method, levels searched and the hierarchy's unit count."""
+
+    method: str
+    levels: int
+    units: int
+    runs: tuple[RunResult, ...] = field(default_factory=tuple)
+
+    @property
+    def success_rate(self) -> float:
+        return float(np.mean([r.success for r in self.runs])) if self.runs else 0.0
+
+    @property
+    def rounds_mean(self) -> float:
+        """Mean rounds until a hypothesis passed, over successful runs (nan if none)."""
+        ok = [len(r.rounds) for r in self.runs if r.success]
+        return float(np.mean(ok)) if ok else float("nan")
+
+    @property
+    def time_per_round_s(self) -> float:
+        n = sum(len(r.rounds) for r in self.runs)
+        return sum(r.time_s for r in self.runs) / n if n else float("nan")
+
+
+def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig) -> SearchSpace:
+    """The hierarchy prepared for the search; one-line error when it has fewer than 3 units."""
+    n_units = len(hierarchy.levels[0].positions) if hierarchy.levels else 0
+    if n_units < 3:
+        raise InputError(
+            f"the hierarchy has {n_units} fingertip unit(s); a 3-finger grasp needs at least 3 "
+            "(re-run `fgs extract` with a smaller fingertip or a denser cloud)"
+        )
+    return SearchSpace(hierarchy, reach_index, beta=cfg.beta, mu=quality.friction,
+                       k=quality.cone_edges, min_distance=cfg.min_contact_distance)
+
+
+def plan(
+    space: SearchSpace,
+    check: FinalCheck,
+    cfg: PlanConfig,
+    seed: int,
+    runs: int | Sequence[int] | None = None,
+    method: str | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> PlanResult:
+    """Plan ``runs`` (a count, or explicit run indices; default ``cfg.runs``) with ``method``
+    (default ``cfg.method``). ``progress(n)`` is called as n runs finish."""
+    method = method or cfg.method
+    run_ids = list(range(cfg.runs if runs is None else runs)) if not isinstance(
+        runs, Sequence) else list(runs)
+    rngs = {i: run_rng(seed, "plan", i) for i in run_ids}
+    rounds: dict[int, list[Hypothesis]] = {i: [] for i in run_ids}
+    traces: dict[int, list[tuple]] = {i: [] for i in run_ids}
+    evals = dict.fromkeys(run_ids, 0)
+    times = dict.fromkeys(run_ids, 0.0)
+    done: dict[int, tuple[bool, str]] = {}
+    active = list(run_ids)
+    level0 = space.levels[0]
+    for rnd in range(cfg.max_rounds):
+        if not active:
+            break
+        t0 = time.perf_counter()
+        draws = [draw_round(rngs[i], space, method, cfg.maxiter, cfg.children_cap)
+                 for i in active]
+        batch = run_round(space, method, draws, cfg.temperature)
+        outcomes = []
+        for b, _ in enumerate(active):
+            u = batch.units[b]
+            contacts, normals = level0.positions[u], level0.normals[u]
+            reason, al = check(contacts, normals, float(batch.final.q[b]),
+                               float(batch.final.r[b]), int(batch.final.sample[b]))
+            outcomes.append((u, contacts, normals, reason, al))
+        share = (time.perf_counter() - t0) / len(active)
+        per_run_evals = batch.evaluations / len(active)
+        still = []
+        for b, i in enumerate(active):
+            u, contacts, normals, reason, al = outcomes[b]
+            rounds[i].append(Hypothesis(
+                units=u.copy(), contacts=contacts, contact_normals=normals,
+                theta=float(batch.final.theta[b]), q=float(batch.final.q[b]),
+                r=float(batch.final.r[b]), sample=int(batch.final.sample[b]),
+                palm2obj=al.palm2obj if al is not None else np.full((4, 4), np.nan),
+                joints=al.joints if al is not None else np.full(8, np.nan),
+                penetration=al.penetration if al is not None else 0.0,
+                reason=reason, time_s=share,
+            ))
+            lv_pos = [space.levels[lv].positions for lv in range(space.n_levels)]
+            contacts_trace = np.stack([lv_pos[lv][nodes] for lv, nodes in
+                                       zip(batch.trace_level, batch.trace_nodes[b], strict=True)])
+            traces[i].append((batch.trace_theta[b], batch.trace_q[b], batch.trace_r[b],
+                              batch.trace_level, np.full(len(batch.trace_level), rnd),
+                              contacts_trace))
+            evals[i] += int(round(per_run_evals))
+            times[i] += share
+            if reason == "":
+                done[i] = (True, "")
+            elif rnd == cfg.max_rounds - 1:
+                done[i] = (False, f"no hypothesis passed in {cfg.max_rounds} rounds "
+                                  f"(last: {reason})")
+            else:
+                still.append(i)
+        if progress is not None and len(still) < len(active):
+            progress(len(active) - len(still))
+        log.debug("round %d: %d of %d runs still searching", rnd, len(still), len(active))
+        active = still
+    results = []
+    for i in run_ids:
+        success, reason = done[i]
+        parts = list(zip(*traces[i], strict=True))
+        results.append(RunResult(
+            run=i, success=success, reason=reason, rounds=tuple(rounds[i]),
+            trace_theta=np.concatenate(parts[0]), trace_q=np.concatenate(parts[1]),
+            trace_r=np.concatenate(parts[2]), trace_level=np.concatenate(parts[3]),
+            trace_round=np.concatenate(parts[4]), trace_contacts=np.concatenate(parts[5]),
+            evaluations=evals[i], time_s=times[i],
+        ))
+    return PlanResult(method=method, levels=space.start_level() + 1, units=level0.size,
+                      runs=tuple(results))
+
+
+__all__ = ["Hypothesis", "RunResult", "PlanResult", "make_space", "plan"]

@@ -1,0 +1,127 @@
+"""The search space of the planner: per hierarchy level, the nodes' contacts, neighbours and
+children, with the objective Θ = Q − β R evaluated in batches (SPEC.md §6).
+
+A grasp C on level l assigns one node of that level to each finger: ``(B, 3)`` int64 node ids, in
+finger order F1, F2, F3 (the order the reachability code uses; F3 is the opposing thumb). A node
+stands for its representative contact: position (median of its member units) and outward normal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fgs.quality.core import GraspQuality
+
+#: Θ of an inadmissible grasp (two fingers on one node, or contacts closer than the pads allow).
+INVALID = -np.inf
+
+
+@dataclass(frozen=True)
+class LevelSpace:
+    """One level: ``positions, normals (m, 3)`` m / unit outward, object frame; CSR neighbours
+    (siblings ∪ cousins) and children (into the level below, empty on level 0)."""
+
+    positions: np.ndarray
+    normals: np.ndarray
+    neighbours_indptr: np.ndarray
+    neighbours: np.ndarray
+    children_indptr: np.ndarray
+    children: np.ndarray
+    quality: GraspQuality
+
+    @property
+    def size(self) -> int:
+        return len(self.positions)
+
+    def neighbour_count(self, nodes: np.ndarray) -> np.ndarray:
+        return self.neighbours_indptr[nodes + 1] - self.neighbours_indptr[nodes]
+
+    def child_sets(self, nodes: np.ndarray) -> list[np.ndarray]:
+        return [self.children[self.children_indptr[n]:self.children_indptr[n + 1]] for n in nodes]
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Θ, Q, R (each (B,)) and the nearest reachability sample (B,) of a batch of grasps."""
+
+    theta: np.ndarray
+    q: np.ndarray
+    r: np.ndarray
+    sample: np.ndarray
+
+
+class SearchSpace:
+    """The hierarchy prepared for the search, with Θ evaluation.
+
+    hierarchy     : a :class:`fgs.hierarchy.core.Hierarchy` (levels[0] = units, levels[-1] = top)
+    reach_index   : anything with ``query(positions (B,3,3), normals (B,3,3) outward)
+                    -> (residual (B,), index (B,))`` — :class:`fgs.reach.query.ReachIndex`
+    beta          : weight of R in Θ
+    mu, k         : friction cone of the quality (``quality`` config)
+    min_distance  : m, contacts closer than this are inadmissible (two pads cannot touch there)
+    """
+
+    def __init__(self, hierarchy, reach_index, *, beta: float, mu: float, k: int,
+                 min_distance: float) -> None:
+        self.centroid = np.asarray(hierarchy.centroid, dtype=float)
+        self.object_radius = float(hierarchy.object_radius)
+        self.reach_index = reach_index
+        self.beta = float(beta)
+        self.min_distance = float(min_distance)
+        levels = []
+        for lv in hierarchy.levels:
+            levels.append(LevelSpace(
+                positions=np.asarray(lv.positions, dtype=float),
+                normals=np.asarray(lv.normals, dtype=float),
+                neighbours_indptr=np.asarray(lv.neighbours_indptr, dtype=np.int64),
+                neighbours=np.asarray(lv.neighbours, dtype=np.int64),
+                children_indptr=np.asarray(lv.children_indptr, dtype=np.int64),
+                children=np.asarray(lv.children, dtype=np.int64),
+                quality=GraspQuality(lv.positions, lv.normals, self.centroid,
+                                     self.object_radius, mu, k),
+            ))
+        self.levels: tuple[LevelSpace, ...] = tuple(levels)
+        self.evaluations = 0
+
+    @property
+    def n_levels(self) -> int:
+        return len(self.levels)
+
+    def start_level(self) -> int:
+        """The highest level with at least three nodes (a random start needs three)."""
+        for level in range(self.n_levels - 1, -1, -1):
+            if self.levels[level].size >= 3:
+                return level
+        return 0
+
+    def admissible(self, level: int, grasps: np.ndarray) -> np.ndarray:
+        """(B,) bool: three distinct nodes whose contacts are at least ``min_distance`` apart."""
+        g = np.asarray(grasps, dtype=np.int64)
+        distinct = (g[:, 0] != g[:, 1]) & (g[:, 0] != g[:, 2]) & (g[:, 1] != g[:, 2])
+        p = self.levels[level].positions[g]
+        d = np.linalg.norm(p[:, [0, 0, 1]] - p[:, [1, 2, 2]], axis=-1)
+        return distinct & (d.min(axis=1) >= self.min_distance)
+
+    def evaluate(self, level: int, grasps: np.ndarray) -> Evaluation:
+        """Θ = Q − β R of grasps ``(B, 3)`` node ids on ``level``; inadmissible ones get −inf."""
+        g = np.asarray(grasps, dtype=np.int64).reshape(-1, 3)
+        lv = self.levels[level]
+        n = len(g)
+        q = np.zeros(n)
+        r = np.full(n, np.inf)
+        sample = np.full(n, -1, dtype=np.int64)
+        ok = self.admissible(level, g)
+        if ok.any():
+            good = g[ok]
+            q[ok] = lv.quality(good)
+            res, idx = self.reach_index.query(lv.positions[good], lv.normals[good])
+            r[ok] = res
+            sample[ok] = idx
+            self.evaluations += len(good)
+        theta = np.where(ok, q - self.beta * r, INVALID)
+        return Evaluation(theta=theta, q=q, r=r, sample=sample)
+
+
+__all__ = ["SearchSpace", "LevelSpace", "Evaluation", "INVALID"]

@@ -1,0 +1,231 @@
+"""The multilevel search (SPEC.md §6): Eq. 6 acceptance, level order, success on simple shapes,
+determinism, the baselines' budgets, failed runs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+
+from fgs.errors import InputError
+from fgs.hand import load_hand
+from fgs.hierarchy.config import HierarchyConfig
+from fgs.hierarchy.core import build_hierarchy
+from fgs.plan.checks import FinalCheck
+from fgs.plan.config import PlanConfig
+from fgs.plan.core import make_space, plan
+from fgs.plan.search import acceptance, hill_climb
+from fgs.plan.space import Evaluation, LevelSpace
+from fgs.quality.config import QualityConfig
+from fgs.reach.config import ReachConfig
+from fgs.reach.core import build_reach_set
+from fgs.reach.query import ReachIndex
+
+FAST = PlanConfig(runs=20, maxiter=30, max_rounds=15)
+
+
+@pytest.fixture(scope="module")
+def hand():
+    return load_hand("barrett_bh8_282")
+
+
+@pytest.fixture(scope="module")
+def reach_set(hand):
+    return build_reach_set(hand, ReachConfig(samples=30_000, batch=30_000),
+                           np.random.default_rng(0))
+
+
+def _shape(mesh, n_points=3000, every=10):
+    pts, faces = trimesh.sample.sample_surface_even(mesh, n_points, seed=1)
+    normals = mesh.face_normals[faces]
+    c = pts.mean(0)
+    radius = float(np.linalg.norm(pts - c, axis=1).max())
+    tree = build_hierarchy(pts[::every], normals[::every], c, radius, HierarchyConfig())
+    return tree, pts
+
+
+@pytest.fixture(scope="module")
+def sphere():
+    return _shape(trimesh.creation.icosphere(4, radius=0.07))
+
+
+@pytest.fixture(scope="module")
+def box():
+    return _shape(trimesh.creation.box(extents=(0.07, 0.07, 0.195)))
+
+
+def _setup(shape, reach_set, hand, cfg=FAST):
+    tree, pts = shape
+    space = make_space(tree, ReachIndex(reach_set), cfg, QualityConfig())
+    check = FinalCheck(reach_set, hand, pts, residual_max=cfg.residual_max,
+                       margin=cfg.collision_margin, clearance=cfg.contact_clearance,
+                       links=cfg.collision_links)
+    return space, check
+
+
+# --- Eq. 6 --------------------------------------------------------------------------------------
+class _TwoStateSpace:
+    """Finger 0 toggles between nodes 0 and 1 (the only neighbours); Θ(C) = gap · C[0]."""
+
+    def __init__(self, gap: float) -> None:
+        self.gap = gap
+        indptr = np.array([0, 1, 2, 2, 2])
+        self.levels = (LevelSpace(positions=np.zeros((4, 3)), normals=np.zeros((4, 3)),
+                                  neighbours_indptr=indptr, neighbours=np.array([1, 0]),
+                                  children_indptr=np.zeros(5, np.int64),
+                                  children=np.zeros(0, np.int64), quality=None),)
+
+    def evaluate(self, level, grasps):
+        theta = self.gap * grasps[:, 0].astype(float)
+        return Evaluation(theta, theta.copy(), np.zeros(len(grasps)),
+                          np.zeros(len(grasps), np.int64))
+
+
+class _Trace:
+    def __init__(self):
+        self.nodes = []
+
+    def add(self, level, nodes, ev):
+        self.nodes.append(nodes.copy())
+
+
+@pytest.mark.parametrize("gap", [0.0, 0.005, 0.01, 0.02])
+def test_accepted_move_frequency_matches_eq6(gap):
+    temperature = 0.01
+    space = _TwoStateSpace(gap)
+    rng = np.random.default_rng(11)
+    chains, steps = 2000, 30
+    start = np.tile([0, 2, 3], (chains, 1))
+    start[: chains // 2, 0] = 1
+    u = rng.random((chains, steps, 3))
+    trace = _Trace()
+    ev = space.evaluate(0, start)
+    hill_climb(space, 0, start, ev, u, temperature, trace)
+    states = np.stack([start[:, 0]] + [n[:, 0] for n in trace.nodes], axis=1)
+    proposed = np.minimum((u[:, :, 0] * 3).astype(int), 2) == 0  # finger 0 was drawn
+    up = proposed & (states[:, :-1] == 0)
+    down = proposed & (states[:, :-1] == 1)
+    moved = states[:, 1:] != states[:, :-1]
+    for mask, delta in ((up, gap), (down, -gap)):
+        expected = 1.0 / (1.0 + np.exp(-delta / temperature))
+        n = mask.sum()
+        freq = moved[mask].mean()
+        assert abs(freq - expected) < 4 * np.sqrt(expected * (1 - expected) / n) + 1e-9
+    assert not moved[~proposed].any()  # fingers without neighbours never move
+
+
+def test_acceptance_handles_inadmissible_proposals():
+    pr = acceptance(np.array([0.1, -np.inf, -np.inf]), np.array([-np.inf, 0.0, -np.inf]), 0.01)
+    np.testing.assert_allclose(pr, [0.0, 1.0, 0.5])
+
+
+# --- the search on shapes -----------------------------------------------------------------------
+def test_every_level_is_visited_in_order(sphere, reach_set, hand):
+    cfg = PlanConfig(runs=3, maxiter=30, max_rounds=2)
+    space, check = _setup(sphere, reach_set, hand, cfg)
+    res = plan(space, check, cfg, seed=3)
+    n_levels = space.n_levels
+    assert n_levels == 4
+    expected = np.repeat(np.arange(n_levels - 1, -1, -1), cfg.maxiter + 1)
+    for run in res.runs:
+        for rnd in range(len(run.rounds)):
+            levels = run.trace_level[run.trace_round == rnd]
+            np.testing.assert_array_equal(levels, expected)
+
+
+def test_finds_force_closure_hypotheses_on_a_sphere(sphere, reach_set, hand):
+    # A sphere is hard for this hand (a 14 cm one hits the palm, smaller ones are out of the
+    # sampled manifold), so only the search is judged here: checks (b) and (c) are off.
+    cfg = PlanConfig(runs=20, maxiter=30, max_rounds=15, residual_max=10.0,
+                     collision_links="none")
+    space, check = _setup(sphere, reach_set, hand, cfg)
+    res = plan(space, check, cfg, seed=5)
+    assert res.success_rate >= 0.95
+    assert all(run.chosen.q > 0 for run in res.runs if run.success)
+
+
+def test_finds_reachable_collision_free_force_closure_on_a_box(box, reach_set, hand):
+    # All three checks on; the paper's maxiter. Most failed rounds end without force closure
+    # (the top level settles on a well-reachable non-closing triple), so runs need ~3 rounds.
+    cfg = PlanConfig(runs=20, maxiter=100)
+    space, check = _setup(box, reach_set, hand, cfg)
+    res = plan(space, check, cfg, seed=5)
+    assert res.success_rate >= 0.95
+    assert all(run.chosen.q > 0 and run.chosen.r <= cfg.residual_max
+               for run in res.runs if run.success)
+    for run in res.runs:
+        if run.success:
+            chosen = run.chosen
+            assert chosen.q > 0 and chosen.r <= FAST.residual_max
+            assert len(set(chosen.units.tolist())) == 3
+            # the aligned hand's pads lie near the contacts (the rigid fit of the sample)
+            rs = reach_set
+            pads = chosen.palm2obj[:3, :3] @ rs.pad_centres[chosen.sample].T
+            pads = pads.T + chosen.palm2obj[:3, 3]
+            assert np.linalg.norm(pads - chosen.contacts, axis=1).max() < 0.05
+            np.testing.assert_allclose(chosen.joints, rs.joints[chosen.sample])
+
+
+def test_determinism_and_independence_from_the_batch(sphere, reach_set, hand):
+    cfg = PlanConfig(runs=4, maxiter=30, max_rounds=2)
+    space, check = _setup(sphere, reach_set, hand, cfg)
+    a = plan(space, check, cfg, seed=9)
+    b = plan(space, check, cfg, seed=9)
+    alone = plan(space, check, cfg, seed=9, runs=[2])
+    for x, y in zip(a.runs, b.runs, strict=True):
+        assert [h.units.tolist() for h in x.rounds] == [h.units.tolist() for h in y.rounds]
+        np.testing.assert_array_equal(x.trace_theta, y.trace_theta)
+    np.testing.assert_array_equal(alone.runs[0].trace_theta, a.runs[2].trace_theta)
+    assert [h.units.tolist() for h in alone.runs[0].rounds] == \
+        [h.units.tolist() for h in a.runs[2].rounds]
+    c = plan(space, check, cfg, seed=10)
+    assert any(not np.array_equal(x.trace_theta, y.trace_theta)
+               for x, y in zip(a.runs, c.runs, strict=True))
+
+
+def test_children_extension_takes_the_best_combination(sphere, reach_set, hand):
+    from fgs.plan.search import extend_children
+
+    space, _ = _setup(sphere, reach_set, hand)
+    top = space.n_levels - 1
+    grasp = np.array([[0, 7, 13]])
+    best, ev = extend_children(space, top, grasp, np.zeros((1, 512, 3)))
+    sets = space.levels[top].child_sets(grasp[0])
+    mesh = np.stack([m.ravel() for m in np.meshgrid(*sets, indexing="ij")], axis=1)
+    all_ev = space.evaluate(top - 1, mesh)
+    assert ev.theta[0] == pytest.approx(all_ev.theta.max())
+    assert set(best[0].tolist()) <= set(np.concatenate(sets).tolist())
+
+
+def test_baselines_have_the_same_budget(sphere, reach_set, hand):
+    space, check = _setup(sphere, reach_set, hand)
+    cfg = PlanConfig(runs=2, maxiter=20, max_rounds=1)
+    steps = space.n_levels * cfg.maxiter
+    for method, length in (("flat", steps + 1), ("random", steps + 1),
+                           ("multilevel", steps + space.n_levels)):
+        res = plan(space, check, cfg, seed=1, method=method)
+        assert res.method == method
+        for run in res.runs:
+            assert len(run.trace_theta) == length
+            assert len(run.rounds) == 1
+            if method != "multilevel":
+                assert (run.trace_level == 0).all()
+
+
+def test_exhausted_rounds_are_a_failed_run_not_an_error(sphere, reach_set, hand):
+    cfg = PlanConfig(runs=2, maxiter=5, max_rounds=3, residual_max=1e-9)
+    space, check = _setup(sphere, reach_set, hand, cfg)
+    res = plan(space, check, cfg, seed=2)
+    assert res.success_rate == 0.0
+    for run in res.runs:
+        assert not run.success and len(run.rounds) == 3
+        assert "3 rounds" in run.reason
+        assert {h.reason for h in run.rounds} <= {"residual", "no_force_closure"}
+
+
+def test_too_few_units_is_a_one_line_error(reach_set):
+    pts = np.array([[0.0, 0, 0], [0.05, 0, 0]])
+    nrm = np.array([[-1.0, 0, 0], [1.0, 0, 0]])
+    tree = build_hierarchy(pts, nrm, pts.mean(0), 0.025, HierarchyConfig())
+    with pytest.raises(InputError, match="at least 3"):
+        make_space(tree, ReachIndex(reach_set), FAST, QualityConfig())
