@@ -77,6 +77,11 @@ plan:
   residual_max: 0.15
   max_rounds: 30
   collision_margin: 0.002
+  collision_links: palm
+  contact_clearance: 0.02
+  collision_points: 6000
+  min_contact_distance: 0.023
+  children_cap: 512
 
 realize:
   open_steps: 10
