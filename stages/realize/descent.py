@@ -1,16 +1,23 @@
-"""Step 4 of realization: numerical gradient descent on palm pose and joints (paper §IV-D).
+"""Step 4 of realization: descent on palm pose and joints onto the synthesized contacts (§IV-D).
 
 Variables ``x (13,)``: a palm twist about the centroid of the synthesized contacts (rotation
 vector (3) scaled by ``LEVER`` m, translation (3) m, both in the object frame) and the hand's 7
 actuated joint values (spread; proximal F1..F3; distal F1..F3) scaled by ``LEVER``, so every
-coordinate is roughly "metres moved at the fingertip" and one step size fits all.
+coordinate is roughly "metres moved at the fingertip".
 
 Objective (m^2), from the simulator's closest points: ``sum_i |c_i - s_i|^2`` (c_i = the
 simulated contact of pad i, :func:`simulated_contacts`, s_i the synthesized contact)
 ``+ W * [sum_i max(d_i - tol/2, 0)^2 + sum_i min(d_i, 0)^2 + sum_links max(2 tol - d_l, 0)^2]``
 (each pad touching without penetrating: d_i the pad link's signed distance, or its nearest face
-probe's when the link is farther than 2 tol; non-pad links kept clear). The gradient is a forward
-difference; a step that does not decrease the objective is halved (backtracking). The error
+probe's when the link is farther than 2 tol; non-pad links kept clear).
+
+The gradient is computed numerically, as in the paper, but from the hand's numpy forward
+kinematics rather than by re-querying the simulator 13 times: the material points of the hand at
+the simulated contacts (and at the closest points of links violating the clearance) are
+differentiated by forward differences of FK, contact errors projected on the contact's tangent
+plane (a pad slides over the surface), distances along the contact normal. These residuals give
+a damped Gauss-Newton direction; the step along it is accepted only if the simulator's
+objective decreases (else halved, up to 8 times; doubled after success up to 1). The error
 recorded per iteration is the mean |c_i - s_i| (paper Fig. 13 right).
 """
 
@@ -32,9 +39,13 @@ PENALTY = 100.0
 #: descent stops when the error improved by less than STALL_GAIN m over STALL_ITERS iterations
 STALL_ITERS, STALL_GAIN = 4, 2e-4
 #: pad-face probes are projected onto the object up to this far (m)
-PAD_REACH = 0.01
+PAD_REACH = 0.004
 #: contact error and gap charged to a pad that has left the object (m)
 LOST = 0.1
+#: FK finite-difference step of the Jacobians (m at the fingertip)
+H = 1e-5
+#: Levenberg damping of the Gauss-Newton steps (m^2)
+DAMPING = 1e-8
 #: a pad face with at least this many probes on the surface lies flush (a patch contact)
 FLUSH_PROBES = 3
 
@@ -144,6 +155,9 @@ class _Objective:
         self.centre = targets.mean(0)
         self.pad_rows = [world.link_index(n) for n in spec.pad_links]
         self.tol = cfg.contact_distance
+        if spec.fk is None:
+            raise ValueError("the descent needs the hand's forward kinematics (HandSpec.fk)")
+        self.fk_rows = [spec.link_names.index(n) for n in world.link_names]
 
     def state(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         rv = x[:3] / LEVER
@@ -155,31 +169,98 @@ class _Objective:
         q = joints_from(self.spec, actuated(self.spec, self.q0) + x[6:] / LEVER, self.q0)
         return palm, q
 
-    def __call__(self, x: np.ndarray) -> tuple[float, float, bool]:
-        """(objective m^2, mean contact error m, constraints met) at ``x``."""
+    def __call__(self, x: np.ndarray) -> _Eval:
+        """The objective at ``x`` and what its linearisation needs."""
         palm, q = self.state(x)
         w = self.world
         w.set_state(palm, q)
         near = w.distances(2 * self.tol)
         c_patch, _, flush, nearest = patch_contacts(w, self.spec, self.pad_rows, self.tol)
-        touch = near.on_object[self.pad_rows]
+        pad_frames = w.link_frames(self.pad_rows)
+        pad_n = np.einsum("kij,kj->ki", pad_frames[:, :3, :3], self.spec.pad_normals)
+        pad_c = np.einsum("kij,kj->ki", pad_frames[:, :3, :3], self.spec.pad_centres) \
+            + pad_frames[:, :3, 3]
+        rows = self.pad_rows
+        touch = near.on_object[rows]
         point = (flush < FLUSH_PROBES) & np.isfinite(touch).all(1)
         cp = np.where(point[:, None], touch, c_patch)
-        # A pad with no face probe near the surface is worse than any pad on it: LOST m off.
-        err = np.linalg.norm(cp - self.targets, axis=1)
-        err = np.where(np.isfinite(err), err, LOST)
-        dp = near.distance[self.pad_rows]
+        lost = ~np.isfinite(cp).all(1)
+        dp = near.distance[rows]
         # Beyond the link query's reach the nearest face probe measures the pad's gap.
         gap = np.where(np.isfinite(dp), dp, np.where(np.isfinite(nearest), nearest, LOST))
+        # outward object normal at the contact: pybullet's for a point touch, else the pad's
+        normal = np.where((point & np.isfinite(near.normal[rows]).all(1))[:, None],
+                          near.normal[rows], -pad_n)
+        # the hand's material point at the contact (it moves with the pad link)
+        material = np.where(point[:, None], near.on_link[rows],
+                            np.nan_to_num(cp) + np.maximum(gap, 0.0)[:, None] * normal)
+        material[lost] = pad_c[lost]
+        err_vec = np.where(lost[:, None], pad_c - self.targets, cp - self.targets)
+        err = np.where(lost, LOST, np.linalg.norm(err_vec, axis=1))
         f = float((err**2).sum())
-        others = np.ones(len(near.distance), bool)
-        others[self.pad_rows] = False
+        others = np.array([r for r in range(len(near.distance)) if r not in rows], dtype=int)
         clear = np.maximum(2 * self.tol - near.distance[others], 0.0)
+        active = others[clear > 0]
         # touching (gap <= tol/2), not penetrating, non-pad links clear
-        penalty = float((np.maximum(gap - 0.5 * self.tol, 0.0) ** 2).sum()
-                        + (np.minimum(gap, 0.0) ** 2).sum() + (clear**2).sum())
-        done = bool((gap <= self.tol).all() and (gap >= -1e-4).all() and (clear == 0).all())
-        return f + PENALTY * penalty, float(err.mean()), done
+        g_res = np.where(gap > 0.5 * self.tol, gap - 0.5 * self.tol, np.minimum(gap, 0.0))
+        penalty = float((g_res**2).sum() + (clear**2).sum())
+        done = bool((gap <= self.tol).all() and (gap >= -1e-4).all() and not active.size)
+        return _Eval(f + PENALTY * penalty, float(err.mean()), done, err_vec, normal, material,
+                     lost, g_res, active, near.on_link[active], near.normal[active],
+                     clear[clear > 0])
+
+    def velocities(self, x: np.ndarray, rows: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """``(n, 3, 13)``: d(point)/dx of world points attached to links ``rows`` (FK, forward
+        differences of step H in every variable; the pybullet state is not touched)."""
+        xs = x[None, :] + np.vstack([np.zeros(13), H * np.eye(13)])
+        states = [self.state(xk) for xk in xs]
+        q = np.array([s[1] for s in states])
+        palms = np.array([s[0] for s in states])
+        frames = palms[:, None] @ self.spec.fk(q)[:, self.fk_rows]  # (14, n_links, 4, 4)
+        sel = frames[:, rows]  # (14, n, 4, 4)
+        f0 = sel[0]
+        local = np.einsum("nji,nj->ni", f0[:, :3, :3], points - f0[:, :3, 3])
+        moved = np.einsum("knij,nj->kni", sel[..., :3, :3], local) + sel[..., :3, 3]
+        return np.moveaxis((moved[1:] - moved[0]) / H, 0, -1)
+
+
+@dataclass(frozen=True)
+class _Eval:
+    f: float
+    error: float
+    done: bool
+    err_vec: np.ndarray
+    normal: np.ndarray
+    material: np.ndarray
+    lost: np.ndarray
+    gap_res: np.ndarray
+    active: np.ndarray
+    active_points: np.ndarray
+    active_normals: np.ndarray
+    active_clear: np.ndarray
+
+
+def _step(obj: _Objective, x: np.ndarray, ev: _Eval) -> np.ndarray:
+    """Gauss-Newton direction for the objective's residuals, linearised with FK Jacobians."""
+    rows = np.array(obj.pad_rows + list(ev.active), dtype=int)
+    pts = np.vstack([ev.material, ev.active_points])
+    vel = obj.velocities(x, rows, pts)
+    sw = np.sqrt(PENALTY)
+    res, jac = [], []
+    for i in range(len(obj.pad_rows)):
+        n = ev.normal[i]
+        proj = np.eye(3) if ev.lost[i] else np.eye(3) - np.outer(n, n)
+        res.append(proj @ ev.err_vec[i])
+        jac.append(proj @ vel[i])
+        res.append([sw * ev.gap_res[i]])
+        jac.append(sw * (n @ vel[i])[None] * (ev.gap_res[i] != 0))
+    for j in range(len(ev.active)):
+        k = len(obj.pad_rows) + j
+        res.append([sw * ev.active_clear[j]])
+        jac.append(-sw * (ev.active_normals[j] @ vel[k])[None])
+    r = np.concatenate([np.ravel(a) for a in res])
+    jm = np.vstack(jac)
+    return -np.linalg.solve(jm.T @ jm + DAMPING * np.eye(13), jm.T @ r)
 
 
 def descend(world, spec: HandSpec, palm0: np.ndarray, q0: np.ndarray, targets: np.ndarray,
@@ -187,33 +268,27 @@ def descend(world, spec: HandSpec, palm0: np.ndarray, q0: np.ndarray, targets: n
     """Run the descent; returns (palm2obj (4,4), joints (8,), error per iteration (n+1,) m)."""
     obj = _Objective(world, spec, palm0, q0, targets, cfg)
     x = np.zeros(13)
-    f, e, done = obj(x)
-    trace = [e]
+    ev = obj(x)
+    trace = [ev.error]
     step = cfg.descent_step
-    h = 1e-4
     for _ in range(cfg.descent_iters):
-        if e < cfg.descent_tolerance and done:
+        if ev.error < cfg.descent_tolerance and ev.done:
             break
-        g = np.empty(13)
-        for k in range(13):
-            xk = x.copy()
-            xk[k] += h
-            g[k] = (obj(xk)[0] - f) / h
+        d = _step(obj, x, ev)
         improved = False
-        for _ in range(10):
-            xn = x - step * g
-            fn, en, dn = obj(xn)
-            if fn < f:
-                x, f, e, done = xn, fn, en, dn
-                step = min(step * 1.5, 4 * cfg.descent_step)
+        for _ in range(8):
+            cand = obj(x + step * d)
+            if cand.f < ev.f:
+                x, ev = x + step * d, cand
+                step = min(1.0, 2.0 * step)
                 improved = True
                 break
             step *= 0.5
-        trace.append(e)
+        trace.append(ev.error)
         if not improved:
             break
         # Stalled: the error fell by less than STALL_GAIN over the last STALL_ITERS iterations.
-        if done and len(trace) > STALL_ITERS and trace[-STALL_ITERS - 1] - e < STALL_GAIN:
+        if ev.done and len(trace) > STALL_ITERS and trace[-STALL_ITERS - 1] - ev.error < STALL_GAIN:
             break
     palm, q = obj.state(x)
     return palm, q, np.asarray(trace)

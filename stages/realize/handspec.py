@@ -7,6 +7,7 @@ depend on the hand model's internals. Joint vectors are ``(8,)`` rad in ``joint_
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,6 +48,10 @@ class HandSpec:
     pad_normals: np.ndarray
     pad_grid: np.ndarray
     coupling: float = 1.0 / 3.0
+    #: forward kinematics ``joints (K, 8) -> link2palm (K, n_links, 4, 4)`` in ``link_names``
+    #: order (the descent's Jacobians); None: not available
+    fk: Callable[[np.ndarray], np.ndarray] | None = None
+    link_names: tuple[str, ...] = ()
 
     @property
     def pad_links(self) -> tuple[str, ...]:
@@ -89,4 +94,6 @@ def from_hand_model(hand: Any) -> HandSpec:
         pad_normals=np.tile(normal, (n, 1)),
         pad_grid=grid,
         coupling=float(hand.distal_ratio),
+        fk=lambda q: hand.fk(q).link_frames,
+        link_names=tuple(names),
     )
