@@ -154,3 +154,29 @@ def test_run_walks_rounds_until_one_realizes(hand, urdf, spec):
     assert run.rounds == 4 and run.stable
     assert run.time_s >= 1.0
     assert not run.attempts[0].ok and run.attempts[0].reason
+
+
+def test_descent_jacobian_matches_the_simulator(hand, urdf, spec):
+    """FK velocities of points attached to links equal finite differences of pybullet poses."""
+    from fgs.realize.descent import _Objective
+
+    case = synthetic.box_case(hand)
+    with Simulator(urdf, JOINT_NAMES, case.vertices, case.faces) as sim:
+        obj = _Objective(sim, spec, case.palm2obj, case.joints, case.hypothesis.contacts,
+                         RealizeConfig())
+        rows = np.array([sim.link_index(n) for n in ("f1_distal", "f3_proximal", "palm")])
+        x = np.random.default_rng(5).normal(scale=0.01, size=13)
+        palm, q = obj.state(x)
+        sim.set_state(palm, q)
+        f0 = sim.link_frames(list(rows))
+        local = np.array([[0.01, 0.02, 0.0], [0.03, 0.0, 0.005], [0.0, 0.0, 0.05]])
+        pts = np.einsum("nij,nj->ni", f0[:, :3, :3], local) + f0[:, :3, 3]
+        vel = obj.velocities(x, rows, pts)
+        h = 1e-5
+        for k in range(13):
+            xk = x.copy()
+            xk[k] += h
+            sim.set_state(*obj.state(xk))
+            fk = sim.link_frames(list(rows))
+            moved = np.einsum("nij,nj->ni", fk[:, :3, :3], local) + fk[:, :3, 3]
+            np.testing.assert_allclose((moved - pts) / h, vel[..., k], atol=2e-3)
