@@ -87,3 +87,39 @@ def test_self_collision_margin_exact_below_the_bound():
     m = self_collision_margin(HAND, HAND.fk(q).link_frames)
     assert m[0] == pytest.approx(BOUND_CLEARANCE) and m[-1] < 0
     assert np.all(np.diff(m[m < BOUND_CLEARANCE]) < 1e-12)
+
+
+def test_self_collision_agrees_with_pybullet_on_the_urdf(tmp_path):
+    """On the same primitives, every overlap deeper than 3 mm that pybullet finds is caught
+    (capsules + surface-point refinement), and few postures are rejected that pybullet clears."""
+    import pybullet as p
+
+    from fgs.hand import JOINT_NAMES
+    from fgs.hand.urdf import write_urdf
+    from fgs.reach.core import draw_postures
+
+    urdf = write_urdf(HAND, tmp_path / "hand.urdf")
+    cid = p.connect(p.DIRECT)
+    try:
+        body = p.loadURDF(str(urdf), useFixedBase=True, physicsClientId=cid)
+        info = [p.getJointInfo(body, i, physicsClientId=cid) for i in range(8)]
+        jmap = [JOINT_NAMES.index(x[1].decode()) for x in info]
+        lidx = {x[12].decode(): i for i, x in enumerate(info)} | {"palm": -1}
+        adjacent = {(j.parent, j.child) for j in HAND.joints}
+        pairs = [(a, b) for a in range(9) for b in range(a + 1, 9) if (a, b) not in adjacent]
+        q = draw_postures(HAND, np.random.default_rng(21), 250)
+        ours = self_collision_margin(HAND, HAND.fk(q).link_frames) < 0
+        depth = np.zeros(len(q))
+        for k in range(len(q)):
+            for i in range(8):
+                p.resetJointState(body, i, q[k, jmap[i]], physicsClientId=cid)
+            for a, b in pairs:
+                pts = p.getClosestPoints(body, body, 0.0, linkIndexA=lidx[HAND.link_names[a]],
+                                         linkIndexB=lidx[HAND.link_names[b]],
+                                         physicsClientId=cid)
+                depth[k] = min([depth[k]] + [pt[8] for pt in pts])
+    finally:
+        p.disconnect(cid)
+    assert ours[depth < -0.003].all()
+    assert (ours & (depth >= 0)).sum() <= 0.02 * len(q)
+    assert ours.sum() >= 0.8 * (depth < 0).sum()

@@ -26,6 +26,12 @@ from fgs.hand.model import HandModel, Shape
 PALM_AXIS_SAMPLES = 6
 #: Margins above this (m) are reported as this value: beyond it only bounds are evaluated.
 BOUND_CLEARANCE = 0.01
+#: Spacing (m) of the surface points that refine pairs involving a distal link, and the number
+#: of postures processed per chunk (keeps the temporaries in cache).
+SURFACE_SPACING = 0.005
+SURFACE_CHUNK = 256
+#: Surface points sticking out of their capsule by less than this (m) are not refined.
+SURFACE_MIN_OVERSHOOT = 0.0005
 
 
 # --- primitive signed distances (points already in the shape frame) ----------------------------
@@ -106,15 +112,13 @@ def segment_distance(p1: np.ndarray, q1: np.ndarray, p2: np.ndarray, q2: np.ndar
 
 
 def segment_distance_reference(p1, q1, p2, q2, n: int = 2001) -> float:
-    """Brute-force scalar reference: min over a dense grid of both segments' parameters."""
-    s = np.linspace(0.0, 1.0, n)
-    a = p1 + s[:, None] * (np.asarray(q1) - p1)
-    b = p2 + s[:, None] * (np.asarray(q2) - p2)
-    # Minimising over t exactly for each sampled point of the first segment.
-    d2 = np.asarray(q2) - p2
+    """Scalar reference: the minimum over ``n`` points of the first segment of the exact
+    point-to-segment distance to the second (error O((|q1 - p1| / n)^2))."""
+    p1, q1, p2, q2 = (np.asarray(x, dtype=float) for x in (p1, q1, p2, q2))
+    a = p1 + np.linspace(0.0, 1.0, n)[:, None] * (q1 - p1)
+    d2 = q2 - p2
     t = np.clip(((a - p2) @ d2) / max(float(d2 @ d2), 1e-12), 0.0, 1.0)
-    best = np.linalg.norm(a - (p2 + t[:, None] * d2), axis=1).min()
-    return float(min(best, np.linalg.norm(b[:, None] - a[None], axis=2).min()))
+    return float(np.linalg.norm(a - (p2 + t[:, None] * d2), axis=1).min())
 
 
 @dataclass(frozen=True)
@@ -173,6 +177,7 @@ def self_collision_margin_chain(hand: HandModel, rots: np.ndarray, trans: np.nda
     r, t = rots[tab.link], trans[tab.link]  # (C, K, 3, 3), (C, K, 3)
     pa = np.einsum("ckij,cj->cki", r, tab.a) + t
     pb = np.einsum("ckij,cj->cki", r, tab.b) + t
+    pair_clear: dict[tuple[int, int], np.ndarray] = {}
     if tab.pair_i.size:
         mid = (pa + pb) / 2
         bound = np.linalg.norm(tab.b - tab.a, axis=1) / 2 + tab.radius  # (C,)
@@ -182,7 +187,13 @@ def self_collision_margin_chain(hand: HandModel, rots: np.ndarray, trans: np.nda
         if near_p.size:
             ci, cj = tab.pair_i[near_p], tab.pair_j[near_p]
             d = segment_distance(pa[ci, near_k], pb[ci, near_k], pa[cj, near_k], pb[cj, near_k])
-            np.minimum.at(best, near_k, d - tab.radius[ci] - tab.radius[cj])
+            d -= tab.radius[ci] + tab.radius[cj]
+            np.minimum.at(best, near_k, d)
+            li, lj = tab.link[ci], tab.link[cj]
+            for x, y in set(zip(li.tolist(), lj.tolist(), strict=True)):
+                sel = (li == x) & (lj == y)
+                arr = pair_clear.setdefault((x, y), np.full(k, np.inf))
+                np.minimum.at(arr, near_k[sel], d[sel])
     if tab.palm.size and hand.links[0].shapes:
         lo, hi = _palm_box(hand)
         s = np.linspace(0.0, 1.0, PALM_AXIS_SAMPLES)[:, None, None, None]
@@ -194,7 +205,137 @@ def self_collision_margin_chain(hand: HandModel, rots: np.ndarray, trans: np.nda
         if near[0].size:
             d = link_distance(hand, 0, pts[near], np.eye(4)) - rad[near]
             np.minimum.at(best, near[2], d)
+            links = tab.link[tab.palm][near[1]]
+            for x in np.unique(links).tolist():
+                arr = pair_clear.setdefault((0, x), np.full(k, np.inf))
+                np.minimum.at(arr, near[2][links == x], d[links == x])
+    _surface_refine(hand, rots, trans, best, pair_clear)
     return best
+
+
+# --- surface-point refinement for the links the capsules describe loosely --------------------
+def _primitive_surface(shape: Shape, spacing: float) -> np.ndarray:
+    """Points (m, 3) on a primitive's surface at about ``spacing`` m, in the link frame."""
+    def lin(extent: float) -> np.ndarray:
+        return np.linspace(-extent / 2, extent / 2, max(2, int(np.ceil(extent / spacing)) + 1))
+
+    pts = []
+    if shape.type == "box":
+        sx, sy, sz = shape.size
+        for axis, ext in enumerate((sx, sy, sz)):
+            others = [e for i, e in enumerate((sx, sy, sz)) if i != axis]
+            u, v = np.meshgrid(lin(others[0]), lin(others[1]), indexing="ij")
+            for sign in (-1.0, 1.0):
+                face = np.zeros((u.size, 3))
+                idx = [i for i in range(3) if i != axis]
+                face[:, idx[0]], face[:, idx[1]] = u.ravel(), v.ravel()
+                face[:, axis] = sign * ext / 2
+                pts.append(face)
+    elif shape.type == "cylinder":
+        r, length = shape.radius, shape.length
+        n_t = max(8, int(np.ceil(2 * np.pi * r / spacing)))
+        th = np.linspace(0, 2 * np.pi, n_t, endpoint=False)
+        for z in lin(length):
+            pts.append(np.stack([r * np.cos(th), r * np.sin(th), np.full(n_t, z)], 1))
+        for rho in np.linspace(0, r, max(2, int(np.ceil(r / spacing)) + 1))[:-1]:
+            n_r = max(1, int(np.ceil(2 * np.pi * rho / spacing)))
+            tr = np.linspace(0, 2 * np.pi, n_r, endpoint=False)
+            for z in (-length / 2, length / 2):
+                pts.append(np.stack([rho * np.cos(tr), rho * np.sin(tr), np.full(n_r, z)], 1))
+    else:
+        n = max(8, int(np.ceil(4 * np.pi * shape.radius ** 2 / spacing ** 2)))
+        i = np.arange(n) + 0.5
+        phi, th = np.arccos(1 - 2 * i / n), np.pi * (1 + 5 ** 0.5) * i
+        pts.append(shape.radius * np.stack([np.cos(th) * np.sin(phi), np.sin(th) * np.sin(phi),
+                                            np.cos(phi)], 1))
+    local = np.concatenate(pts)
+    return local @ shape.shape2link[:3, :3].T + shape.shape2link[:3, 3]
+
+
+def _point_capsule_distance(p: np.ndarray, caps) -> np.ndarray:
+    """(n,) distance of points (n, 3) outside the union of ``caps`` (negative inside)."""
+    d = np.full(len(p), np.inf)
+    for c in caps:
+        ab = c.b - c.a
+        t = np.clip(((p - c.a) @ ab) / max(float(ab @ ab), 1e-12), 0.0, 1.0)
+        d = np.minimum(d, np.linalg.norm(p - (c.a + t[:, None] * ab), axis=1) - c.radius)
+    return d
+
+
+@dataclass(frozen=True)
+class _SurfaceTable:
+    """Per capsule-bearing link: the points of its primitives' outer surface that stick out of
+    its capsules (link frame) and how far they stick out; the link pairs to refine."""
+
+    points: dict[int, np.ndarray]
+    overshoot: dict[int, float]
+    pairs: tuple[tuple[int, int], ...]
+
+
+@lru_cache(maxsize=8)
+def _surface_table(hand: HandModel) -> _SurfaceTable:
+    adjacent = {(j.parent, j.child) for j in hand.joints}
+    adjacent |= {(c, p) for p, c in adjacent}
+    points, overshoot = {}, {}
+    # Only the distal links: their flat pad box is what a capsule covers worst, and the pairs
+    # pybullet found overlapping while the capsules did not all involved a distal link.
+    for i in hand.pad_links:
+        link = hand.links[i]
+        if not link.shapes or not link.capsules:
+            continue
+        pts = np.concatenate([_primitive_surface(sh, SURFACE_SPACING) for sh in link.shapes])
+        pts = pts[link_distance(hand, i, pts, np.eye(4)) > -1e-9]  # outer surface only
+        out = _point_capsule_distance(pts, link.capsules)
+        points[i] = pts[out > SURFACE_MIN_OVERSHOOT]
+        overshoot[i] = float(max(out.max(), 0.0))
+    others = [i for i, link in enumerate(hand.links) if link.shapes]
+    pairs = tuple(sorted({(min(a, b), max(a, b)) for b in points for a in others
+                          if a != b and (a, b) not in adjacent and points[b].size}))
+    return _SurfaceTable(points, overshoot, pairs)
+
+
+def _points_into(hand: HandModel, pts: np.ndarray, a: int, b: int, rots: np.ndarray,
+                 trans: np.ndarray, ks: np.ndarray) -> np.ndarray:
+    """(M,) smallest signed distance of link ``a``'s points ``pts`` (a frame) to link ``b``'s
+    primitives, for postures ``ks``."""
+    out = np.full(ks.size, np.inf)
+    if pts.size == 0 or not hand.links[b].shapes:
+        return out
+    for lo in range(0, ks.size, SURFACE_CHUNK):
+        kk = ks[lo: lo + SURFACE_CHUNK]
+        ra, ta, rb, tb = rots[a, kk], trans[a, kk], rots[b, kk], trans[b, kk]
+        # a-frame -> b-frame: R_b^T (R_a p + t_a - t_b)
+        rel = np.swapaxes(rb, -1, -2) @ ra  # (m, 3, 3)
+        off = np.einsum("mji,mj->mi", rb, ta - tb)  # (m, 3)
+        local = pts @ np.swapaxes(rel, -1, -2) + off[:, None, :]  # (m, n, 3)
+        d = np.full(local.shape[:2], np.inf)
+        for sh in hand.links[b].shapes:
+            r, t = sh.shape2link[:3, :3], sh.shape2link[:3, 3]
+            d = np.minimum(d, sd_shape(sh, (local - t) @ r))
+        out[lo: lo + kk.size] = d.min(axis=1)
+    return out
+
+
+def _surface_refine(hand: HandModel, rots: np.ndarray, trans: np.ndarray, best: np.ndarray,
+                    pair_clearance: dict[tuple[int, int], np.ndarray]) -> None:
+    """Lower ``best`` (K,) in place where the parts of a link's primitives that stick out of its
+    capsule penetrate another link. Only postures whose envelope clearance for the pair is
+    below the links' overshoot are examined (``pair_clearance[(a, b)]`` (K,))."""
+    tab = _surface_table(hand)
+    for a, b in tab.pairs:
+        clear = pair_clearance.get((a, b))
+        if clear is None:
+            continue
+        reach = tab.overshoot.get(a, 0.0) + tab.overshoot.get(b, 0.0)
+        ks = np.flatnonzero(clear < reach)
+        if ks.size == 0:
+            continue
+        depth = np.full(ks.size, np.inf)
+        for x, y in ((a, b), (b, a)):
+            if x in tab.points:
+                depth = np.minimum(depth, _points_into(hand, tab.points[x], x, y, rots, trans, ks))
+        hit = depth < 0
+        np.minimum.at(best, ks[hit], depth[hit])
 
 
 @lru_cache(maxsize=8)
