@@ -36,8 +36,9 @@ LEVER = 0.1
 #: weight of the touch / penetration / clearance penalties: 1 mm of violation costs as
 #: much as 10 mm of contact error
 PENALTY = 100.0
-#: descent stops when the error improved by less than STALL_GAIN m over STALL_ITERS iterations
-STALL_ITERS, STALL_GAIN = 4, 2e-4
+#: descent stops when over STALL_ITERS iterations the error improved by less than STALL_GAIN m
+#: (constraints met) or the objective by less than STALL_RATIO of itself
+STALL_ITERS, STALL_GAIN, STALL_RATIO = 4, 2e-4, 0.01
 #: pad-face probes are projected onto the object up to this far (m)
 PAD_REACH = 0.004
 #: contact error and gap charged to a pad that has left the object (m)
@@ -270,6 +271,7 @@ def descend(world, spec: HandSpec, palm0: np.ndarray, q0: np.ndarray, targets: n
     x = np.zeros(13)
     ev = obj(x)
     trace = [ev.error]
+    fs = [ev.f]
     step = cfg.descent_step
     for _ in range(cfg.descent_iters):
         if ev.error < cfg.descent_tolerance and ev.done:
@@ -285,10 +287,15 @@ def descend(world, spec: HandSpec, palm0: np.ndarray, q0: np.ndarray, targets: n
                 break
             step *= 0.5
         trace.append(ev.error)
+        fs.append(ev.f)
         if not improved:
             break
-        # Stalled: the error fell by less than STALL_GAIN over the last STALL_ITERS iterations.
-        if ev.done and len(trace) > STALL_ITERS and trace[-STALL_ITERS - 1] - ev.error < STALL_GAIN:
-            break
+        # Stalled: over the last STALL_ITERS iterations the error fell by less than STALL_GAIN
+        # (constraints met) or the objective by less than STALL_RATIO of itself.
+        if len(trace) > STALL_ITERS:
+            if ev.done and trace[-STALL_ITERS - 1] - ev.error < STALL_GAIN:
+                break
+            if fs[-STALL_ITERS - 1] - ev.f < STALL_RATIO * ev.f:
+                break
     palm, q = obj.state(x)
     return palm, q, np.asarray(trace)
