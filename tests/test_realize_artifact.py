@@ -65,7 +65,8 @@ def test_summary(grasp_set, tmp_path):
     assert s["rounds_mean"] == pytest.approx(2.0)
     total_time = sum(r.time_s for r in grasp_set.runs)
     assert s["time_per_round_s"] == pytest.approx(total_time / 6)
-    assert s["failure_reasons"] == {"aligned palm intersects the object": 1}
+    assert s["failure_reasons"] == {"aligned palm intersects the object": 1,
+                                    "no hypothesis passed the plan": 1}
 
 
 def test_wrong_kind_is_refused(grasp_set, tmp_path):

@@ -54,6 +54,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+
 from fgs.artifacts.core import Provenance, attr_str, open_artifact, read_array, write_array, write_artifact
 from fgs.realize.core import Realization, RunResult
 
@@ -189,6 +190,8 @@ def summary(path: str | Path) -> dict:
     rounds = grasps.rounds
     reasons: dict[str, int] = {}
     for r in runs:
+        if not r.attempts:
+            reasons["no hypothesis passed the plan"] = reasons.get("no hypothesis passed the plan", 0) + 1
         for a in r.attempts:
             if a.reason:
                 key = a.reason.split(":")[0]
