@@ -304,14 +304,17 @@ def _points_into(hand: HandModel, pts: np.ndarray, a: int, b: int, rots: np.ndar
     for lo in range(0, ks.size, SURFACE_CHUNK):
         kk = ks[lo: lo + SURFACE_CHUNK]
         ra, ta, rb, tb = rots[a, kk], trans[a, kk], rots[b, kk], trans[b, kk]
-        # a-frame -> b-frame: R_b^T (R_a p + t_a - t_b)
+        # a-frame -> b-frame: R_b^T (R_a p + t_a - t_b); then into each shape frame, composed
+        # so that the (m, n, 3) points are transformed once per shape.
         rel = np.swapaxes(rb, -1, -2) @ ra  # (m, 3, 3)
         off = np.einsum("mji,mj->mi", rb, ta - tb)  # (m, 3)
-        local = pts @ np.swapaxes(rel, -1, -2) + off[:, None, :]  # (m, n, 3)
-        d = np.full(local.shape[:2], np.inf)
+        d = None
         for sh in hand.links[b].shapes:
             r, t = sh.shape2link[:3, :3], sh.shape2link[:3, 3]
-            d = np.minimum(d, sd_shape(sh, (local - t) @ r))
+            rel_s = r.T @ rel  # (m, 3, 3)
+            off_s = (off - t) @ r  # (m, 3)
+            ds = sd_shape(sh, pts @ np.swapaxes(rel_s, -1, -2) + off_s[:, None, :])
+            d = ds if d is None else np.minimum(d, ds)
         out[lo: lo + kk.size] = d.min(axis=1)
     return out
 
