@@ -64,6 +64,14 @@ def test_plan_writes_an_artifact_that_reads_back(files, tmp_path):
     assert info["success_rate"] == pytest.approx(result.success_rate)
 
 
+def test_record_writes_a_rerun_file(files, tmp_path):
+    _, hier, reach, _ = files
+    rrd = tmp_path / "plan.rrd"
+    assert main(["plan", str(hier), str(reach), "-o", str(tmp_path / "p.h5"), "--runs", "1",
+                 "--record", str(rrd), *TINY]) == 0
+    assert rrd.is_file() and rrd.stat().st_size > 1000
+
+
 def test_same_seed_same_artifact_content(files, tmp_path):
     _, hier, reach, _ = files
     a, b = tmp_path / "a.h5", tmp_path / "b.h5"

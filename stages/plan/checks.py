@@ -74,6 +74,13 @@ class FinalCheck:
             raise ValueError(f"unknown collision link set {links!r} (palm, non_fingertip, none)")
         self.checked = np.array([i for i in range(hand.n_links) if i not in skip], dtype=np.int64)
 
+    @classmethod
+    def from_config(cls, reach_set, hand, cloud: np.ndarray, cfg) -> FinalCheck:
+        """The checks as ``cfg`` (a :class:`fgs.plan.config.PlanConfig`) sets them."""
+        return cls(reach_set, hand, cloud, residual_max=cfg.residual_max,
+                   margin=cfg.collision_margin, clearance=cfg.contact_clearance,
+                   max_points=cfg.collision_points, links=cfg.collision_links)
+
     def align(self, contacts: np.ndarray, normals_out: np.ndarray, sample: int) -> Alignment:
         """Pose the hand of ``sample`` on ``contacts (3, 3)`` with outward ``normals_out (3, 3)``."""
         rs = self.reach_set

@@ -48,9 +48,7 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
     except FileNotFoundError:
         raise InputError(f"{reach}: its hand {hand_spec!r} cannot be found") from None
     space = make_space(tree, ReachIndex(reach_set), pc, cfg.quality)
-    check = FinalCheck(reach_set, hand, points, residual_max=pc.residual_max,
-                       margin=pc.collision_margin, clearance=pc.contact_clearance,
-                       max_points=pc.collision_points, links=pc.collision_links)
+    check = FinalCheck.from_config(reach_set, hand, points, pc)
     with click.progressbar(length=pc.runs, label=f"plan {pc.method}", file=sys.stderr) as bar:
         result = plan(space, check, pc, cfg.seed, progress=bar.update)
     prov = Provenance(

@@ -1,0 +1,112 @@
+"""Benchmark of ``fgs plan``: time per round, success rate and rounds for every demo object ×
+{r1, r2}, the three search methods side by side (target: median time per round ≤ 0.1 s).
+
+Everything is built in memory with the cores (extract → hierarchy; a reach set of moderate K),
+so the benchmark needs only the demo objects. ``python -m fgs.plan.bench [--quick]``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+
+import numpy as np
+
+from fgs.config import PipelineConfig, load_config
+from fgs.errors import FgsError
+from fgs.hand import load_hand
+from fgs.hierarchy.core import build_hierarchy
+from fgs.plan.checks import FinalCheck
+from fgs.plan.core import make_space, plan
+from fgs.plan.search import METHODS
+from fgs.reach.core import build_reach_set
+from fgs.reach.query import ReachIndex
+from fgs.rng import run_rng
+
+log = logging.getLogger(__name__)
+
+TARGET_S = 0.1
+
+
+def build_spaces(cfg: PipelineConfig, objects, sizes):
+    """``{(object, size): (hierarchy, cloud points)}`` built with the cores (skips failures)."""
+    from fgs.extract.pipeline import run_extract
+
+    out = {}
+    for name in objects:
+        for size in sizes:
+            label, radius = cfg.fingertip_radius(size)
+            try:
+                space, _ = run_extract(cfg, name, radius, label)
+            except FgsError as exc:  # a missing demo object is skipped, not fatal
+                log.warning("bench: %s %s skipped: %s", name, size, exc)
+                continue
+            tree = build_hierarchy(space.unit_positions, space.unit_normals, space.centroid,
+                                   space.object_radius, cfg.hierarchy)
+            out[(name, size)] = (tree, space.points)
+    return out
+
+
+def build_reach(cfg: PipelineConfig, samples: int):
+    hand = load_hand(cfg.reach.hand)
+    rc = dataclasses.replace(cfg.reach, samples=samples, batch=min(samples, cfg.reach.batch))
+    reach_set = build_reach_set(hand, rc, run_rng(cfg.seed, "reach", 0))
+    return hand, reach_set, ReachIndex(reach_set)
+
+
+def plan_space(cfg: PipelineConfig, tree, points, hand, reach_set, index, method: str,
+               runs: int, **changes):
+    pc = dataclasses.replace(cfg.plan, runs=runs, **changes)
+    space = make_space(tree, index, pc, cfg.quality)
+    check = FinalCheck.from_config(reach_set, hand, points, pc)
+    t0 = time.perf_counter()
+    result = plan(space, check, pc, cfg.seed, method=method)
+    return result, time.perf_counter() - t0
+
+
+def run(quick: bool = False) -> list[dict]:
+    cfg = load_config()
+    objects = list(cfg.objects) if not quick else ["bunny", "milk_box"]
+    sizes = ["r1", "r2"] if not quick else ["r2"]
+    runs = 10 if not quick else 4
+    # A space where the hand finds nothing would spend 30 rounds per run; 10 bound the time.
+    max_rounds = 10
+    hand, reach_set, index = build_reach(cfg, 100_000 if not quick else 30_000)
+    spaces = build_spaces(cfg, objects, sizes)
+    rows: list[dict] = []
+    per_round: dict[str, list[float]] = {m: [] for m in METHODS}
+    for (name, size), (tree, points) in spaces.items():
+        for method in METHODS:
+            result, wall = plan_space(cfg, tree, points, hand, reach_set, index, method, runs,
+                                      max_rounds=max_rounds)
+            per_round[method].append(result.time_per_round_s)
+            log.info("plan bench %s %s %s: %.3f s/round, success %.2f, rounds %.2f (%.1f s)",
+                     name, size, method, result.time_per_round_s, result.success_rate,
+                     result.rounds_mean, wall)
+            rows.append({
+                "name": f"plan {name} {size} {method}: time per round",
+                "value": round(result.time_per_round_s, 4), "unit": "s",
+                "units": result.units, "runs": runs,
+                "success_rate": round(result.success_rate, 3),
+                "rounds_mean": round(result.rounds_mean, 2),
+                "wall_s": round(wall, 2), "reach_samples": reach_set.n_samples,
+                "max_rounds": max_rounds,
+            })
+    for method in METHODS:
+        if per_round[method]:
+            med = float(np.median(per_round[method]))
+            row = {"name": f"plan {method}: median time per round over objects x sizes",
+                   "value": round(med, 4), "unit": "s"}
+            if method == "multilevel":
+                row.update(target=f"<= {TARGET_S}", ok=med <= TARGET_S)
+            rows.append(row)
+    return rows
+
+
+if __name__ == "__main__":
+    import sys
+
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    for r in run(quick="--quick" in sys.argv):
+        print(r)
