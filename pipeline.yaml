@@ -85,6 +85,7 @@ plan:
 
 realize:
   open_steps: 10
+  open_mode: joint
   close_step_deg: 1.0
   descent_iters: 50
   descent_step: 0.5

@@ -3,8 +3,10 @@
 Steps, each recorded in the :class:`Realization`:
 
 1. **align**: pose the hand with the plan's aligned palm pose ``palm2obj`` and initial joints;
-2. **open** every finger with a penetrating link, in ``open_steps`` proportional joint steps
-   towards the open (lower-limit) configuration, until it is free;
+2. **open** every finger with a penetrating link, in ``open_steps`` proportional steps towards
+   the open configuration, until it is free (``open_mode``: ``joint``, the default, scales both
+   flexion joints towards 0; ``drive`` runs the finger's motor back — the distal follows at
+   the coupling ratio, keeping a breakaway offset, so closing retraces the planned posture);
 3. **close** all fingers with the Barrett coupling (distal += step/3 per proximal step); when a
    finger's non-pad link touches, its proximal locks (TorqueSwitch breakaway) and the distal keeps
    closing; a finger stops when its pad touches (a bisection makes the touch exact to
@@ -152,8 +154,16 @@ def _open_fingers(world, spec, palm2obj, q0, rows, cfg) -> tuple[np.ndarray, np.
         frac = k / cfg.open_steps
         for i, f in enumerate(spec.fingers):
             if colliding[i]:
-                for j in (f.proximal, f.distal):
-                    q[j] = q0[j] + frac * (spec.lower[j] - q0[j])
+                p, dj = f.proximal, f.distal
+                if cfg.open_mode == "drive":
+                    # The motor runs back: the distal follows the proximal at the coupling ratio,
+                    # so the breakaway offset is kept and closing retraces the planned posture.
+                    dp = frac * (q0[p] - spec.lower[p])
+                    q[p] = q0[p] - dp
+                    q[dj] = max(q0[dj] - spec.coupling * dp, spec.lower[dj])
+                else:
+                    for j in (p, dj):
+                        q[j] = q0[j] + frac * (spec.lower[j] - q0[j])
                 opened[i] = frac
         world.set_state(palm2obj, q)
         d = world.distances(cfg.contact_distance).distance
