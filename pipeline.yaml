@@ -73,6 +73,7 @@ plan:
   runs: 100
   maxiter: 100
   beta: 0.4
+  q_signed: true
   temperature: 0.01
   residual_max: 0.15
   max_rounds: 30

@@ -69,6 +69,16 @@ def test_batch_equals_reference_on_random_grasps():
     np.testing.assert_allclose(epsilon(w, chunk=64), ref, atol=1e-10)
 
 
+def test_signed_epsilon_is_negative_outside_and_matches_qhull():
+    rng = np.random.default_rng(8)
+    w = _random_sphere_grasps(rng, 80)
+    ref = np.array([epsilon_reference(g, signed=True) for g in w])
+    assert (ref < 0).any() and (ref > 0).any()
+    fast = epsilon(w, signed=True)
+    np.testing.assert_allclose(fast, ref, atol=1e-10)
+    np.testing.assert_allclose(np.maximum(fast, 0), epsilon(w), atol=1e-12)
+
+
 def test_batch_equals_reference_on_a_box_and_other_cone_sizes():
     box = trimesh.creation.box(extents=(0.08, 0.05, 0.2))
     rng = np.random.default_rng(4)

@@ -15,6 +15,7 @@ class PlanConfig:
     runs: int = param(100, "independent runs, each with its own generator derived from (seed, run)", ge=1)
     maxiter: int = param(100, "stochastic hill-climbing steps per level (paper: 100)", ge=0)
     beta: float = param(0.4, "weight of the reachability residual in Theta = Q - beta R (paper: 0.4)", ge=0)
+    q_signed: bool = param(True, "Theta uses the signed epsilon (negative: distance of the origin beyond the hull's most violated facet) so the climb has a slope outside force closure; false = the paper's Q = max(epsilon, 0)")
     temperature: float = param(0.01, "T of the acceptance probability 1/(1+exp((Theta-Theta')/T))", gt=0)
     residual_max: float = param(0.15, "final check (b): a hypothesis with R above this is rejected", gt=0)
     max_rounds: int = param(30, "rounds per run before the run is recorded as failed", ge=1)

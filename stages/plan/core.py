@@ -119,7 +119,8 @@ def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig) 
             "(re-run `fgs extract` with a smaller fingertip or a denser cloud)"
         )
     return SearchSpace(hierarchy, reach_index, beta=cfg.beta, mu=quality.friction,
-                       k=quality.cone_edges, min_distance=cfg.min_contact_distance)
+                       k=quality.cone_edges, min_distance=cfg.min_contact_distance,
+                       signed=cfg.q_signed)
 
 
 def plan(

@@ -44,7 +44,7 @@ class LevelSpace:
 
 @dataclass(frozen=True)
 class Evaluation:
-    """Θ, Q, R (each (B,)) and the nearest reachability sample (B,) of a batch of grasps."""
+    """Θ, Q = ε ≥ 0, R (each (B,)) and the nearest reachability sample (B,) of a batch."""
 
     theta: np.ndarray
     q: np.ndarray
@@ -61,10 +61,14 @@ class SearchSpace:
     beta          : weight of R in Θ
     mu, k         : friction cone of the quality (``quality`` config)
     min_distance  : m, contacts closer than this are inadmissible (two pads cannot touch there)
+    signed        : Θ uses the signed ε (negative outside force closure, see
+                    :func:`fgs.quality.core.epsilon_reference`), so the climb has a slope where
+                    ε is 0; the recorded Q is always ε ≥ 0
     """
 
     def __init__(self, hierarchy, reach_index, *, beta: float, mu: float, k: int,
-                 min_distance: float) -> None:
+                 min_distance: float, signed: bool = True) -> None:
+        self.signed = bool(signed)
         self.centroid = np.asarray(hierarchy.centroid, dtype=float)
         self.object_radius = float(hierarchy.object_radius)
         self.reach_index = reach_index
@@ -115,12 +119,13 @@ class SearchSpace:
         ok = self.admissible(level, g)
         if ok.any():
             good = g[ok]
-            q[ok] = lv.quality(good)
+            q[ok] = lv.quality(good, signed=self.signed)
             res, idx = self.reach_index.query(lv.positions[good], lv.normals[good])
             r[ok] = res
             sample[ok] = idx
             self.evaluations += len(good)
         theta = np.where(ok, q - self.beta * r, INVALID)
+        q = np.maximum(q, 0.0)
         return Evaluation(theta=theta, q=q, r=r, sample=sample)
 
 

@@ -34,7 +34,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from fgs.errors import InputError
-from fgs.quality.facets import epsilon_polygons, epsilon_three, polygons
+from fgs.quality.facets import epsilon_polygons, polygons
 
 
 def tangent_basis(inward_normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -93,10 +93,13 @@ def cone_wrenches(
     return np.concatenate([f, tau], axis=-1)
 
 
-def epsilon_reference(wrenches: np.ndarray) -> float:
+def epsilon_reference(wrenches: np.ndarray, signed: bool = False) -> float:
     """ε of one grasp by qhull. ``wrenches : (m, 6)`` or ``(n, k, 6)``; returns ε ≥ 0.
 
     A hull that qhull cannot build (the wrenches span less than 6-D) has no interior: ε = 0.
+    ``signed``: when the origin is outside the hull, return min over facets of the origin's
+    signed distance (negative: how far beyond its most violated facet) instead of 0 — a
+    measure of how far a grasp is from force closure, which the search uses as a slope.
     """
     w = np.asarray(wrenches, dtype=float).reshape(-1, 6)
     if len(w) < 7 or not np.isfinite(w).all():
@@ -107,10 +110,11 @@ def epsilon_reference(wrenches: np.ndarray) -> float:
         return 0.0
     # scipy's facet equations are normal·x + offset <= 0 inside, with unit normals: the origin's
     # distance to a facet is -offset, negative when the origin lies outside.
-    return float(max(0.0, np.min(-hull.equations[:, -1])))
+    value = float(np.min(-hull.equations[:, -1]))
+    return value if signed else max(0.0, value)
 
 
-def epsilon(wrenches: np.ndarray, chunk: int = 256) -> np.ndarray:
+def epsilon(wrenches: np.ndarray, chunk: int = 256, signed: bool = False) -> np.ndarray:
     """ε of a batch of grasps.
 
     wrenches : (B, n, k, 6) per-contact cone wrenches (fast exact path when n = 3), or
@@ -121,13 +125,14 @@ def epsilon(wrenches: np.ndarray, chunk: int = 256) -> np.ndarray:
     if w.ndim == 4 and w.shape[-1] == 6 and w.shape[1] == 3 and w.shape[2] >= 3:
         out = np.empty(len(w))
         for s in range(0, len(w), chunk):
-            out[s:s + chunk] = epsilon_three(w[s:s + chunk])
+            out[s:s + chunk] = epsilon_polygons(polygons(w[s:s + chunk]), w[s:s + chunk],
+                                                signed=signed)
         return out
     if w.ndim == 4 and w.shape[-1] == 6:
         w = w.reshape(len(w), -1, 6)
     if w.ndim != 3 or w.shape[-1] != 6:
         raise InputError(f"wrenches have shape {w.shape}, expected (B, n, k, 6) or (B, m, 6)")
-    return np.array([epsilon_reference(g) for g in w], dtype=float)
+    return np.array([epsilon_reference(g, signed=signed) for g in w], dtype=float)
 
 
 class GraspQuality:
@@ -145,16 +150,18 @@ class GraspQuality:
         self.polygons = polygons(self.unit_wrenches)
         self.evaluations = 0
 
-    def __call__(self, units: np.ndarray, chunk: int = 256) -> np.ndarray:
-        """ε of contact sets ``units : (B, n) int`` (indices into the contacts) -> (B,)."""
+    def __call__(self, units: np.ndarray, chunk: int = 256, signed: bool = False) -> np.ndarray:
+        """ε of contact sets ``units : (B, n) int`` (indices into the contacts) -> (B,)
+        (``signed``: see :func:`epsilon_reference`)."""
         units = np.asarray(units, dtype=np.int64)
         self.evaluations += len(units)
         if units.ndim != 2 or units.shape[1] != 3:
-            return epsilon(self.unit_wrenches[units])
+            return epsilon(self.unit_wrenches[units], signed=signed)
         out = np.empty(len(units))
         for s in range(0, len(units), chunk):
             part = units[s:s + chunk]
-            out[s:s + chunk] = epsilon_polygons(self.polygons.take(part), self.unit_wrenches[part])
+            out[s:s + chunk] = epsilon_polygons(self.polygons.take(part), self.unit_wrenches[part],
+                                                signed=signed)
         return out
 
 

@@ -133,9 +133,12 @@ def epsilon_three(wrenches: np.ndarray) -> np.ndarray:
     return epsilon_polygons(polygons(w), w)
 
 
-def epsilon_polygons(poly: Polygons, wrenches: np.ndarray | None = None) -> np.ndarray:
+def epsilon_polygons(poly: Polygons, wrenches: np.ndarray | None = None,
+                     signed: bool = False) -> np.ndarray:
     """ε of three-contact grasps given their contacts' polygons (leading dims (B, 3)).
-    ``wrenches (B, 3, k, 6)`` are only needed for the qhull fallback (rebuilt from poly if None)."""
+    ``wrenches (B, 3, k, 6)`` are only needed for the qhull fallback (rebuilt from poly if None).
+    ``signed``: where the origin lies outside the hull return the (negative) signed distance of
+    the origin to the facet it violates most instead of 0 (see :func:`epsilon_reference`)."""
     from fgs.quality.core import epsilon_reference  # the fallback; a cycle only at call time
 
     nb = poly.centre.shape[0]
@@ -202,7 +205,7 @@ def epsilon_polygons(poly: Polygons, wrenches: np.ndarray | None = None) -> np.n
     any_valid |= valid.any(axis=1)
 
     good = poly.ok.all(axis=1)
-    out = np.where(full & good & any_valid, np.maximum(best, 0.0), 0.0)
+    out = np.where(full & good & any_valid, best if signed else np.maximum(best, 0.0), 0.0)
     # Data outside the method's assumptions (or, in theory, a grasp with no valid candidate
     # although its hull is full-dimensional) go to qhull.
     fallback = np.flatnonzero(~good | (full & ~any_valid))
@@ -210,7 +213,7 @@ def epsilon_polygons(poly: Polygons, wrenches: np.ndarray | None = None) -> np.n
         if wrenches is None:
             wrenches = centre[..., None, :] + np.einsum("bckp,bcpx->bckx", s, basis)
         for b in fallback:
-            out[b] = epsilon_reference(wrenches[b])
+            out[b] = epsilon_reference(wrenches[b], signed=signed)
     return out
 
 
