@@ -200,8 +200,8 @@ def _close_fingers(world, spec, palm2obj, q0, rows, cfg) -> tuple[np.ndarray, np
         pad_row = world.link_index(f.pad_link)
         other = [r for r in rows[i] if r != pad_row]
         world.set_state(palm2obj, q)
+        d = world.distances(tol, rows[i]).distance
         for _ in range(int(np.ceil(2 * np.pi / step)) + 4):
-            d = world.distances(tol, rows[i]).distance
             if d[pad_row] <= tol:
                 done[i] = True
                 break
@@ -211,8 +211,8 @@ def _close_fingers(world, spec, palm2obj, q0, rows, cfg) -> tuple[np.ndarray, np
             if np.array_equal(nq, q):
                 break  # at the limits without touching
             world.set_state(palm2obj, nq)
-            nd = world.distances(tol, rows[i]).distance
-            if (nd[rows[i]] < 0).any():
+            d = world.distances(tol, rows[i]).distance
+            if (d[rows[i]] < 0).any():
                 # Overshot into the object: bisect the step back to a touching, free state.
                 lo, hi = 0.0, 1.0
                 for _ in range(8):
@@ -227,6 +227,7 @@ def _close_fingers(world, spec, palm2obj, q0, rows, cfg) -> tuple[np.ndarray, np
                             break
                 nq = q + lo * (nq - q)
                 world.set_state(palm2obj, nq)
+                d = world.distances(tol, rows[i]).distance
             q = nq
         if not done[i]:
             failed.append(f.name)
