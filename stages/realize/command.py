@@ -18,7 +18,8 @@ from fgs.cliutil import config_options, echo_kv, output_option, record_option, r
 @click.option("--mesh", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Mesh file of the planned object (must be the same file content).")
 @click.option("--hand", default=None, help="Hand name or .yaml (default: reach.hand).")
-@click.option("--runs", type=int, default=None, help="Realize only the first N runs.")
+@click.option("--runs", type=click.IntRange(min=1), default=None,
+              help="Realize only the first N runs.")
 @record_option
 @config_options
 def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | None,
