@@ -141,7 +141,10 @@ def test_report_puts_paper_numbers_beside_ours(results):
     assert "2.0 min" in text and "test cpu" in text and "seed: 7" in text
     # Computed discussion: 50 % here vs 100 % in the paper on the one comparable row.
     assert "50 % here against 100 % in the paper (lower by 50 points)" in text
-    assert "Θ rises from 0.000 to 0.200" in text
+    assert "Θ goes from 0.000 to 0.200 (best 0.200) over 40 iterations; it increases overall" in text
+    assert "with 0 decreases" in text
+    assert "The methods do not differ in stable share" in text  # the fake's methods are equal
+    assert "The lowest stable share here is 50 % (all 2 rows)" in text
     assert "1 overshoots" in text
     # bunny r1 + r2, runs 0..3: rounds 1, 2, 3, 1 -> 3 collisions of 7 rounds each.
     assert "Final check over all 14 rounds: passed 57 %, collision 43 %." in text

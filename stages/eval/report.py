@@ -106,12 +106,15 @@ def _table_section(res: EvalResult) -> tuple[str, list[str]]:
                  and r["stable_pct"] < r["paper_stable_pct"] - 10]
         if worse:
             notes.append("More than 10 points below the paper: " + ", ".join(worse) + ".")
-    ranked = sorted((r for r in rows if _finite([r["stable_pct"]]).size), key=lambda r: r["stable_pct"])
+    ranked = [r for r in rows if _finite([r["stable_pct"]]).size]
     if ranked:
-        w = ranked[0]
-        notes.append(f"The hardest object here is {w['object']} ({w['size']}, {w['stable_pct']:.0f} % "
-                     "stable); the paper's hardest is the plane (75 % with r1), which it attributes to "
-                     "concave parts and the Barrett hand's few degrees of freedom.")
+        low = min(r["stable_pct"] for r in ranked)
+        lowest = [f"{r['object']} ({r['size']})" for r in ranked if r["stable_pct"] == low]
+        which = (f"all {len(ranked)} rows" if len(lowest) == len(ranked)
+                 else ", ".join(lowest))
+        notes.append(f"The lowest stable share here is {low:.0f} % ({which}); the paper's is the "
+                     "plane's (75 % with r1), which it attributes to concave parts and the Barrett "
+                     "hand's few degrees of freedom.")
     o, t = _pair([r["rounds_mean"] for r in rows], [r["paper_rounds"] for r in rows])
     if len(o):
         notes.append(f"Rounds per successful run average {o.mean():.2f} here vs {t.mean():.2f} "
@@ -230,11 +233,18 @@ def _curves_section(res: EvalResult) -> tuple[str, list[str]]:
     notes = []
     theta = res.series.get("trace/theta", np.zeros(0))
     if len(theta) > 1:
-        best = np.maximum.accumulate(theta)
-        drops = int((np.diff(theta) < 0).sum())
-        notes.append(f"Θ rises from {theta[0]:.3f} to {theta[-1]:.3f} (best {best[-1]:.3f}) over "
-                     f"{len(theta)} iterations with {drops} decreases (stochastic acceptance); the "
-                     f"paper's Fig. 13 shows the same pattern over 400 iterations.")
+        fin = theta[np.isfinite(theta)]
+        drops = int((np.diff(fin) < 0).sum())
+        half = len(fin) // 2
+        trend = ("increases overall" if half and fin[half:].mean() > fin[:half].mean()
+                 else "does not increase overall")
+        notes.append(f"Θ goes from {fin[0]:.3f} to {fin[-1]:.3f} (best {fin.max():.3f}) over "
+                     f"{len(theta)} iterations; it {trend} (mean of the second half vs the first) "
+                     f"with {drops} decreases. The paper describes Θ as generally increasing with "
+                     "a few decreases, over 400 iterations.")
+    if not r.get("stable"):
+        notes.append(f"None of the {res.meta.get('runs', '?')} runs tried ended in a stable grasp; "
+                     f"shown: run {_f(r.get('run'), 0)} ({res.meta.get('reason') or 'no grasp'}).")
     err = res.series.get("descent/error_m", np.zeros(0))
     if len(err) > 1:
         ups = int((np.diff(err) > 0).sum())
@@ -259,12 +269,24 @@ def _ablation_section(res: EvalResult) -> tuple[str, list[str]]:
         sel = [r for r in rows if r["method"] == m]
         agg[m] = (_finite([r.get("stable_pct") for r in sel]),
                   _finite([r.get("time_to_first_s") for r in sel]))
-    parts = [f"{m}: {a.mean():.0f} % stable, {b.mean():.2f} s to a first grasp"
-             for m, (a, b) in agg.items() if len(a) and len(b)]
+    parts = []
+    for m, (a, b) in agg.items():
+        if not len(a):
+            continue
+        first = f"{b.mean():.2f} s to a first grasp" if len(b) else "no grasp found"
+        parts.append(f"{m}: {a.mean():.0f} % stable, {first}")
     if parts:
         notes.append("Averaged over objects — " + "; ".join(parts) + ".")
-        best = max((m for m in agg if len(agg[m][0])), key=lambda m: agg[m][0].mean())
-        notes.append(f"The most reliable method here is {best}.")
+    planned = {m: _finite([r.get("planned_pct") for r in rows if r["method"] == m]) for m in methods}
+    score = {m: (agg[m][0].mean(), planned[m].mean()) for m in methods
+             if len(agg[m][0]) and len(planned[m])}
+    if score:
+        top = max(score.values())
+        best = [m for m, v in score.items() if v == top]
+        if len(best) == len(score):
+            notes.append("The methods do not differ in stable share or in runs that found a grasp.")
+        else:
+            notes.append(f"Most stable grasps (then most runs finding one): {', '.join(best)}.")
     return body, [n for n in notes if n]
 
 
