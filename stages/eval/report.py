@@ -290,6 +290,15 @@ def _ablation_section(res: EvalResult) -> tuple[str, list[str]]:
     return body, [n for n in notes if n]
 
 
+def _sampling_note(results: dict) -> str:
+    runs = [r.meta.get("runs") for r, _ in results.values() if isinstance(r.meta.get("runs"), int)]
+    if not runs:
+        return ""
+    n = min(runs)
+    return (f"; with {n} runs a stable share carries a binomial standard error of up to "
+            f"{50.0 / math.sqrt(n):.0f} points")
+
+
 def _config_block(results: dict[str, tuple[EvalResult, Any]]) -> str:
     for _, prov in results.values():
         if prov.config:
@@ -316,7 +325,9 @@ def build_report(out_dir: Path, results: dict[str, tuple[EvalResult, Any]],
         f"- seed: {', '.join(map(str, seeds)) or '?'}",
         f"- runtime of the experiments: {total / 60:.1f} min "
         + "(" + ", ".join(f"{k} {r.seconds / 60:.1f} min" for k, (r, _) in results.items()) + ")",
-        "- runs: " + ", ".join(f"{k} {r.meta.get('runs', '?')}" for k, (r, _) in results.items()),
+        "- runs per object, size and method: "
+        + ", ".join(f"{k} {r.meta.get('runs', '?')}" for k, (r, _) in results.items())
+        + " (the paper: 100)" + _sampling_note(results),
         "",
         "Numbers marked — are not reported (or not readable in our copy of the paper).",
         "",
