@@ -121,7 +121,6 @@ class RunResult:
     chosen: int
     rounds: int
     time_s: float
-    extra: dict = field(default_factory=dict)
 
     @property
     def final(self) -> Realization | None:
