@@ -63,6 +63,7 @@ def test_summary(grasp_set, tmp_path):
     assert s["runs"] == 3
     assert s["stable_rate"] == pytest.approx(1 / 3)
     assert s["rounds_mean"] == pytest.approx(2.0)
+    assert 0 <= s["contact_error_m_median"] < 5e-3
     total_time = sum(r.time_s for r in grasp_set.runs)
     assert s["time_per_round_s"] == pytest.approx(total_time / 6)
     assert s["failure_reasons"] == {"aligned palm intersects the object": 1,

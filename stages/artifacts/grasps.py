@@ -183,7 +183,9 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
 
 
 def summary(path: str | Path) -> dict:
-    """``runs``, ``stable_rate``, ``rounds_mean``, ``time_per_round_s`` and failure reasons."""
+    """``runs``, ``stable_rate``, ``realized_rate``, ``rounds_mean``, ``time_per_round_s``,
+    ``realize_time_per_attempt_s``, ``contact_error_m_median`` (final descent error of the
+    realized runs) and ``failure_reasons`` (attempts per REASONS category)."""
     grasps, prov = read(path, check_fresh=False)
     runs = grasps.runs
     n = len(runs)
@@ -198,6 +200,8 @@ def summary(path: str | Path) -> dict:
                 reasons[key] = reasons.get(key, 0) + 1
     stable = grasps.stable
     realized = np.array([r.chosen >= 0 for r in runs], bool)
+    final_err = [float(r.final.error_trace[-1]) for r in runs
+                 if r.final is not None and len(r.final.error_trace)]
     return {
         "object": prov.object.get("name", ""),
         "hand": grasps.hand,
@@ -208,5 +212,6 @@ def summary(path: str | Path) -> dict:
         "time_per_round_s": float(grasps.times.sum() / max(rounds.sum(), 1)),
         "realize_time_per_attempt_s": float(np.mean([a.time_s for r in runs for a in r.attempts]))
         if any(r.attempts for r in runs) else 0.0,
+        "contact_error_m_median": float(np.median(final_err)) if final_err else float("nan"),
         "failure_reasons": reasons,
     }
