@@ -61,8 +61,9 @@ plan: $(DEMO_DIR)/plans.h5
 realize: $(DEMO_DIR)/grasps.h5
 
 # --- the two headline commands -------------------------------------------------------------
-demo: data $(DEMO_DIR)/hierarchy.h5
-	@$(BIN)/python -m fgs.demo $(DEMO_DIR)
+# The whole pipeline on the demo object: extract, hierarchy, reach, plan, realize; then the table.
+demo: data $(DEMO_DIR)/grasps.h5
+	@$(BIN)/python -m fgs.demo $(DEMO_DIR) $(ART)/hands/$(HAND)/reach.h5
 
 test: $(STAMP)
 	$(BIN)/python -m pytest

@@ -43,7 +43,9 @@ def table(run_dir: Path, reach: Path | None = None) -> list[tuple[str, str, str]
         info = inspect_artifact(path)
         for key, shown in keys:
             if key in info:
-                rows.append((label, shown, _fmt(info[key])))
+                value = info[key]
+                text = f"{100 * value:.0f} %" if key.endswith("_rate") else _fmt(value)
+                rows.append((label, shown, text))
     return rows
 
 
