@@ -267,7 +267,8 @@ def partial(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
 # --- Fig. 13 ----------------------------------------------------------------------------------
 
 def curves(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
-    """One run on ``eval.curves_object``: the first run whose grasp is stable (else the first)."""
+    """Up to 10 runs on ``eval.curves_object``; the traces of the first stable one (else the
+    first executed one, else run 0)."""
     cfg = pipe.cfg.eval
     t0 = time.perf_counter()
     n = max(1, min(runs, 10))
@@ -284,7 +285,9 @@ def curves(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
         row = {"object": cfg.curves_object, "size": cfg.fingertip, "iterations": 0}
         return EvalResult("curves", {"curves": make_table([row])}, {},
                           {"runs": n, "failures": failures}, time.perf_counter() - t0)
-    pick = next((i for i, o in enumerate(outs) if o.stable), 0)
+    # The first stable run; else the first executed one (it has a descent curve); else run 0.
+    pick = next((i for i, o in enumerate(outs) if o.stable),
+                next((i for i, o in enumerate(outs) if o.realized and len(o.error_trace)), 0))
     o = outs[pick]
     series = {f"trace/{k}": np.asarray(v) for k, v in o.trace.items()}
     series["descent/error_m"] = np.asarray(o.error_trace, float)

@@ -127,7 +127,11 @@ def plot_curves(res: EvalResult, out: Path) -> list[Path]:
     a.set_title("Multilevel grasp optimization (Fig. 13 left)")
     a.legend()
     err = s.get("descent/error_m", np.zeros(0))
-    b.plot(np.arange(len(err)), np.asarray(err) * 1e3, marker=".")
+    if len(err):
+        b.plot(np.arange(len(err)), np.asarray(err) * 1e3, marker=".")
+    else:
+        b.text(0.5, 0.5, "no executed grasp in these runs", ha="center", va="center",
+               transform=b.transAxes)
     b.set_xlabel("descent iteration")
     b.set_ylabel("mean contact error (mm)")
     b.set_title("Contact positions optimization (Fig. 13 right)")
