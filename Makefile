@@ -51,7 +51,7 @@ $(ART)/%/hierarchy.h5: $(ART)/%/fingertips.h5 pipeline.yaml
 $(ART)/%/plans.h5: $(ART)/%/hierarchy.h5 $(ART)/hands/$(HAND)/reach.h5 pipeline.yaml
 	$(FGS) plan $< $(ART)/hands/$(HAND)/reach.h5 -o $@ --runs $(DEMO_RUNS) --record $(@:.h5=.rrd)
 
-$(ART)/%/grasps.h5: $(ART)/%/plans.h5 $(ART)/hands/$(HAND).urdf pipeline.yaml
+$(ART)/%/grasps.h5: $(ART)/%/plans.h5 data/hands/$(HAND).yaml pipeline.yaml
 	$(FGS) realize $< -o $@ --record $(@:.h5=.rrd)
 
 DEMO_DIR := $(ART)/$(DEMO_OBJECT)/$(DEMO_SIZE)
