@@ -64,6 +64,12 @@ def _cramer(a: np.ndarray, b: np.ndarray, c: np.ndarray, q: np.ndarray
     return x0, x1, x2, ok
 
 
+def _diag(gram: np.ndarray, s: slice) -> np.ndarray:
+    """Diagonal entries (B, k) of a Gram matrix (B, V, V) over the index range ``s``."""
+    idx = np.arange(s.start, s.stop)
+    return gram[:, idx, idx]
+
+
 def _distance(y: np.ndarray, x0: np.ndarray) -> np.ndarray:
     """Signed distance of the origin to y · (x − x0) = 1 (positive on the inner side)."""
     return (1.0 + np.einsum("...i,...i->...", y, x0)) / np.sqrt(np.einsum("...i,...i->...", y, y))
@@ -161,20 +167,36 @@ def epsilon_polygons(poly: Polygons, wrenches: np.ndarray | None = None,
     a_all = np.einsum("bcrd,bckr->bckd", nsp, poly.faces)                # (B, c, 3k, d)
     m_all = np.einsum("bcxr,bckr->bckx", mm, poly.faces)                 # (B, c, 3k, x)
     a_edge, a_v0, a_v1 = a_all[:, :, :k], a_all[:, :, k:2 * k], a_all[:, :, 2 * k:]
-    m_edge, m_v0, m_v1 = m_all[:, :, :k], m_all[:, :, k:2 * k], m_all[:, :, 2 * k:]
     n_whole = nsp[:, :, 2, :]                                             # (B, c, d)
     m_whole = mm[:, :, :, 2]                                              # (B, c, x)
     q = -n_whole.sum(axis=1)                                              # (B, d)
     y0 = m_whole.sum(axis=1)                                              # (B, x)
 
+    # A candidate's y is y0 + Σ θ_t m_t, so its distance (1 + y·x0)/‖y‖ needs only the dot
+    # products among y0 and the m's: one Gram matrix instead of a 6-vector per candidate.
+    vecs = np.concatenate([y0[:, None, :], m_all.reshape(nb, 9 * k, 6)], axis=1)   # (B, V, 6)
+    gram = vecs @ vecs.transpose(0, 2, 1)                                           # (B, V, V)
+    vx = np.einsum("bvx,bx->bv", vecs, x0)                                          # (B, V)
+
+    def face(c: int, part: int) -> slice:
+        start = 1 + c * 3 * k + part * k
+        return slice(start, start + k)
+
     # (edge, edge, edge): indices (B, i, j, l).
     lam0, lam1, lam2, ok = _cramer(a_edge[:, 0, :, None, None, :], a_edge[:, 1, None, :, None, :],
                                    a_edge[:, 2, None, None, :, :], q[:, None, None, None, :])
-    y = (y0[:, None, None, None, :] + lam0[..., None] * m_edge[:, 0, :, None, None, :]
-         + lam1[..., None] * m_edge[:, 1, None, :, None, :]
-         + lam2[..., None] * m_edge[:, 2, None, None, :, :])
+    e0, e1, e2 = face(0, 0), face(1, 0), face(2, 0)
+    num = (1.0 + vx[:, 0, None, None, None] + lam0 * vx[:, e0, None, None]
+           + lam1 * vx[:, None, e1, None] + lam2 * vx[:, None, None, e2])
+    ysq = (gram[:, 0, 0, None, None, None]
+           + lam0 * (2 * gram[:, 0, e0, None, None] + lam0 * _diag(gram, e0)[:, :, None, None])
+           + lam1 * (2 * gram[:, 0, None, e1, None] + lam1 * _diag(gram, e1)[:, None, :, None])
+           + lam2 * (2 * gram[:, 0, None, None, e2] + lam2 * _diag(gram, e2)[:, None, None, :])
+           + 2 * lam0 * lam1 * gram[:, e0, e1][..., None]
+           + 2 * lam0 * lam2 * gram[:, e0, e2][:, :, None, :]
+           + 2 * lam1 * lam2 * gram[:, e1, e2][:, None, :, :])
     valid = ok & (lam0 >= -_TOL) & (lam1 >= -_TOL) & (lam2 >= -_TOL)
-    dist = np.where(valid, _distance(y, x0[:, None, None, None, :]), np.inf)
+    dist = np.where(valid, num / np.sqrt(np.maximum(ysq, 1e-300)), np.inf)
     best = dist.reshape(nb, -1).min(axis=1)
     any_valid = valid.reshape(nb, -1).any(axis=1)
 
@@ -182,14 +204,24 @@ def epsilon_polygons(poly: Polygons, wrenches: np.ndarray | None = None,
     de, ve = _EDGE_OF, _VERTEX_OF
     lam, g1, g2, ok = _cramer(a_edge[:, de, :, None, :], a_v0[:, ve, None, :, :],
                               a_v1[:, ve, None, :, :], q[:, None, None, None, :])
-    y = (y0[:, None, None, None, :] + lam[..., None] * m_edge[:, de, :, None, :]
-         + g1[..., None] * m_v0[:, ve, None, :, :] + g2[..., None] * m_v1[:, ve, None, :, :])
+    ie = 1 + de[:, None] * 3 * k + np.arange(k)[None, :]               # (order, i) edges of d
+    iv0 = 1 + ve[:, None] * 3 * k + k + np.arange(k)[None, :]          # (order, j) vertices of e
+    iv1 = iv0 + k
+    num = (1.0 + vx[:, 0, None, None, None] + lam * vx[:, ie][..., None]
+           + g1 * vx[:, iv0][:, :, None, :] + g2 * vx[:, iv1][:, :, None, :])
+    g00 = gram[:, 0, 0, None, None, None]
+    ysq = (g00 + lam * (2 * gram[:, 0, ie][..., None] + lam * gram[:, ie, ie][..., None])
+           + g1 * (2 * gram[:, 0, iv0][:, :, None, :] + g1 * gram[:, iv0, iv0][:, :, None, :])
+           + g2 * (2 * gram[:, 0, iv1][:, :, None, :] + g2 * gram[:, iv1, iv1][:, :, None, :])
+           + 2 * lam * g1 * gram[:, ie[:, :, None], iv0[:, None, :]]
+           + 2 * lam * g2 * gram[:, ie[:, :, None], iv1[:, None, :]]
+           + 2 * g1 * g2 * gram[:, iv0, iv1][:, :, None, :])
     tn = poly.to_next[:, ve, None, :, :]
     tp = poly.to_prev[:, ve, None, :, :]
     in_cone = ((g1 * tn[..., 0] + g2 * tn[..., 1] <= _TOL)
                & (g1 * tp[..., 0] + g2 * tp[..., 1] <= _TOL))
     valid = ok & (lam >= -_TOL) & in_cone
-    dist = np.where(valid, _distance(y, x0[:, None, None, None, :]), np.inf)
+    dist = np.where(valid, num / np.sqrt(np.maximum(ysq, 1e-300)), np.inf)
     best = np.minimum(best, dist.reshape(nb, -1).min(axis=1))
     any_valid |= valid.reshape(nb, -1).any(axis=1)
 
