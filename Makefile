@@ -83,7 +83,7 @@ bench: data | $(STAMP)
 REPORT_DIR := $(ART)/report
 EXPERIMENTS := table ablation noisy partial tolerance curves
 JOBS ?= 2
-EVAL_RUNS ?= 10
+EVAL_RUNS ?= 20
 reproduce: data $(ART)/hands/$(HAND)/reach.h5 $(ART)/hands/$(HAND).urdf | $(STAMP)
 	@start=$$(date +%s); \
 	$(MAKE) --no-print-directory -j$(JOBS) $(EXPERIMENTS:%=$(REPORT_DIR)/%.h5) || exit 1; \
