@@ -88,6 +88,10 @@ class SearchSpace:
             ))
         self.levels: tuple[LevelSpace, ...] = tuple(levels)
         self.evaluations = 0
+        # Θ is a pure function of (level, grasp): SHC chains revisit states, and runs and rounds
+        # search the same space, so evaluated grasps are remembered (key -> θ, q, r, sample).
+        self._cache: list[dict[int, tuple]] = [{} for _ in self.levels]
+        self.cache_hits = 0
 
     @property
     def n_levels(self) -> int:
@@ -108,9 +112,32 @@ class SearchSpace:
         d = np.linalg.norm(p[:, [0, 0, 1]] - p[:, [1, 2, 2]], axis=-1)
         return distinct & (d.min(axis=1) >= self.min_distance)
 
+    #: Cached evaluations are dropped beyond this many (memory bound).
+    CACHE_MAX = 2_000_000
+
     def evaluate(self, level: int, grasps: np.ndarray) -> Evaluation:
         """Θ = Q − β R of grasps ``(B, 3)`` node ids on ``level``; inadmissible ones get −inf."""
         g = np.asarray(grasps, dtype=np.int64).reshape(-1, 3)
+        n = self.levels[level].size
+        keys = (g[:, 0] * n + g[:, 1]) * n + g[:, 2]
+        cache = self._cache[level]
+        found = [cache.get(key) for key in keys.tolist()]
+        miss = np.array([f is None for f in found], dtype=bool)
+        out = np.empty((len(g), 4))
+        if (~miss).any():
+            hit_rows = np.flatnonzero(~miss)
+            out[hit_rows] = [found[i] for i in hit_rows]
+            self.cache_hits += len(hit_rows)
+        if miss.any():
+            fresh = self._evaluate(level, g[miss])
+            vals = np.stack([fresh.theta, fresh.q, fresh.r, fresh.sample.astype(float)], axis=1)
+            out[miss] = vals
+            if len(cache) < self.CACHE_MAX:
+                cache.update(zip(keys[miss].tolist(), map(tuple, vals.tolist()), strict=True))
+        return Evaluation(theta=out[:, 0].copy(), q=out[:, 1].copy(), r=out[:, 2].copy(),
+                          sample=out[:, 3].astype(np.int64))
+
+    def _evaluate(self, level: int, g: np.ndarray) -> Evaluation:
         lv = self.levels[level]
         n = len(g)
         q = np.zeros(n)
