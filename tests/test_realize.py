@@ -180,3 +180,81 @@ def test_descent_jacobian_matches_the_simulator(hand, urdf, spec):
             fk = sim.link_frames(list(rows))
             moved = np.einsum("nij,nj->ni", fk[:, :3, :3], local) + fk[:, :3, 3]
             np.testing.assert_allclose((moved - pts) / h, vel[..., k], atol=2e-3)
+
+
+def test_sphere_case_local_points_are_the_touch_points(hand):
+    """The sphere case's sampled finger points lie on the distal links, away from the pad
+    centres, and map onto the synthesized contacts at the exact posture."""
+    case = synthetic.sphere_case(hand, subdivisions=2)
+    h = case.hypothesis
+    frames = hand.fk(case.joints[None]).link_frames[0][list(hand.pad_links)]
+    world = np.einsum("kij,kj->ki", frames[:, :3, :3], h.local_points) + frames[:, :3, 3]
+    world = world @ case.palm2obj[:3, :3].T + case.palm2obj[:3, 3]
+    np.testing.assert_allclose(world, h.contacts, atol=1e-6)
+    normals = np.einsum("kij,kj->ki", frames[:, :3, :3], h.local_normals)
+    np.testing.assert_allclose(normals, -h.contact_normals, atol=1e-4)  # finger faces the sphere
+    centre = from_hand_model(hand).pad_centres
+    assert (np.linalg.norm(h.local_points - centre, axis=1) > 0.01).all()
+
+
+@pytest.mark.parametrize("joint_error", [0.0, 0.05])
+def test_sampled_tip_points_are_brought_onto_the_contacts(hand, urdf, spec, joint_error):
+    """contact_point: sampled on a grasp made with the tip rounds: stable, and the sampled
+    finger points end on the synthesized contacts."""
+    case = synthetic.sphere_case(hand, subdivisions=3, joint_error=joint_error,
+                                 rng=np.random.default_rng(2))
+    res = _run(case, urdf, spec, RealizeConfig(contact_point="sampled"))
+    assert res.ok, res.reason
+    assert res.stable and set(res.touching) == set(spec.pad_links)
+    np.testing.assert_array_equal(res.local_points, case.hypothesis.local_points)
+    with Simulator(urdf, JOINT_NAMES, case.vertices, case.faces) as sim:
+        sim.set_state(res.palm2obj, res.joints)
+        frames = sim.link_frames([sim.link_index(n) for n in spec.pad_links])
+    pts = np.einsum("kij,kj->ki", frames[:, :3, :3], res.local_points) + frames[:, :3, 3]
+    assert np.linalg.norm(pts - case.hypothesis.contacts, axis=1).max() < 5e-3
+    assert np.linalg.norm(res.contacts - case.hypothesis.contacts, axis=1).max() < 5e-3
+
+
+def test_touch_mode_ignores_sampled_points(hand, urdf, spec):
+    case = synthetic.sphere_case(hand, subdivisions=3)
+    h = case.hypothesis
+    bare = synthetic.Case(case.name, case.vertices, case.faces,
+                          Hypothesis(h.contacts, h.contact_normals, h.palm2obj, h.joints),
+                          case.joints, case.palm2obj)
+    a, b = _run(case, urdf, spec), _run(bare, urdf, spec)
+    np.testing.assert_array_equal(a.joints, b.joints)
+    np.testing.assert_array_equal(a.error_trace, b.error_trace)
+
+
+def test_sampled_realization_is_deterministic(hand, urdf, spec):
+    case = synthetic.sphere_case(hand, subdivisions=3, joint_error=0.05,
+                                 rng=np.random.default_rng(7))
+    cfg = RealizeConfig(contact_point="sampled")
+    a, b = _run(case, urdf, spec, cfg), _run(case, urdf, spec, cfg)
+    np.testing.assert_array_equal(a.joints, b.joints)
+    np.testing.assert_array_equal(a.palm2obj, b.palm2obj)
+    assert a.reason == b.reason
+
+
+def test_hypotheses_carry_their_samples_contact_points():
+    from types import SimpleNamespace
+
+    from fgs.realize.core import hypotheses_of
+
+    lp = np.arange(2 * 9, dtype=float).reshape(2, 3, 3)
+    reach = SimpleNamespace(local_points=lp, local_normals=-lp)
+    eye = np.eye(4)
+
+    def rnd(sample, reason=""):
+        return SimpleNamespace(contacts=np.zeros((3, 3)), contact_normals=np.eye(3), palm2obj=eye,
+                               joints=np.zeros(8), reason=reason, time_s=0.1, sample=sample)
+
+    run = SimpleNamespace(rounds=[rnd(0, "no_force_closure"), rnd(1), rnd(-1)])
+    hyps, total, _ = hypotheses_of(run, reach)
+    assert total == 3 and [h.round for h in hyps] == [1, 2]
+    np.testing.assert_array_equal(hyps[0].local_points, lp[1])
+    np.testing.assert_array_equal(hyps[0].local_normals, -lp[1])
+    assert hyps[1].local_points is None  # no sample
+    assert all(h.local_points is None for h in hypotheses_of(run)[0])
+    none = SimpleNamespace(local_points=None, local_normals=None)  # a pad_centre reach set
+    assert all(h.local_points is None for h in hypotheses_of(run, none)[0])

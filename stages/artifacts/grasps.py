@@ -1,13 +1,19 @@
 """``grasps.h5`` (kind ``grasps``): planned grasps realized with the hand in pybullet.
 
 Written by ``fgs realize``, read by ``fgs eval`` and ``fgs inspect``. Root attributes: the
-provenance of :mod:`fgs.artifacts.core` (inputs: ``plans``, ``mesh``, ``urdf``) plus
+provenance of :mod:`fgs.artifacts.core` (inputs: ``plans``, ``mesh``, ``hand`` and, when it was
+read, ``reach``) plus
 
 =====================  ======================================================================
 ``hand``               str, the hand's name
 ``link_names``         str, JSON list of the hand's URDF link names
 ``centroid``           (3,) float64 attribute, m: centre of mass used for Q
 ``torque_scale``       float, m: λ used for Q
+``contact_model``      str: ``touch`` (realize.contact_point touch: the descent brings the
+                       distal links' touching points onto the synthesized contacts),
+                       ``sampled`` (also each finger's reach-sample contact point),
+                       ``touch (no sampled points)`` (a pad_centre reach set) or
+                       ``touch (reach set missing)`` (the plans' reach file is gone)
 =====================  ======================================================================
 
 One row per **run** (R runs) under ``runs/`` and one row per **attempt** (A attempts: the rounds
@@ -34,6 +40,8 @@ unit and **outward**; NaN where a pad does not touch. String datasets are UTF-8.
 ``attempts/normals``            (A, 3, 3)      float64  object normals there (outward)
 ``attempts/targets``            (A, 3, 3)      float64  synthesized contacts of the hypothesis
 ``attempts/target_normals``     (A, 3, 3)      float64  their outward normals
+``attempts/local_points``      (A, 3, 3)      float64  m, distal-link frames: the finger points
+                                                        meant to touch (NaN: pad-centre model)
 ``attempts/opened``             (A, 3)         float64  fraction each finger was opened (step 2)
 ``attempts/locked``             (A, 3)         bool     proximal locked by the TorqueSwitch (step 3)
 ``attempts/stage_joints``       (A, 4, 8)      float64  joints after align, open, close, descent
@@ -76,6 +84,7 @@ class GraspSet:
     link_names: tuple[str, ...]
     centroid: np.ndarray
     torque_scale: float
+    contact_model: str = "touch"
 
     @property
     def stable(self) -> np.ndarray:
@@ -102,6 +111,7 @@ def write(path: str | Path, grasps: GraspSet, provenance: Provenance) -> Path:
         f.attrs["link_names"] = json.dumps(list(grasps.link_names))
         f.attrs["centroid"] = np.asarray(grasps.centroid, dtype=float)
         f.attrs["torque_scale"] = float(grasps.torque_scale)
+        f.attrs["contact_model"] = grasps.contact_model
         runs = f.create_group("runs")
         write_array(runs, "chosen", np.array(
             [offsets[i] + r.chosen if r.chosen >= 0 else -1 for i, r in enumerate(grasps.runs)],
@@ -125,6 +135,9 @@ def write(path: str | Path, grasps: GraspSet, provenance: Provenance) -> Path:
                      "stage_joints": (4, nj), "stage_palm": (4, 4, 4)}.get(name, (3, 3))
             data = np.array([getattr(a, name) for a in attempts], float).reshape((-1,) + shape)
             write_array(g, name, data, frame="object")
+        write_array(g, "local_points", np.array(
+            [np.full((3, 3), np.nan) if a.local_points is None else a.local_points
+             for a in attempts], float).reshape(-1, 3, 3), unit="m", frame="distal link")
         write_array(g, "locked", np.array([a.locked for a in attempts], bool).reshape(-1, 3))
         lengths = [len(a.error_trace) for a in attempts]
         write_array(g, "error_indptr", np.cumsum([0] + lengths).astype(np.int64))
@@ -151,6 +164,8 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
         locked, rnd = read_array(g, "locked"), read_array(g, "round")
         reason, touching = _strings(g, "reason"), _strings(g, "touching")
         indptr, error = read_array(g, "error_indptr"), read_array(g, "error")
+        local = (read_array(g, "local_points", float) if "local_points" in g
+                 else np.full((len(ok), 3, 3), np.nan))
         attempts = [
             Realization(
                 ok=bool(ok[a]), reason=reason[a], palm2obj=cols["palm2obj"][a],
@@ -162,6 +177,7 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
                 stage_palm=cols["stage_palm"][a], time_s=float(cols["time_s"][a]),
                 round=int(rnd[a]), targets=cols["targets"][a],
                 target_normals=cols["target_normals"][a],
+                local_points=local[a] if np.isfinite(local[a]).all() else None,
             )
             for a in range(len(ok))
         ]
@@ -178,6 +194,7 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
             link_names=tuple(json.loads(attr_str(f.attrs, "link_names", "[]"))),
             centroid=np.asarray(f.attrs.get("centroid", np.zeros(3)), dtype=float),
             torque_scale=float(f.attrs.get("torque_scale", 1.0)),
+            contact_model=attr_str(f.attrs, "contact_model", "touch"),
         )
     return grasps, prov
 
@@ -205,6 +222,7 @@ def summary(path: str | Path) -> dict:
     return {
         "object": prov.object.get("name", ""),
         "hand": grasps.hand,
+        "contact_model": grasps.contact_model,
         "runs": n,
         "stable_rate": float(stable.mean()) if n else 0.0,
         "realized_rate": float(realized.mean()) if n else 0.0,

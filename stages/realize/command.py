@@ -48,6 +48,7 @@ def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | Non
     echo_kv([
         ("object", s["object"]),
         ("runs", s["runs"]),
+        ("contacts", s["contact_model"]),
         ("stable", f"{100 * s['stable_rate']:.0f} %"),
         ("realized", f"{100 * s['realized_rate']:.0f} %"),
         ("rounds", f"{s['rounds_mean']:.2f} (plan + realize)"),

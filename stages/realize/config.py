@@ -24,3 +24,11 @@ class RealizeConfig:
     )
     contact_distance: float = param(0.001, "a link closer than this to the object (m) touches it", gt=0)
     max_penetration: float = param(0.001, "max penetration of a stable grasp (m)", ge=0)
+    contact_point: str = param(
+        "touch", "what the descent brings onto each synthesized contact: touch = wherever the "
+        "distal link touches the object; sampled = also the reach sample's finger contact point "
+        "(reach.contact_region pad / pad_and_tip), weighted by sampled_weight",
+        choices=("touch", "sampled"))
+    sampled_weight: float = param(
+        1.0, "contact_point sampled: weight of the sampled finger point's (tangential) distance "
+        "to the synthesized contact against the touching point's (1 = equal)", ge=0)

@@ -55,7 +55,10 @@ NormalFn = Callable[[np.ndarray], np.ndarray]
 @dataclass(frozen=True)
 class Hypothesis:
     """One planned round: contacts (3,3) m and outward normals (3,3), object frame; palm2obj
-    (4,4); joints (8,) rad; ``round`` index in its run; ``plan_time_s`` its planning time."""
+    (4,4); joints (8,) rad; ``round`` index in its run; ``plan_time_s`` its planning time;
+    ``local_points`` / ``local_normals`` (3,3): the reach sample's finger contact points (m) and
+    their outward finger normals, each in its distal (pad) link's frame — the points the
+    descent brings onto ``contacts``; None: the pad centres (``contact_region: pad_centre``)."""
 
     contacts: np.ndarray
     contact_normals: np.ndarray
@@ -63,6 +66,8 @@ class Hypothesis:
     joints: np.ndarray
     round: int = 0
     plan_time_s: float = 0.0
+    local_points: np.ndarray | None = None
+    local_normals: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -105,6 +110,9 @@ class Realization:
     round: int = 0
     targets: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))
     target_normals: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))
+    #: (3,3) m, distal-link frames: the finger points the descent brought onto the targets
+    #: (None: the pad-centre model)
+    local_points: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -288,6 +296,7 @@ def realize_hypothesis(
             time_s=time.perf_counter() - t0, round=int(hyp.round),
             targets=np.asarray(hyp.contacts, dtype=float),
             target_normals=np.asarray(hyp.contact_normals, dtype=float),
+            local_points=None if hyp.local_points is None else np.asarray(hyp.local_points, float),
         )
 
     # 1. align
@@ -309,7 +318,9 @@ def realize_hypothesis(
     if reason:
         return result(reason, palm, q_close, opened=opened, locked=locked)
     # 4. descent
-    palm_d, q_d, trace = descend(world, spec, palm, q_close, np.asarray(hyp.contacts, float), cfg)
+    palm_d, q_d, trace = descend(world, spec, palm, q_close, np.asarray(hyp.contacts, float), cfg,
+                                 hyp.local_points if cfg.contact_point == "sampled" else None,
+                                 hyp.contact_normals)
     stage_j.append(q_d)
     stage_p.append(palm_d)
     return result("", palm_d, q_d, trace, opened, locked)
@@ -355,20 +366,34 @@ def realize_run(
     return RunResult(tuple(attempts), tuple(ids), chosen, max(rounds, 1), plan_time + realize_time)
 
 
-def hypotheses_of(plan_run) -> tuple[list[Hypothesis], int, float]:
+def sample_contacts(reach, sample: int) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The finger contact points and normals ``(3,3)`` each (distal-link frames) of reach
+    sample ``sample``; ``(None, None)`` when ``reach`` is None, stores no local points
+    (``contact_region: pad_centre``) or the index is out of range (-1: no sample)."""
+    lp = getattr(reach, "local_points", None)
+    ln = getattr(reach, "local_normals", None)
+    if lp is None or ln is None or not 0 <= int(sample) < len(lp):
+        return None, None
+    return np.asarray(lp[int(sample)], float), np.asarray(ln[int(sample)], float)
+
+
+def hypotheses_of(plan_run, reach=None) -> tuple[list[Hypothesis], int, float]:
     """A planner run (``fgs.plan.core.RunResult``) as realization input.
 
     Returns ``(hypotheses, rounds_total, plan_time_total_s)``: the rounds that passed the plan's
     final checks, in order, each with its round index and the run's cumulative planning time
     up to it, and the run's whole round count and planning time (for a run none realizes).
+    ``reach``: the plan's :class:`fgs.reach.core.ReachSet`; when it stores sampled contact points
+    each hypothesis carries its sample's (:func:`sample_contacts`), else the pad centres are used.
     """
     hyps = []
     cum = 0.0
     for i, h in enumerate(plan_run.rounds):
         cum += float(h.time_s)
         if h.reason == "":
+            lp, ln = sample_contacts(reach, h.sample)
             hyps.append(Hypothesis(
                 contacts=np.asarray(h.contacts, float), contact_normals=np.asarray(h.contact_normals, float),
                 palm2obj=np.asarray(h.palm2obj, float), joints=np.asarray(h.joints, float),
-                round=i, plan_time_s=cum))
+                round=i, plan_time_s=cum, local_points=lp, local_normals=ln))
     return hyps, len(plan_run.rounds), cum

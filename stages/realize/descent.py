@@ -149,10 +149,16 @@ def joints_from(spec: HandSpec, a: np.ndarray, template: np.ndarray) -> np.ndarr
 
 
 class _Objective:
-    def __init__(self, world, spec, palm0, q0, targets, cfg):
+    def __init__(self, world, spec, palm0, q0, targets, cfg, local_points=None,
+                 target_normals=None):
         self.world, self.spec, self.cfg = world, spec, cfg
         self.palm0, self.q0 = palm0, q0
         self.targets = targets
+        #: (3,3) m, each finger's sampled contact point in its pad link's frame, or None
+        self.local = None if local_points is None else np.asarray(local_points, dtype=float)
+        #: (3,3) outward object normals at the targets (None: unknown; the prior is then 3-D)
+        self.target_n = None if target_normals is None else np.asarray(target_normals, float)
+        self.w_sampled = float(cfg.sampled_weight)
         self.centre = targets.mean(0)
         self.pad_rows = [world.link_index(n) for n in spec.pad_links]
         self.tol = cfg.contact_distance
@@ -198,6 +204,7 @@ class _Objective:
         material[lost] = pad_c[lost]
         err_vec = np.where(lost[:, None], pad_c - self.targets, cp - self.targets)
         err = np.where(lost, LOST, np.linalg.norm(err_vec, axis=1))
+        prior = self._prior(pad_frames) if self.local is not None else _NO_PRIOR
         f = float((err**2).sum())
         others = np.array([r for r in range(len(near.distance)) if r not in rows], dtype=int)
         clear = np.maximum(2 * self.tol - near.distance[others], 0.0)
@@ -205,10 +212,23 @@ class _Objective:
         # touching (gap <= tol/2), not penetrating, non-pad links clear
         g_res = np.where(gap > 0.5 * self.tol, gap - 0.5 * self.tol, np.minimum(gap, 0.0))
         penalty = float((g_res**2).sum() + (clear**2).sum())
+        f += float((prior.res**2).sum())
         done = bool((gap <= self.tol).all() and (gap >= -1e-4).all() and not active.size)
         return _Eval(f + PENALTY * penalty, float(err.mean()), done, err_vec, normal, material,
                      lost, g_res, active, near.on_link[active], near.normal[active],
-                     clear[clear > 0])
+                     clear[clear > 0], prior)
+
+    def _prior(self, pad_frames: np.ndarray) -> _Prior:
+        """Residuals pulling each reach sample's finger point onto its synthesized contact,
+        tangentially (the touch constraint handles the normal direction), weight
+        ``cfg.sampled_weight``."""
+        rot, org = pad_frames[:, :3, :3], pad_frames[:, :3, 3]
+        sampled = np.einsum("kij,kj->ki", rot, self.local) + org
+        d = sampled - self.targets
+        if self.target_n is not None:
+            d = d - np.einsum("ki,ki->k", d, self.target_n)[:, None] * self.target_n
+        n = len(sampled)
+        return _Prior(self.w_sampled * d, sampled, np.full(n, self.w_sampled), np.arange(n))
 
     def velocities(self, x: np.ndarray, rows: np.ndarray, points: np.ndarray) -> np.ndarray:
         """``(n, 3, 13)``: d(point)/dx of world points attached to links ``rows`` (FK, forward
@@ -239,16 +259,39 @@ class _Eval:
     active_points: np.ndarray
     active_normals: np.ndarray
     active_clear: np.ndarray
+    prior: _Prior
+
+
+@dataclass(frozen=True)
+class _Prior:
+    """Extra residuals ``res (m,3)`` of the sampled-contact model; residual j's Jacobian is
+    ``w_j * v(points_j)``, v the velocity of a point fixed to pad ``pad_j``."""
+
+    res: np.ndarray
+    points: np.ndarray
+    w: np.ndarray
+    pad: np.ndarray
+
+
+_NO_PRIOR = _Prior(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), np.zeros(0, int))
 
 
 def _step(obj: _Objective, x: np.ndarray, ev: _Eval) -> np.ndarray:
     """Gauss-Newton direction for the objective's residuals, linearised with FK Jacobians."""
-    rows = np.array(obj.pad_rows + list(ev.active), dtype=int)
-    pts = np.vstack([ev.material, ev.active_points])
+    n_pads = len(obj.pad_rows)
+    pr = ev.prior
+    m = len(pr.res)
+    pad_rows = np.asarray(obj.pad_rows, dtype=int)
+    rows = np.concatenate([pad_rows, np.asarray(ev.active, dtype=int), pad_rows[pr.pad]])
+    pts = np.vstack([ev.material, ev.active_points, pr.points])
     vel = obj.velocities(x, rows, pts)
     sw = np.sqrt(PENALTY)
     res, jac = [], []
-    for i in range(len(obj.pad_rows)):
+    base = n_pads + len(ev.active)
+    for j in range(m):
+        res.append(pr.res[j])
+        jac.append(pr.w[j] * vel[base + j])
+    for i in range(n_pads):
         n = ev.normal[i]
         proj = np.eye(3) if ev.lost[i] else np.eye(3) - np.outer(n, n)
         res.append(proj @ ev.err_vec[i])
@@ -256,7 +299,7 @@ def _step(obj: _Objective, x: np.ndarray, ev: _Eval) -> np.ndarray:
         res.append([sw * ev.gap_res[i]])
         jac.append(sw * (n @ vel[i])[None] * (ev.gap_res[i] != 0))
     for j in range(len(ev.active)):
-        k = len(obj.pad_rows) + j
+        k = n_pads + j
         res.append([sw * ev.active_clear[j]])
         jac.append(-sw * (ev.active_normals[j] @ vel[k])[None])
     r = np.concatenate([np.ravel(a) for a in res])
@@ -265,9 +308,17 @@ def _step(obj: _Objective, x: np.ndarray, ev: _Eval) -> np.ndarray:
 
 
 def descend(world, spec: HandSpec, palm0: np.ndarray, q0: np.ndarray, targets: np.ndarray,
-            cfg: RealizeConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Run the descent; returns (palm2obj (4,4), joints (8,), error per iteration (n+1,) m)."""
-    obj = _Objective(world, spec, palm0, q0, targets, cfg)
+            cfg: RealizeConfig, local_points: np.ndarray | None = None,
+            target_normals: np.ndarray | None = None,
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Run the descent; returns (palm2obj (4,4), joints (8,), error per iteration (n+1,) m).
+
+    ``local_points`` (3,3) m, pad-link frames: the finger points meant to touch (the reach
+    sample's). With them the objective gains ``sampled_weight^2 * |P_i - s_i|_t^2`` (P_i the
+    finger point in the object frame, ``_t`` its part tangent to ``target_normals`` (3,3),
+    outward). The recorded error is always the realized contacts' mean ``|c_i - s_i|``.
+    """
+    obj = _Objective(world, spec, palm0, q0, targets, cfg, local_points, target_normals)
     x = np.zeros(13)
     ev = obj(x)
     trace = [ev.error]

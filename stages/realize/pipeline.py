@@ -1,7 +1,8 @@
 """``fgs realize`` without the CLI: plans.h5 + the true mesh -> a :class:`GraspSet`.
 
 Finds the object (the plan's provenance ``object`` dict unless given), refuses a mesh whose
-sha256 differs from the planned object's, writes the hand's URDF to a temporary directory, and
+sha256 differs from the planned object's, reads the plans' reach set for the samples' finger
+contact points (:func:`plan_reach`), writes the hand's URDF to a temporary directory, and
 realizes every run's rounds in order (:func:`fgs.realize.core.realize_run`).
 """
 
@@ -82,6 +83,35 @@ def centre_of_mass(plans_prov: Provenance, geom: ObjectGeometry) -> tuple[np.nda
     return mass_properties(geom.vertices, geom.faces)
 
 
+#: GraspSet.contact_model values: where on each finger the descent puts the synthesized contact
+CONTACT_MODELS = ("sampled", "touch", "touch (reach set missing)", "touch (no sampled points)")
+
+
+def plan_reach(plan_prov: Provenance) -> tuple[Any, Path | None, str]:
+    """The reach set the plans were made with: ``(ReachSet or None, path, contact_model)``.
+
+    ``sampled`` when it stores the samples' finger contact points (``local_points``), else
+    ``touch (no sampled points)``. A stale reach set (its hand file changed) is refused with one
+    line; a reach file that is gone falls back to ``touch`` with a warning, and the artifact
+    says so.
+    """
+    ref = plan_prov.input("reach")
+    if ref is None:
+        log.warning("the plans do not name their reach set; realizing without sampled points")
+        return None, None, CONTACT_MODELS[2]
+    path = Path(ref.path)
+    if not path.is_file():
+        log.warning("the plans' reach set %s is gone; realizing without the sampled contact "
+                    "points", path)
+        return None, path, CONTACT_MODELS[2]
+    from fgs.artifacts import reach as reach_art
+
+    reach, _ = reach_art.read(path)
+    if reach.local_points is None or reach.local_normals is None:
+        return reach, path, CONTACT_MODELS[3]
+    return reach, path, CONTACT_MODELS[0]
+
+
 @dataclass(frozen=True)
 class RealizeJob:
     """Everything ``fgs realize`` needs, validated before any work starts."""
@@ -95,6 +125,10 @@ class RealizeJob:
     hand_file: Path
     centroid: np.ndarray
     torque_scale: float
+    #: the plans' reach set (None when missing) and its path; contact_model in CONTACT_MODELS
+    reach: Any = None
+    reach_path: Path | None = None
+    contact_model: str = CONTACT_MODELS[1]
 
 
 def prepare_realize(cfg: PipelineConfig, plans_path: Path, object_spec: str | None = None,
@@ -110,8 +144,10 @@ def prepare_realize(cfg: PipelineConfig, plans_path: Path, object_spec: str | No
     spec = hand_name or cfg.reach.hand
     hand = load_hand(spec)
     centroid, lam = centre_of_mass(plan_prov, geom)
+    reach, reach_path, model = (plan_reach(plan_prov) if cfg.realize.contact_point == "sampled"
+                                else (None, None, CONTACT_MODELS[1]))
     return RealizeJob(Path(plans_path), plan_result, plan_prov, src, geom, hand, hand_path(spec),
-                      centroid, lam)
+                      centroid, lam, reach, reach_path, model)
 
 
 def run_realize(cfg: PipelineConfig, job: RealizeJob, runs: int | None = None,
@@ -132,19 +168,20 @@ def run_realize(cfg: PipelineConfig, job: RealizeJob, runs: int | None = None,
         urdf = write_urdf(hand, Path(tmp) / f"{hand.name}.urdf")
         with Simulator(urdf, hand.joint_names, geom.vertices, geom.faces) as sim:
             for k, run in enumerate(plan_runs):
-                hyps, total, plan_time = hypotheses_of(run)
+                hyps, total, plan_time = hypotheses_of(run, job.reach)
                 results.append(realize_run(sim, spec, hyps, cfg.realize, quality, normals,
                                            rounds_total=total, plan_time_total=plan_time))
                 if progress is not None:
                     progress(k + 1)
     grasps = GraspSet(tuple(results), hand.name, tuple(hand.link_names), job.centroid,
-                      job.torque_scale)
+                      job.torque_scale, job.contact_model)
     prov = Provenance(
         stage="realize",
         config={"realize": cfg.section("realize"), "quality": cfg.section("quality")},
         seed=-1,
         inputs=(InputRef.of("plans", job.plans_path), InputRef.of("mesh", job.source.path),
-                InputRef.of("hand", job.hand_file)),
+                InputRef.of("hand", job.hand_file))
+        + ((InputRef.of("reach", job.reach_path),) if job.reach is not None else ()),
         object=job.source.provenance(),
     )
     return grasps, prov

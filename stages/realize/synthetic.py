@@ -93,7 +93,9 @@ def sphere_case(hand, *, subdivisions: int = 4, joint_error: float = 0.0,
 
     The sphere centre solves ``signed_distance(c, distal_i) = R`` for the three distal links;
     the synthesized contacts are the touch points ``c - R grad sd_i(c)`` (object frame = sphere
-    centre at the origin).
+    centre at the origin). The hypothesis carries them as sampled finger contact points too
+    (``local_points`` / ``local_normals``, distal-link frames), as a ``pad_and_tip`` reach sample
+    would; ``contact_point: touch`` ignores them.
     """
     from scipy.optimize import least_squares
 
@@ -122,7 +124,13 @@ def sphere_case(hand, *, subdivisions: int = 4, joint_error: float = 0.0,
         noise = rng.uniform(-joint_error, joint_error, size=q.shape)
         noise[list(hand.spread_joints)] = noise[hand.spread_joints[0]]
         q_h = hand.clip(q + noise)
-    hyp = Hypothesis(contacts, normals, palm2obj, q_h)
+    # The touch points as a reach sample's finger contact points (distal-link frames): near the
+    # tips, far from the pad centres.
+    pad_frames = frames[pads]
+    touch_palm = contacts + centre
+    local_p = np.einsum("kji,kj->ki", pad_frames[:, :3, :3], touch_palm - pad_frames[:, :3, 3])
+    local_n = np.einsum("kji,kj->ki", pad_frames[:, :3, :3], grad)
+    hyp = Hypothesis(contacts, normals, palm2obj, q_h, local_points=local_p, local_normals=local_n)
     return Case("sphere", np.asarray(sphere.vertices), np.asarray(sphere.faces), hyp, q, palm2obj)
 
 
