@@ -70,7 +70,7 @@ def test_missing_planned_file_and_cloud_are_refused(meshes, tmp_path):
         load_mesh(src)
 
 
-def _plans_file(tmp_path, mesh_path, cases):
+def _plans_file(tmp_path, mesh_path, cases, reach=None):
     """A plans.h5 whose runs each have one failed and one passing round (the synthetic cases)."""
     plans = pytest.importorskip("fgs.artifacts.plans")
     from fgs.artifacts.core import Provenance
@@ -90,8 +90,11 @@ def _plans_file(tmp_path, mesh_path, cases):
                               trace_contacts=np.zeros((2, 3, 3)), evaluations=2, time_s=0.1))
     obj = {"name": "box", "path": str(mesh_path), "sha256": file_sha256(mesh_path), "scale": 1.0}
     path = tmp_path / "plans.h5"
+    from fgs.artifacts.core import InputRef
+
+    inputs = (InputRef.of("reach", reach),) if reach is not None else ()
     plans.write(path, PlanResult("multilevel", 1, 3, tuple(runs)),
-                Provenance(stage="plan", object=obj))
+                Provenance(stage="plan", object=obj, inputs=inputs))
     return path
 
 
@@ -138,4 +141,112 @@ def test_cli_refuses_a_foreign_mesh(tmp_path, capsys):
     assert main(["realize", str(plans), "-o", str(out), "--mesh", str(other)]) != 0
     err = capsys.readouterr().err
     assert "is not the planned object box" in err and err.count("\n") == 1
+    assert not out.exists()
+
+
+def _reach_file(tmp_path, hand, case, local=True):
+    """A one-sample reach set (the case's posture; its pad centres as sampled points) whose
+    provenance input is a stand-in hand file."""
+    from fgs.artifacts import reach as reach_art
+    from fgs.artifacts.core import InputRef, Provenance
+    from fgs.reach.core import ReachSet
+    from fgs.realize.handspec import from_hand_model
+
+    pose = hand.fk(case.joints[None])
+    spec = from_hand_model(hand)
+    lp = spec.pad_centres[None] if local else None
+    ln = spec.pad_normals[None] if local else None
+    record = ReachSet(joints=case.joints[None], pad_centres=pose.pad_centres,
+                      pad_normals=pose.pad_normals, codes=np.zeros((1, 6)), drawn=1,
+                      hand=hand.name, contact_region="pad_and_tip" if local else "pad_centre",
+                      local_points=lp, local_normals=ln)
+    hand_file = tmp_path / "hand.yaml"
+    hand_file.write_text("stand-in\n")
+    path = tmp_path / "reach.h5"
+    reach_art.write(path, record, Provenance(stage="reach", inputs=(InputRef.of("hand", hand_file),)))
+    return path, hand_file
+
+
+def _box(tmp_path):
+    from fgs.hand import load_hand
+    from fgs.realize import synthetic
+
+    hand = load_hand("barrett_bh8_282")
+    case = synthetic.box_case(hand)
+    mesh = tmp_path / "box.stl"
+    trimesh.Trimesh(case.vertices, case.faces).export(mesh)
+    return hand, case, mesh
+
+
+def test_cli_sampled_contact_points_from_the_plans_reach(tmp_path):
+    from fgs.artifacts import grasps
+    from fgs.cli import main
+
+    hand, case, mesh = _box(tmp_path)
+    reach, _ = _reach_file(tmp_path, hand, case)
+    plans = _plans_file(tmp_path, mesh, [case.hypothesis], reach=reach)
+    out = tmp_path / "grasps.h5"
+    assert main(["realize", str(plans), "-o", str(out), "--set",
+                 "realize.contact_point=sampled"]) == 0
+    g, prov = grasps.read(out)
+    assert g.contact_model == "sampled" and grasps.summary(out)["contact_model"] == "sampled"
+    assert g.runs[0].stable
+    np.testing.assert_allclose(g.runs[0].final.local_points, _pads_local(hand))
+    assert {r.role for r in prov.inputs} == {"plans", "mesh", "hand", "reach"}
+    # the default (touch) does not read the reach set
+    assert main(["realize", str(plans), "-o", str(out)]) == 0
+    g, prov = grasps.read(out)
+    assert g.contact_model == "touch" and g.runs[0].final.local_points is None
+    assert "reach" not in {r.role for r in prov.inputs}
+
+
+def _pads_local(hand):
+    from fgs.realize.handspec import from_hand_model
+
+    return from_hand_model(hand).pad_centres
+
+
+def test_cli_falls_back_when_the_reach_set_is_gone(tmp_path, caplog):
+    from fgs.artifacts import grasps
+    from fgs.cli import main
+
+    hand, case, mesh = _box(tmp_path)
+    reach, _ = _reach_file(tmp_path, hand, case)
+    plans = _plans_file(tmp_path, mesh, [case.hypothesis], reach=reach)
+    reach.unlink()
+    out = tmp_path / "grasps.h5"
+    with caplog.at_level("WARNING"):
+        assert main(["realize", str(plans), "-o", str(out), "--set",
+                     "realize.contact_point=sampled"]) == 0
+    assert "is gone" in caplog.text
+    g, _ = grasps.read(out)
+    assert g.contact_model == "touch (reach set missing)" and g.runs[0].stable
+
+
+def test_cli_pad_centre_reach_set_realizes_by_touch(tmp_path):
+    from fgs.artifacts import grasps
+    from fgs.cli import main
+
+    hand, case, mesh = _box(tmp_path)
+    reach, _ = _reach_file(tmp_path, hand, case, local=False)
+    plans = _plans_file(tmp_path, mesh, [case.hypothesis], reach=reach)
+    out = tmp_path / "grasps.h5"
+    assert main(["realize", str(plans), "-o", str(out), "--set",
+                 "realize.contact_point=sampled"]) == 0
+    g, _ = grasps.read(out)
+    assert g.contact_model == "touch (no sampled points)" and g.runs[0].stable
+
+
+def test_cli_refuses_a_stale_reach_set(tmp_path, capsys):
+    from fgs.cli import main
+
+    hand, case, mesh = _box(tmp_path)
+    reach, hand_file = _reach_file(tmp_path, hand, case)
+    plans = _plans_file(tmp_path, mesh, [case.hypothesis], reach=reach)
+    hand_file.write_text("edited\n")
+    out = tmp_path / "grasps.h5"
+    assert main(["realize", str(plans), "-o", str(out), "--set",
+                 "realize.contact_point=sampled"]) != 0
+    err = capsys.readouterr().err
+    assert "stale" in err and "reach" in err and err.count("\n") == 1
     assert not out.exists()
