@@ -258,3 +258,16 @@ def test_hypotheses_carry_their_samples_contact_points():
     assert all(h.local_points is None for h in hypotheses_of(run)[0])
     none = SimpleNamespace(local_points=None, local_normals=None)  # a pad_centre reach set
     assert all(h.local_points is None for h in hypotheses_of(run, none)[0])
+
+
+def test_align_backoff_withdraws_an_intersecting_palm(hand, urdf, spec):
+    """align_backoff: the palm pushed 90 mm into the box withdraws along its approach axis in
+    2 mm steps until free, and the round goes on from there."""
+    case = synthetic.intersecting_case(hand)
+    res = _run(case, urdf, spec, RealizeConfig(align_backoff=0.1))
+    assert not res.reason.startswith("aligned palm intersects")
+    moved = case.hypothesis.palm2obj[:3, 3] - res.stage_palm[0][:3, 3]
+    approach = case.hypothesis.palm2obj[:3, 2]
+    np.testing.assert_allclose(np.cross(moved, approach), 0.0, atol=1e-9)
+    steps = (moved @ approach) / 0.002
+    assert 1 <= steps <= 50 and abs(steps - round(steps)) < 1e-6

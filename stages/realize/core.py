@@ -2,7 +2,9 @@
 
 Steps, each recorded in the :class:`Realization`:
 
-1. **align**: pose the hand with the plan's aligned palm pose ``palm2obj`` and initial joints;
+1. **align**: pose the hand with the plan's aligned palm pose ``palm2obj`` and initial joints
+   (with ``align_backoff`` > 0, a palm or knuckle inside the object withdraws the palm along its
+   approach axis in 2 mm steps, up to that distance, before the round is given up);
 2. **open** every finger with a penetrating link, in ``open_steps`` proportional steps towards
    the open configuration, until it is free (``open_mode``: ``joint``, the default, scales both
    flexion joints towards 0; ``drive`` runs the finger's motor back — the distal follows at
@@ -44,6 +46,8 @@ REASONS = (
     "links other than the pads touch",  # step 4 result
     "penetration too deep",  # step 4 result: deeper than cfg.max_penetration
 )
+#: palm withdrawal step of ``align_backoff`` (m)
+BACKOFF_STEP = 0.002
 #: a link deeper than this in the object (m) collides (below it: round-off of an exact touch)
 COLLIDE_EPS = 1e-6
 #: quality(positions (3,3), outward normals (3,3)) -> Q
@@ -302,6 +306,15 @@ def realize_hypothesis(
     # 1. align
     world.set_state(palm, q_align)
     d = world.distances(cfg.contact_distance).distance
+    k = 0
+    # Optional: withdraw the palm along its approach axis (-z) until palm and knuckles are free.
+    while (d[palm_rows] < -COLLIDE_EPS).any() and (k + 1) * BACKOFF_STEP <= cfg.align_backoff + 1e-12:
+        k += 1
+        palm = palm.copy()
+        palm[:3, 3] -= BACKOFF_STEP * palm[:3, 2]
+        world.set_state(palm, q_align)
+        d = world.distances(cfg.contact_distance).distance
+    stage_p[0] = palm
     if (d[palm_rows] < -COLLIDE_EPS).any():
         bad = [world.link_names[r] for r in palm_rows if d[r] < -COLLIDE_EPS]
         return result(f"{REASONS[0]}: {', '.join(bad)}", palm, q_align)
