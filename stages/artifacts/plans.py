@@ -18,7 +18,7 @@ finger order F1, F2, F3 (F3 the opposing thumb). R runs, N rounds in all, T trac
 ``runs/success``            (R,)          bool     a round's hypothesis passed the final checks
 ``runs/reason``             (R,)          str      '' on success, else why the run failed
 ``runs/time_s``             (R,)          float64  wall time of the run's rounds, s
-``runs/evaluations``        (R,)          int64    Θ evaluations made
+``runs/evaluations``        (R,)          int64    Θ computed (not remembered), the run's share
 ``runs/rounds_indptr``      (R+1,)        int64    the run's rounds are rounds[indptr[i]:indptr[i+1]]
 ``runs/trace_indptr``       (R+1,)        int64    the run's trace entries, likewise
 ``rounds/units``            (N, 3)        int64    unit ids (level 0 of the hierarchy)
