@@ -62,7 +62,9 @@ reach:
   facing_min_cos: 0.0
   max_draws: 50000000
   # pad_centre (SPEC §4) | pad | pad_and_tip: where a finger may touch (docs/hand.md, small objects)
-  contact_region: pad_centre
+  # pad_and_tip (our extension; SPEC §4 says pad_centre): small objects are pinched on the
+  # tilted pad or the tip round, not the pad centres (docs/hand.md)
+  contact_region: pad_and_tip
 
 quality:
   friction: 0.5
