@@ -13,6 +13,7 @@ import sys
 from typing import Any
 
 import click
+
 from fgs import __version__
 from fgs.errors import FgsError
 

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import click
+
 from fgs.config import PipelineConfig, load_config
 from fgs.logsetup import configure
 

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+
 from fgs.configtypes import build, param, to_dict
 from fgs.errors import ConfigError
 from fgs.eval.config import EvalConfig

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+
 from fgs.config import PROJECT_ROOT, load_config
 from fgs.configtypes import field_docs, to_dict
 from fgs.errors import ConfigError

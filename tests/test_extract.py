@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 import trimesh
+
 from fgs.extract.config import ExtractConfig
 from fgs.extract.core import (
     ACCEPTED,

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 import trimesh
+
 from fgs.artifacts import fingertips
 from fgs.cli import main
 

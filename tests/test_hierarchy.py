@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+
 from fgs.geometry.transforms import rot_axis_angle
 from fgs.hierarchy.config import HierarchyConfig
 from fgs.hierarchy.core import (

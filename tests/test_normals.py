@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import trimesh
+
 from fgs.geometry.normals import (
     estimate_normals,
     estimate_oriented_normals,

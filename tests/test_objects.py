@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+
 from fgs.config import load_config
 from fgs.errors import InputError
 from fgs.objects.catalogue import resolve_object

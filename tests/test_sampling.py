@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import trimesh
+from scipy.spatial import cKDTree
+
 from fgs.geometry.sampling import (
     PACKING_DENSITY,
     min_distance_for,
@@ -13,7 +15,6 @@ from fgs.geometry.sampling import (
     sample_surface_poisson,
     sample_surface_uniform,
 )
-from scipy.spatial import cKDTree
 
 
 def test_uniform_samples_lie_on_the_surface_and_follow_area():

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import click
+
 from fgs.artifacts import KIND_MODULES
 from fgs.artifacts.core import Provenance, peek_kind
 from fgs.errors import ArtifactError

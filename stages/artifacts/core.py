@@ -36,6 +36,7 @@ from typing import Any
 
 import h5py
 import numpy as np
+
 from fgs import __version__
 from fgs.errors import ArtifactError, InputError
 

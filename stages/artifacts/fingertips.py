@@ -38,6 +38,7 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+
 from fgs.artifacts.core import (
     Provenance,
     attr_str,

@@ -10,6 +10,7 @@ import time
 import tracemalloc
 
 import numpy as np
+
 from fgs.config import load_config
 from fgs.errors import FgsError
 from fgs.extract.core import extract_units

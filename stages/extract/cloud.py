@@ -15,6 +15,7 @@ from __future__ import annotations
 import logging
 
 import numpy as np
+
 from fgs.errors import InputError
 from fgs.extract.config import ExtractConfig
 from fgs.geometry.normals import estimate_oriented_normals

@@ -29,11 +29,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
+
 from fgs.errors import InputError
 from fgs.extract.config import ExtractConfig
 from fgs.geometry.neighbours import radius_neighbourhoods, segment_sum
 from fgs.geometry.sampling import poisson_disk_subsample
-from scipy.spatial import cKDTree
 
 log = logging.getLogger(__name__)
 

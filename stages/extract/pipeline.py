@@ -7,6 +7,7 @@ path (catalogue lookup, loading, sampling, normals, extraction, provenance).
 from __future__ import annotations
 
 import numpy as np
+
 from fgs.artifacts.core import InputRef, Provenance
 from fgs.config import PipelineConfig
 from fgs.errors import NoResultError

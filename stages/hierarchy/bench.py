@@ -6,6 +6,7 @@ import time
 import tracemalloc
 
 import numpy as np
+
 from fgs.hierarchy.config import HierarchyConfig
 from fgs.hierarchy.core import build_hierarchy
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+
 from fgs.cliutil import config_options, echo_kv, output_option, record_option, recording
 
 

@@ -24,9 +24,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.cluster.hierarchy import linkage as scipy_linkage
+
 from fgs.errors import InputError, NoResultError
 from fgs.hierarchy.config import HierarchyConfig
-from scipy.cluster.hierarchy import linkage as scipy_linkage
 
 log = logging.getLogger(__name__)
 

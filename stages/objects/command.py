@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import click
+
 from fgs.cliutil import config_options
 from fgs.config import PipelineConfig
 

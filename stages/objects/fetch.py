@@ -18,6 +18,7 @@ import zipfile
 from pathlib import Path
 
 import numpy as np
+
 from fgs.artifacts.core import file_sha256
 from fgs.errors import InputError
 
@@ -73,6 +74,7 @@ def _fetch_ycb(name: str, dest: Path) -> None:
 
 def _make_milk_box(dest: Path) -> None:
     import trimesh
+
     from fgs.objects.milkbox import milk_box_mesh
 
     v, f = milk_box_mesh()

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from fgs.errors import InputError
 
 MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb")

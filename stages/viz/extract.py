@@ -12,6 +12,7 @@ Entities (object frame, m):
 from __future__ import annotations
 
 import numpy as np
+
 from fgs.extract.core import REASONS, FingertipSpace
 
 BLUE = (40, 90, 230)

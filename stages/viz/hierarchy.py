@@ -18,6 +18,7 @@ from __future__ import annotations
 import colorsys
 
 import numpy as np
+
 from fgs.hierarchy.core import Hierarchy
 
 
