@@ -80,7 +80,7 @@ plan:
   residual_max: 0.15
   max_rounds: 30
   collision_margin: 0.002
-  collision_links: palm
+  collision_links: non_fingertip
   contact_clearance: 0.02
   collision_points: 6000
   min_contact_distance: 0.023

@@ -20,7 +20,9 @@ class PlanConfig:
     residual_max: float = param(0.15, "final check (b): a hypothesis with R above this is rejected", gt=0)
     max_rounds: int = param(30, "rounds per run before the run is recorded as failed", ge=1)
     collision_margin: float = param(0.002, "final check (c): cloud points deeper than this inside a hand link (m) count as collision", ge=0)
-    collision_links: str = param("palm", "final check (c) tests the palm and knuckles (palm), every link but the fingertips (non_fingertip), or nothing (none: skip check c)", choices=("palm", "non_fingertip", "none"))
+    # non_fingertip by default: with pad_and_tip contacts it raised stable grasps (20 runs, r1) on the
+    # bunny 60 -> 75 %, milk box 40 -> 90 %, waschmittel 40 -> 70 %, cup 25 -> 30 % (lead, 14:45 UTC).
+    collision_links: str = param("non_fingertip", "final check (c) tests the palm and knuckles (palm), every link but the fingertips (non_fingertip), or nothing (none: skip check c)", choices=("palm", "non_fingertip", "none"))
     contact_clearance: float = param(0.02, "final check (c): cloud points closer than this to a contact (m) are ignored (the pads touch there)", ge=0)
     collision_points: int = param(6000, "final check (c): the cloud is thinned to at most this many points", ge=1)
     min_contact_distance: float = param(0.023, "contacts closer than this (m, one pad width) are inadmissible: two pads cannot touch there", ge=0)
