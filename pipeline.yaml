@@ -95,7 +95,7 @@ realize:
   descent_tolerance: 0.0005
   contact_distance: 0.001
   max_penetration: 0.001
-  align_backoff: 0.0
+  align_backoff: 0.02
   contact_point: touch
   sampled_weight: 1.0
 

@@ -24,8 +24,9 @@ class RealizeConfig:
     )
     contact_distance: float = param(0.001, "a link closer than this to the object (m) touches it", gt=0)
     max_penetration: float = param(0.001, "max penetration of a stable grasp (m)", ge=0)
+    # 2 cm by default: bunny r1 stable 75 -> 85 % (20 runs), cup / milk box / waschmittel unchanged.
     align_backoff: float = param(
-        0.0, "when the aligned palm or a knuckle is inside the object, withdraw the palm along its "
+        0.02, "when the aligned palm or a knuckle is inside the object, withdraw the palm along its "
         "approach axis in 2 mm steps up to this far (m) before giving the round up; 0 = the "
         "paper's procedure", ge=0, le=0.1)
     contact_point: str = param(
