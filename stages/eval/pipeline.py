@@ -216,9 +216,7 @@ class EvalPipeline:
         if search is None:
             search = make_space(sp.handles["hierarchy"], index, p, self.cfg.quality)
             sp.handles["search"] = search
-        check = FinalCheck(reach_set, self.hand(), sp.points, residual_max=p.residual_max,
-                           margin=p.collision_margin, clearance=p.contact_clearance,
-                           max_points=p.collision_points)
+        check = FinalCheck.from_config(reach_set, self.hand(), sp.points, p)
         return list(plan(search, check, p, self.cfg.seed, runs=run_ids, method=method).runs)
 
     def _world(self, name: str):
