@@ -15,6 +15,17 @@ import sys
 import time
 from pathlib import Path
 
+
+def best_of(fn, repeats: int = 1) -> tuple[float, object]:
+    """``(best wall time s, last result)`` of calling ``fn()`` ``repeats`` times."""
+    best, out = float("inf"), None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
 AREAS = ("extract", "hierarchy", "reach", "quality", "plan", "realize", "sensor")
 
 

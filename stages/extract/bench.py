@@ -6,11 +6,11 @@ traced allocation (``tracemalloc``, numpy included) of one extra, untimed run.
 
 from __future__ import annotations
 
-import time
 import tracemalloc
 
 import numpy as np
 
+from fgs.bench import best_of
 from fgs.config import load_config
 from fgs.errors import FgsError
 from fgs.extract.core import extract_units
@@ -23,13 +23,6 @@ TARGET_S = 1.5
 DEMO_OBJECTS = ("bunny", "plane", "waschmittel", "cup", "spoon", "milk_box")
 
 
-def _best(fn, repeats: int) -> tuple[float, object]:
-    best, out = float("inf"), None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def _peak_mib(fn) -> float:
@@ -50,13 +43,13 @@ def run(quick: bool = False) -> list[dict]:
     except FgsError as exc:
         return [{"name": "extract benchmarks skipped", "value": 0, "unit": "", "note": str(exc)}]
     n = 20_000 if quick else 100_000
-    t_sample, (pts, nrm) = _best(
+    t_sample, (pts, nrm) = best_of(
         lambda: sample_surface_count(bunny.vertices, bunny.faces, n, np.random.default_rng(0)), 1)
     rows.append({"name": f"bunny Poisson-disk sampling to {len(pts)} points",
                  "value": round(t_sample, 3),
                  "unit": "s"})
     call = lambda: extract_units(pts, nrm, r1, cfg.extract, rng=run_rng(0, "bench"))  # noqa: E731
-    t, space = _best(call, 2 if quick else 3)
+    t, space = best_of(call, 2 if quick else 3)
     rows.append({"name": f"extract r1 on bunny, {len(pts)} points", "value": round(t, 3),
                  "unit": "s", "target": f"<= {TARGET_S}", "ok": t <= TARGET_S,
                  "n_units": space.n_units, "n_candidates": len(space.candidates)})
@@ -68,7 +61,7 @@ def run(quick: bool = False) -> list[dict]:
         for size in ("r1",) if quick else ("r1", "r2"):
             radius = cfg.fingertips[size]
             try:
-                t, (space, _) = _best(lambda: run_extract(cfg, name, radius, size), 1)  # noqa: B023
+                t, (space, _) = best_of(lambda: run_extract(cfg, name, radius, size), 1)  # noqa: B023
             except FgsError as exc:
                 rows.append({"name": f"extract {name} {size} (sample + normals + units)",
                              "value": float("nan"), "unit": "s", "note": str(exc)})

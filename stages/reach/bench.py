@@ -16,12 +16,12 @@ The machine is shared: timings are the best of a few repeats and still noisy.
 
 from __future__ import annotations
 
-import time
 import tracemalloc
 from dataclasses import replace
 
 import numpy as np
 
+from fgs.bench import best_of
 from fgs.config import load_config
 from fgs.hand import load_hand
 from fgs.reach.core import ReachSet, build_reach_set
@@ -37,13 +37,6 @@ def _subset(rs: ReachSet, k: int) -> ReachSet:
                    pad_normals=rs.pad_normals[:k], codes=rs.codes[:k])
 
 
-def _timed(fn, repeats: int = 1):
-    best, out = float("inf"), None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
 
 
 def probe_sets() -> list[tuple[str, np.ndarray, np.ndarray]]:
@@ -73,7 +66,7 @@ def run(quick: bool = False) -> list[dict]:
     # Build rate and the default build.
     k_default = 20_000 if quick else rc.samples
     cfg_default = replace(rc, samples=k_default)
-    t_build, default = _timed(lambda: build_reach_set(hand, cfg_default,
+    t_build, default = best_of(lambda: build_reach_set(hand, cfg_default,
                                                       np.random.default_rng(1)), 1 if quick else 2)
     rate = default.n_samples / t_build
     rows.append({"name": "accepted samples per second (build)", "value": round(rate),
@@ -83,7 +76,7 @@ def run(quick: bool = False) -> list[dict]:
                  "ok": t_build <= BUILD_TARGET_S})
     rows.append({"name": "acceptance rate", "value": round(default.acceptance_rate, 4),
                  "unit": "", "note": ", ".join(f"{k} {v}" for k, v in default.rejected.items())})
-    t_tree, index = _timed(lambda: ReachIndex(default), 3)
+    t_tree, index = best_of(lambda: ReachIndex(default), 3)
     rows.append({"name": f"kd-tree rebuild, K = {k_default}", "value": round(t_tree, 3),
                  "unit": "s"})
 
@@ -102,16 +95,16 @@ def run(quick: bool = False) -> list[dict]:
     del big
 
     # Query rates against the default manifold.
-    t_near, _ = _timed(lambda: index.query_codes(fresh.codes), 3)
+    t_near, _ = best_of(lambda: index.query_codes(fresh.codes), 3)
     q_near = len(fresh.codes) / t_near
     rows.append({"name": f"query rate, fresh reachable codes, K = {k_default}",
                  "value": round(q_near), "unit": "1/s", "target": f">= {QUERY_TARGET:.0e}",
                  "ok": q_near >= QUERY_TARGET})
     far = fresh.codes + np.random.default_rng(4).normal(0.0, 0.3, fresh.codes.shape)
-    t_far, _ = _timed(lambda: index.query_codes(far), 2)
+    t_far, _ = best_of(lambda: index.query_codes(far), 2)
     rows.append({"name": f"query rate, codes far from the manifold, K = {k_default}",
                  "value": round(len(far) / t_far), "unit": "1/s"})
-    t_cap, _ = _timed(lambda: index.query_codes(far, upper_bound=cfg.plan.residual_max), 2)
+    t_cap, _ = best_of(lambda: index.query_codes(far, upper_bound=cfg.plan.residual_max), 2)
     rows.append({"name": "query rate, far codes, upper_bound = plan.residual_max",
                  "value": round(len(far) / t_cap), "unit": "1/s"})
 
@@ -127,7 +120,7 @@ def run(quick: bool = False) -> list[dict]:
 
     # FK throughput (postures per second, all links + pads).
     q = default.joints[: min(20_000, default.n_samples)]
-    t_fk, _ = _timed(lambda: hand.fk(q), 3)
+    t_fk, _ = best_of(lambda: hand.fk(q), 3)
     rows.append({"name": "forward kinematics (all frames + pads)", "value": round(len(q) / t_fk),
                  "unit": "postures/s"})
 
