@@ -252,7 +252,8 @@ def _scanned(pipe: Pipeline, runs: int, tick: Tick, source: str) -> EvalResult:
         cols += ["planned_observed_pct", "realized_observed_pct"]
     sensor = pipe.cfg.section("sensor")
     return EvalResult(source, {source: make_table(rows, cols)}, series,
-                      {"runs": runs, "failures": failures, "reasons": reasons, "sensor": sensor},
+                      {"runs": runs, "failures": failures, "reasons": reasons, "sensor": sensor,
+                       "friction": pipe.cfg.quality.friction},
                       time.perf_counter() - t0)
 
 

@@ -211,6 +211,12 @@ def _scanned_section(res: EvalResult, table_res: EvalResult | None) -> tuple[str
     else:
         po = _finite([r.get("planned_observed_pct") for r in rows])
         ro = _finite([r.get("realized_observed_pct") for r in rows])
+        found = _finite([r.get("planned_pct") for r in rows])
+        if len(found) and found.max() == 0:
+            notes.append("No run found a grasp on any single view. One view shows an object from "
+                         "one side: its visible normals seldom oppose each other enough for force "
+                         f"closure with μ = {res.meta.get('friction', 0.5)}, and the paper notes that "
+                         "the robot must then move to see graspable parts.")
         if len(po):
             notes.append(f"Planned contacts lie on the observed surface in {po.mean():.0f} % of cases "
                          "(they are fingertip units of the observed cloud); after execution on the "
