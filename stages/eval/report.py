@@ -297,7 +297,8 @@ def _ablation_section(res: EvalResult) -> tuple[str, list[str]]:
 
 
 def _sampling_note(results: dict) -> str:
-    runs = [r.meta.get("runs") for r, _ in results.values() if isinstance(r.meta.get("runs"), int)]
+    runs = [r.meta.get("runs") for k, (r, _) in results.items()
+            if k != "curves" and isinstance(r.meta.get("runs"), int)]
     if not runs:
         return ""
     n = min(runs)
