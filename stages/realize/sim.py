@@ -42,6 +42,35 @@ BASE_LINK = -1
 PROBE_RADIUS = 1e-4
 
 
+def _import_pybullet():
+    """pybullet, imported with its C-level "pybullet build time" banner kept off stderr.
+
+    The banner is printed by C code on the first import; stderr belongs to the CLI's messages
+    and progress bars, so file descriptor 2 points at /dev/null for the duration of the import.
+    """
+    import sys
+
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    import os
+
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+            import ctypes
+
+            import pybullet
+
+            # Flush C's stdio buffers while fd 2 still points at /dev/null.
+            ctypes.CDLL(None).fflush(None)
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+    return pybullet
+
+
 @dataclass(frozen=True)
 class LinkDistances:
     """Closest points between every hand link and the object (object frame).
@@ -84,8 +113,7 @@ class Simulator:
         vertices: np.ndarray,
         faces: np.ndarray,
     ) -> None:
-        import pybullet as pb
-
+        pb = _import_pybullet()
         self._pb = pb
         self._probe: int | None = None
         urdf = Path(urdf)
