@@ -109,11 +109,12 @@ def run(quick: bool = False) -> list[dict]:
                  "value": round(len(far) / t_cap), "unit": "1/s"})
 
     # Small objects: R of canonical contact sets, pad centres (SPEC) vs pad and tip contacts.
-    tip_set = build_reach_set(hand, replace(cfg_default, contact_region="pad_and_tip"),
-                              np.random.default_rng(1))
-    tip_index = ReachIndex(tip_set)
+    tip_index, centre_index = (
+        ReachIndex(build_reach_set(hand, replace(cfg_default, contact_region=region),
+                                   np.random.default_rng(1)))
+        for region in ("pad_and_tip", "pad_centre"))
     for label, p, n in probe_sets():
-        r_c = float(index.query(p, n)[0].min())
+        r_c = float(centre_index.query(p, n)[0].min())
         r_t = float(tip_index.query(p, n)[0].min())
         rows.append({"name": f"R of {label}, pad centres", "value": round(r_c, 3), "unit": ""})
         rows.append({"name": f"R of {label}, pad_and_tip", "value": round(r_t, 3), "unit": ""})
