@@ -48,11 +48,14 @@ def test_mismatched_mesh_is_refused(meshes):
     assert "\n" not in str(info.value)
 
 
-def test_mismatched_catalogue_object_is_refused(meshes):
+def test_mismatched_catalogue_object_is_refused(meshes, tmp_path):
+    from fgs.objects.fetch import fetch_all
+
     a, _ = meshes
-    cfg = load_config()
-    if not cfg.resolve(cfg.objects["milk_box"].path).is_file():
-        pytest.skip("demo object milk_box not fetched")
+    # A catalogue of its own, with the generated milk box: no download, no skip in CI.
+    fetch_all(tmp_path / "objects", names=("milk_box",))
+    (tmp_path / "pipeline.yaml").write_text("objects:\n  milk_box:\n    path: objects/milk_box.stl\n")
+    cfg = load_config(tmp_path / "pipeline.yaml")
     with pytest.raises(InputError, match="is not the planned object"):
         resolve_mesh(cfg, _planned(a), "milk_box", None)
 
