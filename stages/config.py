@@ -166,7 +166,14 @@ def load_config(
 
 
 def replace_section(cfg: PipelineConfig, name: str, **changes: Any) -> PipelineConfig:
-    """A copy of ``cfg`` with fields of one section changed (validated again)."""
+    """A copy of ``cfg`` with fields of one section changed (validated again).
+
+    ``None`` values are left out, so a command passes its options as they came from click
+    (``None`` = not given); with nothing left to change, ``cfg`` itself is returned.
+    """
+    changes = {k: v for k, v in changes.items() if v is not None}
+    if not changes:
+        return cfg
     data = to_dict(cfg)
     data[name].update(changes)
     return build(PipelineConfig, data, "", "config")

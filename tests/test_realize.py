@@ -74,16 +74,21 @@ def test_distances_are_exact_on_a_mesh(hand, urdf):
         assert np.isinf(dist[1]) and np.isnan(near[1]).all()
 
 
-@pytest.mark.parametrize("joint_error", [0.0, 0.05])
-def test_box_grasp_realizes(hand, urdf, spec, joint_error):
-    case = synthetic.box_case(hand, joint_error=joint_error, rng=np.random.default_rng(1))
-    res = _run(case, urdf, spec)
+def _assert_stable_on_target(res, case, spec):
+    """Realized, stable, only the pads touching, <= 1 mm deep, contacts within 5 mm."""
     assert res.ok, res.reason
     assert res.stable and res.q > 0
     assert set(res.touching) == set(spec.pad_links)
     assert res.max_penetration <= 1e-3
     err = np.linalg.norm(res.contacts - case.hypothesis.contacts, axis=1)
     assert err.max() < 5e-3
+
+
+@pytest.mark.parametrize("joint_error", [0.0, 0.05])
+def test_box_grasp_realizes(hand, urdf, spec, joint_error):
+    case = synthetic.box_case(hand, joint_error=joint_error, rng=np.random.default_rng(1))
+    res = _run(case, urdf, spec)
+    _assert_stable_on_target(res, case, spec)
     np.testing.assert_allclose(np.abs(res.normals[:, 1]), 1.0, atol=1e-6)  # the box's y faces
     assert len(res.error_trace) >= 1 and res.error_trace[-1] <= res.error_trace[0] + 1e-9
 
@@ -93,12 +98,7 @@ def test_sphere_grasp_realizes(hand, urdf, spec, joint_error):
     case = synthetic.sphere_case(hand, subdivisions=3, joint_error=joint_error,
                                  rng=np.random.default_rng(2))
     res = _run(case, urdf, spec)
-    assert res.ok, res.reason
-    assert res.stable and res.q > 0
-    assert set(res.touching) == set(spec.pad_links)
-    assert res.max_penetration <= 1e-3
-    err = np.linalg.norm(res.contacts - case.hypothesis.contacts, axis=1)
-    assert err.max() < 5e-3
+    _assert_stable_on_target(res, case, spec)
     # realized normals are the sphere's radial directions at the realized points
     radial = res.contacts / np.linalg.norm(res.contacts, axis=1, keepdims=True)
     assert (np.einsum("ij,ij->i", res.normals, radial) > 0.98).all()

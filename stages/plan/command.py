@@ -33,9 +33,7 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
     from fgs.plan.core import make_space, plan
     from fgs.reach.query import ReachIndex
 
-    changes = {k: v for k, v in (("runs", runs), ("method", method)) if v is not None}
-    if changes:
-        cfg = replace_section(cfg, "plan", **changes)
+    cfg = replace_section(cfg, "plan", runs=runs, method=method)
     pc = cfg.plan
     tree, h_prov = hierarchy_art.read(hierarchy)
     points, _ = hierarchy_art.read_cloud(hierarchy)

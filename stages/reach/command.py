@@ -28,13 +28,7 @@ def command(cfg, hand: str | None, samples: int | None, output: Path,
     from fgs.reach.core import build_reach_set
     from fgs.rng import run_rng
 
-    changes = {}
-    if hand is not None:
-        changes["hand"] = hand
-    if samples is not None:
-        changes["samples"] = samples
-    if changes:
-        cfg = replace_section(cfg, "reach", **changes)
+    cfg = replace_section(cfg, "reach", hand=hand, samples=samples)
     rc = cfg.reach
     spec = rc.hand
     if hand is None and Path(spec).suffix in (".yaml", ".yml"):
