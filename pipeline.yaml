@@ -65,6 +65,8 @@ reach:
   # pad_and_tip (our extension; SPEC §4 says pad_centre): small objects are pinched on the
   # tilted pad or the tip round, not the pad centres (docs/hand.md)
   contact_region: pad_and_tip
+  # complete (our extension): 12 numbers, rigid-invariant, nothing lost (docs/hand.md); paper: 6
+  code: complete
 
 quality:
   friction: 0.5
@@ -77,12 +79,20 @@ plan:
   beta: 0.4
   q_signed: true
   temperature: 0.01
-  residual_max: 0.15
+  # final check on the kinematic fit of the hand (docs/plan.md, "final checks")
+  final_check: fit
+  residual_max: 0.15             # final check (b) with final_check: code only
   max_rounds: 30
-  collision_margin: 0.002
-  collision_links: non_fingertip
-  contact_clearance: 0.02
-  collision_points: 6000
+  collision_links: all
+  link_clearance: 0.001          # m, non-distal links keep this clear of every cloud point
+  pad_penetration: 0.001         # m, distal links sink no deeper
+  fit_seeds: 4
+  fit_iterations: 40
+  fit_normal_weight: 0.0057      # m per rad: 10 deg of normal error ~ 1 mm
+  fit_standoff: 0.0005
+  fit_across_max: 0.00575
+  fit_position_max: 0.002        # final check (b): fit errors
+  fit_normal_max_deg: 20.0
   min_contact_distance: 0.023
   children_cap: 512
 

@@ -57,9 +57,7 @@ def box():
 def _setup(shape, reach_set, hand, cfg=FAST):
     tree, pts = shape
     space = make_space(tree, ReachIndex(reach_set), cfg, QualityConfig())
-    check = FinalCheck(reach_set, hand, pts, residual_max=cfg.residual_max,
-                       margin=cfg.collision_margin, clearance=cfg.contact_clearance,
-                       links=cfg.collision_links)
+    check = FinalCheck.from_config(reach_set, hand, pts, cfg, QualityConfig())
     return space, check
 
 
@@ -151,19 +149,25 @@ def test_finds_reachable_collision_free_force_closure_on_a_box(box, reach_set, h
     space, check = _setup(box, reach_set, hand, cfg)
     res = plan(space, check, cfg, seed=5)
     assert res.success_rate >= 0.95
-    assert all(run.chosen.q > 0 and run.chosen.r <= cfg.residual_max
-               for run in res.runs if run.success)
+    from fgs.hand.coupling import reachable_by_drive
+
     for run in res.runs:
         if run.success:
             chosen = run.chosen
-            assert chosen.q > 0 and chosen.r <= FAST.residual_max
+            assert chosen.q > 0 and chosen.q_fit > 0
             assert len(set(chosen.units.tolist())) == 3
-            # the aligned hand's pads lie near the contacts (the rigid fit of the sample)
-            rs = reach_set
-            pads = chosen.palm2obj[:3, :3] @ rs.pad_centres[chosen.sample].T
-            pads = pads.T + chosen.palm2obj[:3, 3]
-            assert np.linalg.norm(pads - chosen.contacts, axis=1).max() < 0.05
-            np.testing.assert_allclose(chosen.joints, rs.joints[chosen.sample])
+            # The fitted fingers touch the contacts: each recorded finger point, carried
+            # through FK of the recorded posture, lies on its contact (plus the standoff) ...
+            frames = chosen.palm2obj @ hand.fk(chosen.joints[None]).link_frames[0]
+            for f, link in enumerate(hand.pad_links):
+                p = frames[link, :3, :3] @ chosen.local_points[f] + frames[link, :3, 3]
+                n = frames[link, :3, :3] @ chosen.local_normals[f]
+                target = chosen.contacts[f] + cfg.fit_standoff * chosen.contact_normals[f]
+                assert np.linalg.norm(p - target) <= cfg.fit_position_max + 1e-9
+                assert np.degrees(np.arccos(min(-n @ chosen.contact_normals[f], 1.0))) <= \
+                    cfg.fit_normal_max_deg + 1e-6
+            # ... with a posture the drive can produce.
+            assert reachable_by_drive(hand, chosen.joints[None], tol=1e-7)[0]
 
 
 def test_determinism_and_independence_from_the_batch(sphere, reach_set, hand):
@@ -213,14 +217,17 @@ def test_baselines_have_the_same_budget(sphere, reach_set, hand):
 
 
 def test_exhausted_rounds_are_a_failed_run_not_an_error(sphere, reach_set, hand):
-    cfg = PlanConfig(runs=2, maxiter=5, max_rounds=3, residual_max=1e-9)
-    space, check = _setup(sphere, reach_set, hand, cfg)
-    res = plan(space, check, cfg, seed=2)
-    assert res.success_rate == 0.0
-    for run in res.runs:
-        assert not run.success and len(run.rounds) == 3
-        assert "3 rounds" in run.reason
-        assert {h.reason for h in run.rounds} <= {"residual", "no_force_closure"}
+    for kw, reasons in (({"fit_position_max": 1e-9}, {"fit", "no_force_closure"}),
+                        ({"final_check": "code", "residual_max": 1e-9},
+                         {"residual", "no_force_closure"})):
+        cfg = PlanConfig(runs=2, maxiter=5, max_rounds=3, **kw)
+        space, check = _setup(sphere, reach_set, hand, cfg)
+        res = plan(space, check, cfg, seed=2)
+        assert res.success_rate == 0.0
+        for run in res.runs:
+            assert not run.success and len(run.rounds) == 3
+            assert "3 rounds" in run.reason
+            assert {h.reason for h in run.rounds} <= reasons
 
 
 def test_too_few_units_is_a_one_line_error(reach_set):

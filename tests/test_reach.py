@@ -15,7 +15,7 @@ from fgs.geometry.transforms import rot_axis_angle
 from fgs.hand import load_hand
 from fgs.hand.coupling import reachable_by_drive
 from fgs.hand.model import hand_path
-from fgs.reach.code import contact_code, contact_code_reference
+from fgs.reach.code import code_of, contact_code, contact_code_reference
 from fgs.reach.config import ReachConfig
 from fgs.reach.core import (
     REASONS,
@@ -61,7 +61,7 @@ def test_accepted_samples_obey_every_rule(reach_set):
     pose = HAND.fk(rs.joints)
     assert np.allclose(pose.pad_centres, rs.pad_centres) and np.allclose(pose.pad_normals,
                                                                          rs.pad_normals)
-    assert np.allclose(rs.codes, contact_code(rs.pad_centres, rs.pad_normals, 0.1))
+    assert np.allclose(rs.codes, code_of(rs.code, rs.pad_centres, rs.pad_normals, 0.1))
     assert rs.drawn == rs.n_samples + sum(rs.rejected.values())
     assert set(rs.rejected) == set(REASONS[1:]) and 0 < rs.acceptance_rate < 1
 
@@ -114,6 +114,7 @@ def test_residual_zero_on_own_code_and_grows_with_perturbation(reach_set):
     r, idx = index.query(pos, nrm)
     assert np.allclose(r, 0, atol=1e-9)
     assert np.allclose(index.codes(pos, nrm), reach_set.codes[idx])
+    np.testing.assert_array_equal(index.nearest(pos, nrm, 3)[:, 0], idx)
     j = index.joints(idx)
     c, n = index.pad_poses(idx)
     assert j.shape == (len(sel), 8) and c.shape == n.shape == (len(sel), 3, 3)
@@ -132,7 +133,7 @@ def test_query_matches_brute_force(reach_set):
     index = ReachIndex(reach_set)
     rng = np.random.default_rng(3)
     codes = reach_set.codes[rng.integers(0, reach_set.n_samples, 40)] + rng.normal(0, 0.05,
-                                                                                   (40, 6))
+                                                                                   (40, 1))
     r, idx = index.query_codes(codes)
     brute = np.linalg.norm(codes[:, None] - reach_set.codes[None], axis=-1)
     assert np.allclose(r, brute.min(axis=1)) and np.array_equal(idx, brute.argmin(axis=1))

@@ -26,11 +26,17 @@ finger order F1, F2, F3 (F3 the opposing thumb). R runs, N rounds in all, T trac
 ``rounds/contact_normals``  (N, 3, 3)     float64  object normals there, unit, **outward**
 ``rounds/theta|q|r``        (N,)          float64  Θ = Q − βR, Q = ε, R (reachability residual)
 ``rounds/sample``           (N,)          int64    nearest reachability sample (−1: none)
-``rounds/palm2obj``         (N, 4, 4)     float64  the sample's hand aligned to the contacts
-``rounds/joints``           (N, 8)        float64  the sample's joints, rad (fgs.hand.JOINT_NAMES)
-``rounds/penetration``      (N,)          float64  deepest non-fingertip cloud penetration, m
+``rounds/palm2obj``         (N, 4, 4)     float64  the final check's palm pose (the fit's)
+``rounds/joints``           (N, 8)        float64  its joints, rad (fgs.hand.JOINT_NAMES)
+``rounds/penetration``      (N,)          float64  deepest cloud point inside a checked link, m
 ``rounds/reason``           (N,)          str      '' passed, else ``no_force_closure``,
-                                                   ``residual`` or ``collision``
+                                                   ``residual``, ``fit`` or ``collision``
+``rounds/fit_position_error`` (N, 3)      float64  per finger, posed surface point to contact, m
+``rounds/fit_normal_error`` (N, 3)        float64  per finger, surface normal to inward normal, rad
+``rounds/local_points``     (N, 3, 3)     float64  where each finger touches, distal link frame, m
+``rounds/local_normals``    (N, 3, 3)     float64  the finger surface normal there, unit
+``rounds/on_tip``           (N, 3)        bool     the touching point is on the tip round
+``rounds/q_fit``            (N,)          float64  Q at the posed fingers' contacts
 ``rounds/time_s``           (N,)          float64  the round's share of wall time, s
 ``trace/theta|q|r``         (T,)          float64  Θ, Q, R of the current grasp per iteration
                                                    (−inf / 0 / inf for an inadmissible grasp)
@@ -59,9 +65,12 @@ from fgs.errors import ArtifactError
 from fgs.plan.core import Hypothesis, PlanResult, RunResult
 
 KIND = "plans"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
-_ROUND_FLOATS = ("theta", "q", "r", "penetration", "time_s")
+_ROUND_FLOATS = ("theta", "q", "r", "penetration", "time_s", "q_fit")
+#: per-round arrays of the fit: name -> per-round shape
+_ROUND_FIT = {"fit_position_error": (3,), "fit_normal_error": (3,), "local_points": (3, 3),
+              "local_normals": (3, 3)}
 _TRACE = ("theta", "q", "r")
 
 
@@ -109,6 +118,10 @@ def write(path: str | Path, result: PlanResult, provenance: Provenance) -> Path:
                     doc="palm frame -> object frame")
         write_array(h, "joints", np.array([x.joints for x in rounds]).reshape(n, 8), unit="rad")
         _strings(h, "reason", [x.reason for x in rounds])
+        for name, shape in _ROUND_FIT.items():
+            write_array(h, name, np.array([getattr(x, name) for x in rounds], dtype=float)
+                        .reshape((n, *shape)))
+        write_array(h, "on_tip", np.array([x.on_tip for x in rounds], dtype=bool).reshape(n, 3))
         t = f.create_group("trace")
         for name in _TRACE:
             write_array(t, name, np.concatenate([getattr(r, f"trace_{name}") for r in runs])
@@ -135,7 +148,7 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Pro
         trace_ptr = read_array(g, "trace_indptr", np.int64)
         rd = {name: read_array(h, name) for name in
               ("units", "contacts", "contact_normals", "sample", "palm2obj", "joints",
-               *_ROUND_FLOATS)}
+               *_ROUND_FLOATS, *_ROUND_FIT, "on_tip")}
         rd_reason = _read_strings(h, "reason")
         tr = {name: read_array(t, name) for name in (*_TRACE, "level", "round", "contacts")}
         run_ids = read_array(g, "run", np.int64)
@@ -151,7 +164,9 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Pro
                            q=float(rd["q"][j]), r=float(rd["r"][j]), sample=int(rd["sample"][j]),
                            palm2obj=rd["palm2obj"][j], joints=rd["joints"][j],
                            penetration=float(rd["penetration"][j]), reason=rd_reason[j],
-                           time_s=float(rd["time_s"][j]))
+                           time_s=float(rd["time_s"][j]), q_fit=float(rd["q_fit"][j]),
+                           on_tip=rd["on_tip"][j].astype(bool),
+                           **{name: rd[name][j] for name in _ROUND_FIT})
                 for j in range(rounds_ptr[i], rounds_ptr[i + 1]))
             s = slice(trace_ptr[i], trace_ptr[i + 1])
             runs.append(RunResult(
@@ -187,7 +202,7 @@ def summary(path: str | Path) -> dict:
             "rounds_total": int(n_rounds.sum()),
             "q_mean_chosen": float(q[chosen].mean()) if len(chosen) else float("nan"),
             "round_failures": {name: reasons.count(name) for name in
-                               ("no_force_closure", "residual", "collision")},
+                               ("no_force_closure", "residual", "fit", "collision")},
         }
     return out
 

@@ -11,8 +11,12 @@ path                        shape          dtype    meaning
 ``/samples/pad_centres``    (K, 3, 3)      float64  m, palm frame, fingers F1, F2, F3: the
                                                     contact points (pad centres by default)
 ``/samples/pad_normals``    (K, 3, 3)      float64  unit, palm frame, out of the finger surface
-``/samples/codes``          (K, 6)         float64  [|p1-p2|, |p1-p3|, |p2-p3|] / L_h and
-                                                    [|n1-n2|, |n1-n3|, |n2-n3|]
+``/samples/codes``          (K, 6|12)      float64  ``code`` paper: [|p1-p2|, |p1-p3|, |p2-p3|]
+                                                    / L_h and [|n1-n2|, |n1-n3|, |n2-n3|];
+                                                    complete: the distances and the 9
+                                                    normal components in the triangle frame
+``/`` attr ``code``         str                     ``paper`` or ``complete``
+                                                    (:mod:`fgs.reach.code`; absent: paper)
 ``/samples/local_points``   (K, 3, 3)      float64  m, each contact in its distal link's
                                                     frame (only when contact_region is not
                                                     ``pad_centre``)
@@ -43,6 +47,7 @@ from fgs.artifacts.core import (
     write_artifact,
 )
 from fgs.errors import ArtifactError
+from fgs.reach.code import CODE_SIZES
 from fgs.reach.core import ReachSet
 
 KIND = "reach"
@@ -57,8 +62,9 @@ def write(path: str | Path, record: ReachSet, provenance: Provenance) -> Path:
         write_array(g, "joints", record.joints, unit="rad", doc="fgs.hand.JOINT_NAMES order")
         write_array(g, "pad_centres", record.pad_centres, unit="m", frame="palm")
         write_array(g, "pad_normals", record.pad_normals, unit="1", frame="palm")
-        write_array(g, "codes", record.codes, unit="1", doc="pair distances / L_h, normal diffs")
+        write_array(g, "codes", record.codes, unit="1", doc=f"{record.code} contact code (fgs.reach.code)")
         f.attrs["contact_region"] = record.contact_region
+        f.attrs["code"] = record.code
         if record.local_points is not None and record.local_normals is not None:
             write_array(g, "local_points", record.local_points, unit="m", frame="distal link")
             write_array(g, "local_normals", record.local_normals, unit="1", frame="distal link")
@@ -82,8 +88,12 @@ def read(path: str | Path, check_fresh: bool = True) -> tuple[ReachSet, Provenan
         normals = read_array(g, "pad_normals", float)
         codes = read_array(g, "codes", float)
         k = joints.shape[0]
+        code = attr_str(f.attrs, "code", "paper")
+        if code not in CODE_SIZES:
+            raise ArtifactError(f"{path}: unknown contact code {code!r} (expected one of "
+                                f"{', '.join(CODE_SIZES)})")
         if (joints.shape != (k, 8) or centres.shape != (k, 3, 3) or normals.shape != (k, 3, 3)
-                or codes.shape != (k, 6)):
+                or codes.shape != (k, CODE_SIZES[code])):
             raise ArtifactError(f"{path}: reach datasets have inconsistent shapes")
         local_p = read_array(g, "local_points", float) if "local_points" in g else None
         local_n = read_array(g, "local_normals", float) if "local_normals" in g else None
@@ -102,6 +112,7 @@ def read(path: str | Path, check_fresh: bool = True) -> tuple[ReachSet, Provenan
             contact_region=attr_str(f.attrs, "contact_region", "pad_centre"),
             local_points=local_p,
             local_normals=local_n,
+            code=code,
         )
     return record, prov
 

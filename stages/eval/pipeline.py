@@ -216,7 +216,11 @@ class EvalPipeline:
         if search is None:
             search = make_space(sp.handles["hierarchy"], index, p, self.cfg.quality)
             sp.handles["search"] = search
-        check = FinalCheck.from_config(reach_set, self.hand(), sp.points, p)
+        check = sp.handles.get("check")
+        if check is None:
+            check = FinalCheck.from_config(reach_set, self.hand(), sp.points, p, self.cfg.quality,
+                                           index=index)
+            sp.handles["check"] = check
         return list(plan(search, check, p, self.cfg.seed, runs=run_ids, method=method).runs)
 
     def _world(self, name: str):

@@ -1,20 +1,23 @@
-"""Final checks of a round's hypothesis (SPEC.md §6): (a) Q > 0, (b) R below its threshold,
-(c) the hand, posed from the nearest reachability sample aligned to the contacts, is free of
-collision with the object's cloud except at the pads.
+"""Final checks of a round's hypothesis (docs/plan.md, "final checks"), batched over the runs.
 
-The alignment is realization step 1 (SPEC.md §7): the rigid transform palm2obj that best maps
-the sample's pad centres and pad normals onto the contacts and the *inward* contact normals
-(a pad's normal points out of the pad, into the object: pad normal = −object normal).
+``plan.final_check: fit`` (the default) judges the hand the kinematic fit
+(:func:`fgs.hand.fit.fit_hand`) puts on the contacts — realization step 1 done exactly:
 
-The planner only has the cloud, so collision is judged on cloud points: a point deeper than
-``margin`` inside the collision shape of a checked link collides. Which links are checked
-(``links``): ``palm`` — the palm and the knuckles, the links that realization's step 2 (opening
-the colliding fingers) cannot move out of the object, so a collision there dooms the
-hypothesis (the default); ``non_fingertip`` — every link but the distal ones (the literal
-reading of "collision-free apart from the fingertips"); ``none`` — check (c) is skipped (for
-studying the search without the hand's geometry). Points within ``clearance`` of a
-contact are ignored: a pad that the rigid fit places a few millimetres off drags the
-neighbouring link into the surface there without that being a collision of the hand.
+- (a) ``no_force_closure``: Q > 0 of the search's contacts, then of the points where the fitted
+  fingers touch (with the object's normals there);
+- (b) ``fit``: every finger's surface point within ``fit_position_max`` of its contact and its
+  surface normal within ``fit_normal_max_deg`` of the inward object normal;
+- (c) ``collision``: the fitted posture against the **whole** cloud (:class:`CloudClearance`):
+  every checked link but the distal ones keeps ``link_clearance`` from every cloud point (the
+  simulator counts a link within its contact distance as touching), and the distal links, which
+  rest on the object, sink no deeper than ``pad_penetration`` anywhere.
+
+``plan.final_check: code`` is the paper's check, kept for the ablation: the nearest reach sample
+aligned rigidly onto the contacts (pad points → contacts, pad normals → inward normals), (b) R ≤
+``residual_max``, (c) that posture's non-distal links clear of the cloud as above.
+
+Which links (c) tests (``links``): ``all`` (the default), ``non_fingertip`` (not the distal
+links), ``palm`` (the palm and knuckles only) or ``none``.
 """
 
 from __future__ import annotations
@@ -23,101 +26,214 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fgs.geometry.transforms import apply, fit_rigid, invert
+from fgs.geometry.transforms import fit_rigid
+from fgs.hand.fit import fit_hand, surface_of
+from fgs.plan.collision import CloudClearance
+from fgs.quality.core import cone_wrenches, epsilon
 
-REASONS = ("", "no_force_closure", "residual", "collision")
+REASONS = ("", "no_force_closure", "residual", "fit", "collision")
 
 
 @dataclass(frozen=True)
 class Alignment:
-    """palm2obj (4, 4); joints (8,) rad; deepest penetration of a non-fingertip link (m, ≥ 0);
-    that link's index when it exceeds the margin (−1 when free)."""
+    """The hand a final check posed for one hypothesis (object frame, m, rad).
+
+    palm2obj (4,4); joints (8,); penetration: m ≥ 0, the worst violation of check (c);
+    link: that link's index when (c) failed, else −1; position_error (3,) m, normal_error (3,)
+    rad per finger; local_points / local_normals (3,3): where each finger touches, in its distal
+    link's frame (the point the simulator should bring onto the contact); on_tip (3,) bool:
+    that point is on the tip round; q_fit: Q at the fitted fingers' contacts.
+    """
 
     palm2obj: np.ndarray
     joints: np.ndarray
     penetration: float
     link: int
+    position_error: np.ndarray
+    normal_error: np.ndarray
+    local_points: np.ndarray
+    local_normals: np.ndarray
+    on_tip: np.ndarray
+    q_fit: float
 
 
 class FinalCheck:
     """Checks (a)–(c) against one reachability set, hand and cloud.
 
-    reach_set     : :class:`fgs.reach.core.ReachSet` (joints, pad_centres, pad_normals, palm frame)
-    hand          : :class:`fgs.hand.HandModel` (``fk``, ``signed_distance``)
-    cloud         : (n, 3) float64, m, object frame
-    residual_max  : threshold of check (b)
-    margin        : m, penetration tolerated by check (c)
-    clearance     : m, cloud points this close to a contact are ignored by check (c)
-    max_points    : the cloud is thinned to at most this many points (regular stride) for (c)
-    links         : ``palm`` or ``non_fingertip``, the links check (c) tests (module docstring)
+    reach_set : :class:`fgs.reach.core.ReachSet`; ``index``: a :class:`fgs.reach.query.ReachIndex`
+    over it (built when None) for the fit's seeds
+    hand      : :class:`fgs.hand.HandModel`
+    cloud     : (n, 3) float64, m, object frame (its centroid and radius are Q's c and λ)
+    mode      : ``fit`` or ``code`` (module docstring); ``links``: the links (c) tests
+    the remaining keywords: the ``plan`` config fields of the same names (docs/plan.md)
     """
 
-    def __init__(self, reach_set, hand, cloud: np.ndarray, *, residual_max: float,
-                 margin: float, clearance: float, max_points: int = 6000,
-                 links: str = "palm") -> None:
-        self.reach_set = reach_set
-        self.hand = hand
-        pts = np.asarray(cloud, dtype=float)
-        stride = max(1, int(np.ceil(len(pts) / max_points)))
-        self.cloud = pts[::stride]
+    def __init__(self, reach_set, hand, cloud: np.ndarray, *, mode: str = "fit",
+                 residual_max: float = 0.15, link_clearance: float = 0.001,
+                 pad_penetration: float = 0.001, links: str = "all", fit_seeds: int = 4,
+                 fit_iterations: int = 40, fit_normal_weight: float = 0.001 / np.radians(10),
+                 fit_standoff: float = 0.0005, fit_across_max: float = 0.00575,
+                 fit_position_max: float = 0.002, fit_normal_max: float = np.radians(20.0),
+                 friction: float = 0.5, cone_edges: int = 8, index=None) -> None:
+        if mode not in ("fit", "code"):
+            raise ValueError(f"unknown final check {mode!r} (fit, code)")
+        self.reach_set, self.hand, self.mode = reach_set, hand, mode
+        pts = np.asarray(cloud, dtype=float).reshape(-1, 3)
+        self.centroid = pts.mean(0) if len(pts) else np.zeros(3)
+        self.radius = float(np.linalg.norm(pts - self.centroid, axis=1).max()) if len(pts) else 1.0
         self.residual_max = float(residual_max)
-        self.margin = float(margin)
-        self.clearance = float(clearance)
+        self.link_clearance, self.pad_penetration = float(link_clearance), float(pad_penetration)
+        self.fit_kw = dict(normal_weight=fit_normal_weight, standoff=fit_standoff,
+                           across_max=fit_across_max, iterations=fit_iterations)
+        self.fit_seeds = int(fit_seeds)
+        self.position_max, self.normal_max = float(fit_position_max), float(fit_normal_max)
+        self.mu, self.k = float(friction), int(cone_edges)
+        pads = set(hand.pad_links)
         flexed = {hand.joints[j].child for f in hand.fingers for j in (f.proximal, f.distal)}
-        if links == "palm":
-            skip = flexed | set(hand.pad_links)
-        elif links == "non_fingertip":
-            skip = set(hand.pad_links)
-        elif links == "none":
-            skip = set(range(hand.n_links))
-        else:
-            raise ValueError(f"unknown collision link set {links!r} (palm, non_fingertip, none)")
-        self.checked = np.array([i for i in range(hand.n_links) if i not in skip], dtype=np.int64)
+        skip = {"all": set(), "non_fingertip": pads, "palm": flexed | pads,
+                "none": set(range(hand.n_links))}
+        if links not in skip:
+            raise ValueError(f"unknown collision link set {links!r} ({', '.join(skip)})")
+        if mode == "code":
+            skip["all"] = pads  # a rigidly aligned sample does not rest its pads on the object
+        self.checked = np.array([i for i in range(hand.n_links) if i not in skip[links]], np.int64)
+        self.pad_mask = np.isin(self.checked, list(pads))
+        reach = max(self.link_clearance, 0.0) + 1e-3
+        self.clearance = CloudClearance(hand, pts, reach=reach)
+        if index is None and mode == "fit":
+            from fgs.reach.query import ReachIndex
+
+            index = ReachIndex(reach_set)
+        self.index = index
 
     @classmethod
-    def from_config(cls, reach_set, hand, cloud: np.ndarray, cfg) -> FinalCheck:
-        """The checks as ``cfg`` (a :class:`fgs.plan.config.PlanConfig`) sets them."""
-        return cls(reach_set, hand, cloud, residual_max=cfg.residual_max,
-                   margin=cfg.collision_margin, clearance=cfg.contact_clearance,
-                   max_points=cfg.collision_points, links=cfg.collision_links)
+    def from_config(cls, reach_set, hand, cloud: np.ndarray, cfg, quality=None,
+                    index=None) -> FinalCheck:
+        """The checks as ``cfg`` (:class:`fgs.plan.config.PlanConfig`) and ``quality``
+        (:class:`fgs.quality.config.QualityConfig`, None: its defaults) set them."""
+        qkw = {} if quality is None else dict(friction=quality.friction,
+                                              cone_edges=quality.cone_edges)
+        return cls(reach_set, hand, cloud, mode=cfg.final_check, residual_max=cfg.residual_max,
+                   link_clearance=cfg.link_clearance, pad_penetration=cfg.pad_penetration,
+                   links=cfg.collision_links, fit_seeds=cfg.fit_seeds,
+                   fit_iterations=cfg.fit_iterations, fit_normal_weight=cfg.fit_normal_weight,
+                   fit_standoff=cfg.fit_standoff, fit_across_max=cfg.fit_across_max,
+                   fit_position_max=cfg.fit_position_max,
+                   fit_normal_max=np.radians(cfg.fit_normal_max_deg), index=index, **qkw)
 
-    def align(self, contacts: np.ndarray, normals_out: np.ndarray, sample: int) -> Alignment:
-        """Pose the hand of ``sample`` on ``contacts (3, 3)`` with outward ``normals_out (3, 3)``."""
+    # --- the pieces -------------------------------------------------------------------------
+    def quality(self, points: np.ndarray, normals_out: np.ndarray) -> np.ndarray:
+        """(B,) ε of contact sets ``points, normals_out (B, 3, 3)`` with this object's c and λ."""
+        b = len(points)
+        w = cone_wrenches(np.reshape(points, (-1, 3)), -np.reshape(normals_out, (-1, 3)),
+                          self.centroid, self.radius, self.mu, self.k)
+        return epsilon(w.reshape(b, 3, self.k, 6))
+
+    def fit(self, contacts: np.ndarray, normals_out: np.ndarray, best: bool = True):
+        """:class:`fgs.hand.fit.FitResult` of ``(B, 3, 3)`` contact sets from their
+        ``fit_seeds`` nearest reach samples (by code); ``best=False``: every seed's fit."""
         rs = self.reach_set
-        palm2obj = fit_rigid(rs.pad_centres[sample], contacts, rs.pad_normals[sample],
-                             -np.asarray(normals_out, dtype=float))
-        joints = np.asarray(rs.joints[sample], dtype=float)
-        near = np.linalg.norm(self.cloud[:, None, :] - contacts[None], axis=-1).min(axis=1)
-        pts = self.cloud[near > self.clearance]
-        if len(pts) == 0 or len(self.checked) == 0:
-            return Alignment(palm2obj, joints, 0.0, -1)
-        pts_palm = apply(invert(palm2obj), pts)
-        frames = self.hand.fk(joints[None]).link_frames[0]
-        sd = self.hand.signed_distance(pts_palm, frames)        # (n_links, n)
-        depth = np.full(len(sd), -np.inf)
-        depth[self.checked] = -sd[self.checked].min(axis=1)
-        link = int(np.argmax(depth))
-        pen = float(max(depth[link], 0.0))
-        return Alignment(palm2obj, joints, pen, link if pen > self.margin else -1)
+        k = min(self.fit_seeds, rs.n_samples)
+        idx = self.index.nearest(contacts, normals_out, k)  # (B, k)
+        src_p, src_n = rs.pad_centres[idx], rs.pad_normals[idx]
+        palm = fit_rigid(src_p, contacts[:, None], src_n, -normals_out[:, None])
+        surf = None if rs.local_points is None else surface_of(self.hand, rs.local_points[idx])
+        return fit_hand(self.hand, contacts, normals_out, palm, rs.joints[idx], surf,
+                        best=best, **self.fit_kw)
+
+    def _violation(self, link2obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(worst violation (B,) m, its link (B,) or −1)`` of check (c)."""
+        b = len(link2obj)
+        if len(self.checked) == 0:
+            return np.zeros(b), np.full(b, -1)
+        clear = self.clearance(link2obj, self.checked)[:, self.checked]  # (B, c)
+        limit = np.where(self.pad_mask, -self.pad_penetration, self.link_clearance)
+        excess = limit - clear  # > 0: violated
+        worst = excess.argmax(1)
+        viol = excess[np.arange(b), worst]
+        return np.maximum(-clear.min(1), 0.0), np.where(viol > 0, self.checked[worst], -1)
+
+    # --- the check --------------------------------------------------------------------------
+    def batch(self, contacts: np.ndarray, normals_out: np.ndarray, q: np.ndarray,
+              r: np.ndarray, sample: np.ndarray) -> list[tuple[str, Alignment]]:
+        """``[(reason, alignment)]`` for B hypotheses: ``contacts, normals_out (B,3,3)``, the
+        search's Q and R ``(B,)`` and nearest sample ``(B,)`` (−1: none). reason '' = passed."""
+        c = np.asarray(contacts, float).reshape(-1, 3, 3)
+        m = np.asarray(normals_out, float).reshape(-1, 3, 3)
+        q, r, sample = np.atleast_1d(q), np.atleast_1d(r), np.atleast_1d(sample)
+        b = len(c)
+        if b == 0:
+            return []
+        rs = self.reach_set
+        if self.mode == "fit":
+            return self._batch_fit(c, m, q)
+        # code mode: the nearest sample, rigidly aligned
+        s = np.clip(sample, 0, rs.n_samples - 1)
+        palm = fit_rigid(rs.pad_centres[s], c, rs.pad_normals[s], -m)
+        joints = rs.joints[s]
+        placed = np.einsum("bij,bfj->bfi", palm[:, :3, :3], rs.pad_centres[s]) \
+            + palm[:, None, :3, 3]
+        pos = np.linalg.norm(placed - c, axis=-1)
+        turned = np.einsum("bij,bfj->bfi", palm[:, :3, :3], rs.pad_normals[s])
+        nrm = np.arccos(np.clip(-np.einsum("bfi,bfi->bf", turned, m), -1, 1))
+        lp = rs.local_points[s] if rs.local_points is not None else np.full((b, 3, 3), np.nan)
+        ln = rs.local_normals[s] if rs.local_normals is not None else np.full((b, 3, 3), np.nan)
+        tip = np.zeros((b, 3), bool) if rs.local_points is None else \
+            surface_of(self.hand, rs.local_points[s]) > self.hand.pad.length
+        q_fit = q.astype(float)
+        reach_ok = (r <= self.residual_max) & (sample >= 0)
+        reason = np.full(b, "", dtype=object)
+        reason[~(q > 0)] = "no_force_closure"
+        reason[(reason == "") & ~reach_ok] = "residual"
+        pen, link = np.zeros(b), np.full(b, -1)
+        todo = np.flatnonzero(reason == "")
+        if todo.size:
+            pen[todo], link[todo] = self._posture_violation(palm[todo], joints[todo])
+            reason[todo[link[todo] >= 0]] = "collision"
+        return self._records(reason, palm, joints, pen, link, pos, nrm, lp, ln, tip, q_fit)
+
+    def _posture_violation(self, palm2obj: np.ndarray, joints: np.ndarray):
+        frames = self.hand.fk(joints).link_frames  # (t, n_links, 4, 4) link2palm
+        return self._violation(palm2obj[:, None] @ frames)
+
+    @staticmethod
+    def _records(reason, palm, joints, pen, link, pos, nrm, lp, ln, tip, q_fit):
+        return [(str(reason[i]), Alignment(palm[i], joints[i], float(pen[i]), int(link[i]),
+                                           pos[i], nrm[i], lp[i], ln[i], tip[i], float(q_fit[i])))
+                for i in range(len(reason))]
+
+    def _batch_fit(self, c: np.ndarray, m: np.ndarray, q: np.ndarray):
+        """Fit mode: every seed is fitted; the hypothesis takes, in this order of preference,
+        the lowest-cost seed whose fit is feasible and collision-free, else feasible, else any."""
+        b = len(c)
+        fits = self.fit(c, m, best=False)
+        s_n = len(fits.cost) // b
+        feas = fits.feasible(self.position_max, self.normal_max).reshape(b, s_n)
+        feas &= (q > 0)[:, None]
+        pen = np.zeros(b * s_n)
+        link = np.full(b * s_n, -1)
+        todo = np.flatnonzero(feas.reshape(-1))
+        if todo.size:
+            pen[todo], link[todo] = self._posture_violation(fits.palm2obj[todo], fits.joints[todo])
+        free = feas & (link.reshape(b, s_n) < 0)
+        cost = fits.cost.reshape(b, s_n)
+        rank = np.where(free, 0.0, np.where(feas, 1.0, 2.0)) * 1e6 + cost / (1.0 + cost)
+        pick = np.arange(b) * s_n + rank.argmin(1)
+        f = fits.take(pick)
+        q_fit = self.quality(f.points - self.fit_kw["standoff"] * m, m)
+        reason = np.full(b, "", dtype=object)
+        reason[~(q > 0) | ~(q_fit > 0)] = "no_force_closure"
+        reason[(reason == "") & ~feas.any(1)] = "fit"
+        reason[(reason == "") & (link[pick] >= 0)] = "collision"
+        return self._records(reason, f.palm2obj, f.joints, pen[pick], link[pick],
+                             f.position_error, f.normal_error, f.local_points, f.local_normals,
+                             f.on_tip, q_fit)
 
     def __call__(self, contacts: np.ndarray, normals_out: np.ndarray, q: float, r: float,
-                 sample: int) -> tuple[str, Alignment | None]:
-        """``(reason, alignment)``; reason '' when the hypothesis passes (REASONS)."""
-        if not q > 0:
-            return "no_force_closure", self._maybe_align(contacts, normals_out, sample)
-        if not r <= self.residual_max:
-            return "residual", self._maybe_align(contacts, normals_out, sample)
-        al = self.align(contacts, normals_out, sample)
-        return ("collision" if al.link >= 0 else ""), al
-
-    def _maybe_align(self, contacts, normals_out, sample) -> Alignment | None:
-        # A failed hypothesis is still recorded with its pose (cheap: no collision test).
-        if sample < 0:
-            return None
-        rs = self.reach_set
-        palm2obj = fit_rigid(rs.pad_centres[sample], contacts, rs.pad_normals[sample],
-                             -np.asarray(normals_out, dtype=float))
-        return Alignment(palm2obj, np.asarray(rs.joints[sample], dtype=float), 0.0, -1)
+                 sample: int) -> tuple[str, Alignment]:
+        """``(reason, alignment)`` of one hypothesis (:meth:`batch` of one)."""
+        return self.batch(np.asarray(contacts)[None], np.asarray(normals_out)[None],
+                          np.array([q]), np.array([r]), np.array([sample]))[0]
 
 
 __all__ = ["FinalCheck", "Alignment", "REASONS"]

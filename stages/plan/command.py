@@ -46,7 +46,7 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
     except FileNotFoundError:
         raise InputError(f"{reach}: its hand {hand_spec!r} cannot be found") from None
     space = make_space(tree, ReachIndex(reach_set), pc, cfg.quality)
-    check = FinalCheck.from_config(reach_set, hand, points, pc)
+    check = FinalCheck.from_config(reach_set, hand, points, pc, cfg.quality)
     with click.progressbar(length=pc.runs, label=f"plan {pc.method}", file=sys.stderr) as bar:
         result = plan(space, check, pc, cfg.seed, progress=bar.update)
     prov = Provenance(

@@ -36,9 +36,14 @@ class Hypothesis:
 
     units (3,) int64 unit ids; contacts (3, 3) m; contact_normals (3, 3) unit, outward;
     theta, q, r: Θ, Q = ε, R; sample: nearest reachability sample (−1 if none);
-    palm2obj (4, 4) aligned palm pose; joints (8,) rad (the sample's); penetration: m, deepest
-    non-pad cloud point inside the hand (0 when not checked); reason: '' = passed, else one of
-    ``fgs.plan.checks.REASONS``; time_s: the round's share of wall time, s.
+    palm2obj (4, 4) the final check's palm pose; joints (8,) rad (the fitted posture, or the
+    sample's with ``plan.final_check: code``); penetration: m, the deepest cloud point inside a
+    checked link (0 when not checked); reason: '' = passed, else one of
+    ``fgs.plan.checks.REASONS``; time_s: the round's share of wall time, s;
+    fit_position_error (3,) m, fit_normal_error (3,) rad: per finger, how far the posed finger
+    surface is from its contact; local_points, local_normals (3, 3): where each finger touches,
+    in its distal link's frame (m, unit; NaN when unknown); on_tip (3,) bool: on the tip round;
+    q_fit: Q at the posed fingers' contacts.
     """
 
     units: np.ndarray
@@ -53,6 +58,12 @@ class Hypothesis:
     penetration: float
     reason: str
     time_s: float
+    fit_position_error: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    fit_normal_error: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    local_points: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))
+    local_normals: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))
+    on_tip: np.ndarray = field(default_factory=lambda: np.zeros(3, bool))
+    q_fit: float = 0.0
 
     @property
     def passed(self) -> bool:
@@ -152,13 +163,11 @@ def plan(
         draws = [draw_round(rngs[i], space, method, cfg.maxiter, cfg.children_cap)
                  for i in active]
         batch = run_round(space, method, draws, cfg.temperature)
-        outcomes = []
-        for b, _ in enumerate(active):
-            u = batch.units[b]
-            contacts, normals = level0.positions[u], level0.normals[u]
-            reason, al = check(contacts, normals, float(batch.final.q[b]),
-                               float(batch.final.r[b]), int(batch.final.sample[b]))
-            outcomes.append((u, contacts, normals, reason, al))
+        u_all = batch.units
+        checked = check.batch(level0.positions[u_all], level0.normals[u_all], batch.final.q,
+                              batch.final.r, batch.final.sample)
+        outcomes = [(u_all[b], level0.positions[u_all[b]], level0.normals[u_all[b]], reason, al)
+                    for b, (reason, al) in enumerate(checked)]
         share = (time.perf_counter() - t0) / len(active)
         per_run_evals = batch.evaluations / len(active)
         still = []
@@ -168,10 +177,10 @@ def plan(
                 units=u.copy(), contacts=contacts, contact_normals=normals,
                 theta=float(batch.final.theta[b]), q=float(batch.final.q[b]),
                 r=float(batch.final.r[b]), sample=int(batch.final.sample[b]),
-                palm2obj=al.palm2obj if al is not None else np.full((4, 4), np.nan),
-                joints=al.joints if al is not None else np.full(8, np.nan),
-                penetration=al.penetration if al is not None else 0.0,
-                reason=reason, time_s=share,
+                palm2obj=al.palm2obj, joints=al.joints, penetration=al.penetration,
+                reason=reason, time_s=share, fit_position_error=al.position_error,
+                fit_normal_error=al.normal_error, local_points=al.local_points,
+                local_normals=al.local_normals, on_tip=al.on_tip, q_fit=al.q_fit,
             ))
             lv_pos = [space.levels[lv].positions for lv in range(space.n_levels)]
             contacts_trace = np.stack([lv_pos[lv][nodes] for lv, nodes in

@@ -30,3 +30,9 @@ class ReachConfig:
     contact_region: str = param(
         "pad_and_tip", "where a finger touches: the pad centre (SPEC §4), anywhere along the pad "
         "face, or along the face and round the tip", choices=("pad_centre", "pad", "pad_and_tip"))
+    # complete by default (our extension): the paper's 6 numbers lose the angles between the
+    # normals and the contact triangle (docs/hand.md, "the code").
+    code: str = param(
+        "complete", "the contact code the manifold indexes: paper (6 numbers: pair distances and "
+        "normal differences) or complete (12: the distances and each normal in the contact "
+        "triangle's frame, rigid-invariant and complete)", choices=("paper", "complete"))

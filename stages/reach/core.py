@@ -33,7 +33,7 @@ from fgs.hand.coupling import joints_from_parts
 from fgs.hand.kinematics import chain, pads_from_chain
 from fgs.hand.model import HandModel
 from fgs.hand.shapes import self_collision_margin_chain
-from fgs.reach.code import contact_code
+from fgs.reach.code import code_of
 from fgs.reach.config import ReachConfig
 
 log = logging.getLogger(__name__)
@@ -59,6 +59,8 @@ class ReachSet:
         and ``pad_normals`` hold the sampled contact points and normals on the distal links
     local_points, local_normals : (K, 3, 3) float64 or None, the same contacts in each distal
         link's frame (m, unit), so a simulator knows which point of the finger should touch
+    code        : ``paper`` (the 6 numbers, ``codes (K, 6)``) or ``complete`` (``(K, 12)``),
+        :mod:`fgs.reach.code`
     """
 
     joints: np.ndarray
@@ -72,6 +74,7 @@ class ReachSet:
     contact_region: str = "pad_centre"
     local_points: np.ndarray | None = None
     local_normals: np.ndarray | None = None
+    code: str = "paper"
 
     @property
     def n_samples(self) -> int:
@@ -221,7 +224,7 @@ def build_reach_set(
         joints=np.concatenate(kept_j),
         pad_centres=centres,
         pad_normals=normals,
-        codes=contact_code(centres, normals, cfg.length_scale),
+        codes=code_of(cfg.code, centres, normals, cfg.length_scale),
         drawn=int(drawn),
         rejected={r: int(n) for r, n in zip(REASONS[1:], counts[1:], strict=True)},
         length_scale=cfg.length_scale,
@@ -229,4 +232,5 @@ def build_reach_set(
         contact_region=cfg.contact_region,
         local_points=np.concatenate(kept_lp) if kept_lp else None,
         local_normals=np.concatenate(kept_ln) if kept_ln else None,
+        code=cfg.code,
     )

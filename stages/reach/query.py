@@ -1,6 +1,7 @@
 """``ReachIndex``: the residual R(C) of contact sets against a hand's reachability manifold.
 
-R(C) = the Euclidean distance from the 6-number code of C (:func:`fgs.reach.code.contact_code`)
+R(C) = the Euclidean distance from the code of C (the set's ``code``: the paper's 6 numbers,
+:func:`fgs.reach.code.contact_code`, or the complete 12, :func:`fgs.reach.code.complete_code`)
 to the nearest code of the sampled postures (SPEC.md §4); the nearest posture also gives the
 initial joints and pad poses for realization. The kd-tree is rebuilt from the codes whenever a
 ``ReachSet`` is loaded (a fraction of a second for 10^5 codes) instead of being stored.
@@ -11,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from fgs.reach.code import contact_code
+from fgs.reach.code import code_of
 from fgs.reach.core import ReachSet
 
 
@@ -23,6 +24,7 @@ class ReachIndex:
             raise ValueError("a ReachIndex needs at least one sample")
         self.reach_set = reach_set
         self.length_scale = float(reach_set.length_scale)
+        self.code = getattr(reach_set, "code", "paper")
         self.workers = int(workers)
         self.tree = cKDTree(reach_set.codes, leafsize=16, balanced_tree=False, compact_nodes=True)
 
@@ -30,17 +32,18 @@ class ReachIndex:
         return self.reach_set.n_samples
 
     def codes(self, positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
-        """``(B, 6)`` codes of contact sets (with this manifold's length scale)."""
-        return contact_code(positions, normals, self.length_scale)
+        """``(B, d)`` codes of contact sets with **outward** object ``normals`` (with this
+        manifold's code and length scale)."""
+        return code_of(self.code, positions, -np.asarray(normals, dtype=float), self.length_scale)
 
     def query_codes(self, codes: np.ndarray,
                     upper_bound: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """``(residual (B,) float64, index (B,) int64)`` of codes ``(B, 6)``.
+        """``(residual (B,) float64, index (B,) int64)`` of codes ``(B, d)``.
 
         With ``upper_bound`` the search stops at that residual (much faster for codes far
         from the manifold): such codes get ``residual = upper_bound`` and ``index = -1``.
         """
-        c = np.asarray(codes, dtype=float).reshape(-1, 6)
+        c = np.asarray(codes, dtype=float).reshape(-1, self.tree.m)
         if upper_bound is None:
             dist, idx = self.tree.query(c, k=1, workers=self.workers)
             return np.asarray(dist, dtype=float), np.asarray(idx, dtype=np.int64)
@@ -61,6 +64,13 @@ class ReachIndex:
         ``upper_bound``: see :meth:`query_codes`.
         """
         return self.query_codes(self.codes(positions, normals), upper_bound)
+
+    def nearest(self, positions: np.ndarray, normals: np.ndarray, k: int) -> np.ndarray:
+        """``(B, k)`` int64: the k samples nearest (by code) to each contact set, nearest first
+        (``positions``/outward ``normals`` as in :meth:`query`)."""
+        k = max(1, min(int(k), len(self)))
+        _, idx = self.tree.query(self.codes(positions, normals), k=k, workers=self.workers)
+        return np.asarray(idx, dtype=np.int64).reshape(-1, k)
 
     def joints(self, index: np.ndarray) -> np.ndarray:
         """``(B, 8)`` joints (rad) of samples ``index (B,)``."""

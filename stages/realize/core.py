@@ -396,15 +396,19 @@ def hypotheses_of(plan_run, reach=None) -> tuple[list[Hypothesis], int, float]:
     Returns ``(hypotheses, rounds_total, plan_time_total_s)``: the rounds that passed the plan's
     final checks, in order, each with its round index and the run's cumulative planning time
     up to it, and the run's whole round count and planning time (for a run none realizes).
-    ``reach``: the plan's :class:`fgs.reach.core.ReachSet`; when it stores sampled contact points
-    each hypothesis carries its sample's (:func:`sample_contacts`), else the pad centres are used.
+    Each hypothesis carries where its fingers touch: the points the plan's final check posed
+    on the contacts (the fit's, ``h.local_points``) when the plan recorded them, else the reach
+    sample's (:func:`sample_contacts`, ``reach`` = the plan's :class:`fgs.reach.core.ReachSet`),
+    else the pad centres.
     """
     hyps = []
     cum = 0.0
     for i, h in enumerate(plan_run.rounds):
         cum += float(h.time_s)
         if h.reason == "":
-            lp, ln = sample_contacts(reach, h.sample)
+            lp, ln = getattr(h, "local_points", None), getattr(h, "local_normals", None)
+            if lp is None or ln is None or not (np.isfinite(lp).all() and np.isfinite(ln).all()):
+                lp, ln = sample_contacts(reach, h.sample)
             hyps.append(Hypothesis(
                 contacts=np.asarray(h.contacts, float), contact_normals=np.asarray(h.contact_normals, float),
                 palm2obj=np.asarray(h.palm2obj, float), joints=np.asarray(h.joints, float),

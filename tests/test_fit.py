@@ -1,0 +1,190 @@
+"""The kinematic fit (fgs.hand.fit), the cloud clearance of check (c) and the complete code:
+known answers from the hand's own FK, the scalar references, rigid-motion invariance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fgs.geometry.transforms import apply, make_transform, random_rotation
+from fgs.hand import load_hand
+from fgs.hand import fit as F
+from fgs.hand.coupling import reachable_by_drive
+from fgs.plan.collision import CloudClearance, clearance_reference
+from fgs.reach.code import complete_code, complete_code_reference, contact_code
+from fgs.reach.core import draw_postures
+
+HAND = load_hand("barrett_bh8_282")
+WN = 0.0057
+STANDOFF = 0.0005
+
+
+def _touching(rng, b):
+    """B drive-reachable postures (palm = object frame), surface coordinates, and the contacts
+    they touch (finger point minus the standoff along the outward object normal)."""
+    h = F._Hand(HAND, 0.00575)
+    q = draw_postures(HAND, rng, b)
+    surf = rng.uniform(0.0, h.s_max, (b, 3))
+    x = F._state_from_joints(h, q, surf)
+    x[:, F._AC] = rng.uniform(-0.005, 0.005, (b, 3))
+    geo = F._geometry(h, x, np.repeat(np.eye(3)[None], b, 0), np.zeros((b, 3)))
+    normals_out = -geo[1]
+    contacts = geo[0] - STANDOFF * normals_out
+    return h, x, geo, contacts, normals_out
+
+
+def test_residual_matches_the_scalar_reference():
+    rng = np.random.default_rng(1)
+    h, x, _, contacts, m = _touching(rng, 6)
+    palm = make_transform(random_rotation(rng), rng.normal(0, 0.05, 3))
+    b = len(x)
+    rot, trans = np.repeat(palm[None, :3, :3], b, 0), np.repeat(palm[None, :3, 3], b, 0)
+    x = x + np.r_[np.zeros(6), rng.normal(0, 0.05, 13)]
+    x = h.project(x)
+    geo = F._geometry(h, x, rot, trans)
+    res = F._residual(geo[0], geo[1], contacts + STANDOFF * m, m, WN)
+    q = h.joints(x)
+    for i in range(b):
+        ref = F.residual_reference(HAND, contacts[i], m[i], palm, q[i], x[i, F._S], x[i, F._AC],
+                                   normal_weight=WN, standoff=STANDOFF)
+        np.testing.assert_allclose(res[i], ref, atol=1e-12)
+
+
+def test_analytic_jacobian_matches_central_differences():
+    rng = np.random.default_rng(2)
+    h, x, _, contacts, m = _touching(rng, 8)
+    b = len(x)
+    # Keep s off the face/tip seam, where the line's curvature jumps.
+    x[:, F._S] = np.where(np.abs(x[:, F._S] - h.length) < 2e-3, h.length - 5e-3, x[:, F._S])
+    rot, trans = np.repeat(np.eye(3)[None], b, 0), rng.normal(0, 0.02, (b, 3))
+    target = contacts + STANDOFF * m
+    pivot = target.mean(1)
+    jac = F._jacobian(h, F._geometry(h, x, rot, trans), pivot, WN)
+    eps = 1e-6
+    for k in range(F.N_VARS):
+        d = np.zeros(F.N_VARS)
+        d[k] = eps
+        r = []
+        for sign in (1, -1):
+            dk = sign * d
+            rr = F._rotvec(np.repeat(dk[None, :3], b, 0))
+            t2 = np.einsum("nij,nj->ni", rr, trans - pivot) + pivot + dk[3:6]
+            xx = x.copy()
+            xx[:, 6:] += dk[6:]
+            g = F._geometry(h, xx, rr @ rot, t2)
+            r.append(F._residual(g[0], g[1], target, m, WN))
+        np.testing.assert_allclose(jac[:, :, k], (r[0] - r[1]) / (2 * eps), atol=2e-6)
+
+
+def test_fit_recovers_known_postures_from_perturbed_seeds():
+    rng = np.random.default_rng(3)
+    b, s = 40, 3
+    h, x, _, contacts, m = _touching(rng, b)
+    q_true = h.joints(x)
+    seeds_p = np.zeros((b, s, 4, 4))
+    for i in range(b):
+        for j in range(s):
+            seeds_p[i, j] = make_transform(F._rotvec(rng.normal(0, 0.1, (1, 3)))[0],
+                                           rng.normal(0, 0.01, 3))
+    seeds_q = q_true[:, None] + rng.normal(0, 0.1, (b, s, 8))
+    fit = F.fit_hand(HAND, contacts, m, seeds_p, seeds_q, np.repeat(x[:, None, F._S], s, 1),
+                     normal_weight=WN, standoff=STANDOFF)
+    ok = fit.feasible(0.001, np.radians(2.0))
+    assert ok.mean() >= 0.9
+    assert np.median(fit.position_error) < 1e-4
+    # Every fitted posture is one the drive can produce (limits, coupling with breakaway).
+    assert reachable_by_drive(HAND, fit.joints, tol=1e-7).all()
+    # The recorded points are where FK puts the recorded local points.
+    frames = fit.palm2obj[:, None] @ HAND.fk(fit.joints).link_frames
+    for f, link in enumerate(HAND.pad_links):
+        p = np.einsum("bij,bj->bi", frames[:, link, :3, :3], fit.local_points[:, f]) \
+            + frames[:, link, :3, 3]
+        np.testing.assert_allclose(p, fit.points[:, f], atol=1e-12)
+
+
+def test_fit_is_equivariant_under_a_rigid_motion_of_the_object():
+    rng = np.random.default_rng(4)
+    b, s = 10, 2
+    h, x, _, contacts, m = _touching(rng, b)
+    seeds_q = h.joints(x)[:, None] + rng.normal(0, 0.05, (b, s, 8))
+    seeds_p = np.repeat(np.repeat(np.eye(4)[None, None], b, 0), s, 1)
+    a = F.fit_hand(HAND, contacts, m, seeds_p, seeds_q, normal_weight=WN, standoff=STANDOFF)
+    t = make_transform(random_rotation(rng), rng.normal(0, 0.1, 3))
+    moved = F.fit_hand(HAND, apply(t, contacts), m @ t[:3, :3].T, t @ seeds_p, seeds_q,
+                       normal_weight=WN, standoff=STANDOFF)
+    # The residuals match; the postures may not (19 variables, 18 residuals: a fit that reaches
+    # zero error can drift along the solution set differently in the two frames).
+    np.testing.assert_allclose(moved.position_error, a.position_error, atol=1e-6)
+    np.testing.assert_allclose(moved.normal_error, a.normal_error, atol=1e-5)
+
+
+def test_unreachable_contacts_give_large_errors_not_a_crash():
+    # Three contacts 40 cm apart: no posture of a 30 cm hand touches them all.
+    contacts = np.array([[[0.2, 0, 0], [-0.2, 0, 0], [0, 0.35, 0]]])
+    m = -contacts / np.linalg.norm(contacts, axis=-1, keepdims=True) * -1
+    seeds_q = np.zeros((1, 2, 8))
+    seeds_p = np.repeat(np.eye(4)[None, None], 2, 1)
+    fit = F.fit_hand(HAND, contacts, m, seeds_p, seeds_q)
+    assert np.isfinite(fit.position_error).all()
+    assert fit.position_error.max() > 0.02
+    assert not fit.feasible(0.002, np.radians(20))[0]
+
+
+def test_surface_of_inverts_the_contact_line():
+    h = F._Hand(HAND, 0.00575)
+    s = np.linspace(0, h.s_max, 25)
+    lp, *_ = h.line(s, np.zeros_like(s))
+    np.testing.assert_allclose(F.surface_of(HAND, lp), s, atol=1e-12)
+
+
+# --- check (c): clearance against the whole cloud -------------------------------------------
+@pytest.mark.parametrize("seed", [0, 1])
+def test_cloud_clearance_matches_the_reference_within_reach(seed):
+    rng = np.random.default_rng(seed)
+    q = draw_postures(HAND, rng, 3)
+    frames = HAND.fk(q).link_frames
+    cloud = rng.uniform(-0.12, 0.12, (4000, 3)) + [0, 0, 0.1]
+    cc = CloudClearance(HAND, cloud, reach=0.004)
+    got = cc(frames)
+    for i in range(3):
+        ref = clearance_reference(HAND, cloud, frames[i])
+        near = ref <= 0.004
+        np.testing.assert_allclose(got[i][near], ref[near], atol=1e-12)
+        assert np.isinf(got[i][~near]).all()
+
+
+def test_cloud_clearance_sees_a_plane_through_the_palm():
+    # A dense plane at the palm's mid height cuts the palm: a negative clearance of the palm.
+    g = np.linspace(-0.1, 0.1, 201)
+    cloud = np.stack(np.meshgrid(g, g, [0.05]), -1).reshape(-1, 3)
+    frames = HAND.fk(np.zeros((1, 8))).link_frames
+    clear = CloudClearance(HAND, cloud, reach=0.003)(frames)[0]
+    assert clear[0] < -0.005
+    high = CloudClearance(HAND, cloud + [0, 0, 0.3], reach=0.003)(frames)[0]
+    assert np.isinf(high).all()
+
+
+# --- the complete code -------------------------------------------------------------------------
+def test_complete_code_is_rigid_invariant_and_matches_its_reference():
+    rng = np.random.default_rng(5)
+    p = rng.normal(0, 0.05, (20, 3, 3))
+    n = rng.normal(size=(20, 3, 3))
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    code = complete_code(p, n)
+    for i in range(3):
+        np.testing.assert_allclose(code[i], complete_code_reference(p[i], n[i]), atol=1e-12)
+    t = make_transform(random_rotation(rng), rng.normal(0, 1, 3))
+    np.testing.assert_allclose(complete_code(apply(t, p), n @ t[:3, :3].T), code, atol=1e-10)
+    # The distances are the paper code's.
+    np.testing.assert_allclose(code[:, :3], contact_code(p, n)[:, :3])
+
+
+def test_complete_code_tells_apart_sets_the_paper_code_confuses():
+    # Turning every normal by the same rotation about the triangle's normal keeps all pairwise
+    # normal differences (the paper's code) but changes each normal's angle to the triangle.
+    p = np.array([[0.0, 0, 0], [0.08, 0, 0], [0.04, 0.07, 0]])
+    n = np.array([[-1.0, 0, 0], [1.0, 0, 0], [0.0, 1.0, 0]])
+    rz = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    n2 = n @ rz.T
+    np.testing.assert_allclose(contact_code(p, n), contact_code(p, n2), atol=1e-12)
+    assert np.linalg.norm(complete_code(p, n) - complete_code(p, n2)) > 1.0
