@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from fgs.geometry.transforms import apply, make_transform, random_rotation
-from fgs.hand import load_hand
 from fgs.hand import fit as F
+from fgs.hand import load_hand
 from fgs.hand.coupling import reachable_by_drive
 from fgs.plan.collision import CloudClearance, clearance_reference
 from fgs.reach.code import complete_code, complete_code_reference, contact_code
