@@ -82,11 +82,15 @@ plan:
   # final check on the kinematic fit of the hand (docs/plan.md, "final checks")
   final_check: fit
   residual_max: 0.15             # final check (b) with final_check: code only
+  round_candidates: 1            # hypotheses per round for the final check (1: the paper)
   max_rounds: 30
   collision_links: all
   link_clearance: 0.001          # m, non-distal links keep this clear of every cloud point
   pad_penetration: 0.001         # m, distal links sink no deeper
-  fit_seeds: 4
+  touch_distance: 0.0006         # m, where a distal link touches the cloud (standoff + 0.1 mm)
+  touch_normal_max_deg: 30.0     # a distal link touches only surface facing like its contact
+  fit_seeds: 8
+  fit_keep: 3                    # seeds iterated past the first quarter
   fit_iterations: 40
   fit_normal_weight: 0.0057      # m per rad: 10 deg of normal error ~ 1 mm
   fit_standoff: 0.0005
@@ -106,7 +110,7 @@ realize:
   contact_distance: 0.001
   max_penetration: 0.001
   align_backoff: 0.02
-  contact_point: touch
+  contact_point: sampled        # the fitted finger points stay on the contacts (docs/fit.md)
   sampled_weight: 1.0
 
 sensor:

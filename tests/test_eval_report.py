@@ -32,6 +32,7 @@ class FakePipeline:
     def __init__(self, cfg):
         self.cfg = cfg
         self.calls = []
+        self.variants = []
 
     def space(self, name, size, source="mesh"):
         if name == "empty":
@@ -41,6 +42,13 @@ class FakePipeline:
         return Space(name, size, 0.0115 if size == "r1" else 0.024, source, np.zeros((0, 3)),
                      np.zeros((0, 3), int), pts, nrm, 100, np.zeros(3), 0.05,
                      observed=pts[pts[:, 0] > 0])
+
+    def variant(self, **sections):
+        self.variants.append(sections)
+        return self
+
+    def close(self):
+        pass
 
     def runs(self, space, n, method, stream, realize=True, tick=None):
         self.calls.append((space.name, space.size, space.source, n, method, stream))
@@ -103,9 +111,13 @@ def test_partial_reports_observed_share(results):
     assert r["planned_observed_pct"] == pytest.approx(100 / 3)
 
 
-def test_ablation_has_one_row_per_method(results):
+def test_ablation_has_one_row_per_method_then_per_variant(results):
     rows = table_rows(results["ablation"].tables["ablation"])
-    assert [r["method"] for r in rows] == ["multilevel", "flat", "random"]
+    assert [r["method"] for r in rows] == ["multilevel", "flat", "random"] + ["multilevel"] * 4
+    assert [(r["code"], r["final_check"]) for r in rows[3:]] == [
+        ("paper", "code"), ("paper", "fit"), ("complete", "code"), ("complete", "fit")]
+    # Every executed fake hypothesis alternates stable / not: a precision of 50 %.
+    assert all(r["precision_pct"] == 50.0 for r in rows)
 
 
 def test_artifact_round_trip_csv_and_plots(results, tmp_path):
@@ -168,6 +180,13 @@ def test_make_table_and_md_table():
 
 class BrokenPipeline(FakePipeline):
     """The planner refuses every space: each experiment still finishes with the failure noted."""
+
+    def variant(self, **sections):
+        self.variants.append(sections)
+        return self
+
+    def close(self):
+        pass
 
     def runs(self, space, n, method, stream, realize=True, tick=None):
         from fgs.errors import InputError

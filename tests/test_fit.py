@@ -188,3 +188,31 @@ def test_complete_code_tells_apart_sets_the_paper_code_confuses():
     n2 = n @ rz.T
     np.testing.assert_allclose(contact_code(p, n), contact_code(p, n2), atol=1e-12)
     assert np.linalg.norm(complete_code(p, n) - complete_code(p, n2)) > 1.0
+
+
+def test_touch_angle_flags_a_finger_lying_on_a_second_face():
+    # A distal link lying flat on the plane z = 0 touches points whose normal is +z; a second,
+    # perpendicular face (normal +x) that the link also grazes makes the angle 90 degrees.
+    q = np.zeros((1, 8))
+    frames = HAND.fk(q).link_frames
+    link = HAND.pad_links[2]
+    face = frames[0, link] @ HAND.pad.face2link
+    centre = face[:3, :3] @ np.array([HAND.pad.centre_u, HAND.pad.offset, 0]) + face[:3, 3]
+    n_pad = face[:3, 1]
+    g = np.linspace(-0.03, 0.03, 61)
+    t1 = np.cross(n_pad, [1.0, 0, 0])
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(n_pad, t1)
+    plane = centre + 0.0003 * n_pad + g[:, None, None] * t1 + g[None, :, None] * t2
+    plane = plane.reshape(-1, 3)
+    normals = np.repeat(-n_pad[None], len(plane), 0)
+    cc = CloudClearance(HAND, plane, reach=0.002, normals=normals)
+    want = -n_pad[None, None].repeat(3, 1)
+    ang = cc.touch_angle(frames, HAND.pad_links, want, 0.0006)
+    assert ang[0, 2] < 1e-6
+    tilted = normals.copy()
+    tilted[: len(plane) // 2] = t1  # half of the touched patch faces another way
+    ang = CloudClearance(HAND, plane, reach=0.002, normals=tilted).touch_angle(
+        frames, HAND.pad_links, want, 0.0006)
+    assert ang[0, 2] == pytest.approx(np.pi / 2)
+    assert ang[0, 0] == 0.0 and ang[0, 1] == 0.0  # the other fingers touch nothing

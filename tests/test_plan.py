@@ -236,3 +236,23 @@ def test_too_few_units_is_a_one_line_error(reach_set):
     tree = build_hierarchy(pts, nrm, pts.mean(0), 0.025, HierarchyConfig())
     with pytest.raises(InputError, match="at least 3"):
         make_space(tree, ReachIndex(reach_set), FAST, QualityConfig())
+
+
+def test_round_candidates_start_with_the_paper_hypothesis(box, reach_set, hand):
+    from fgs.plan.core import round_candidates
+    from fgs.plan.search import draw_round, run_round
+
+    cfg = PlanConfig(runs=3, maxiter=30, max_rounds=1)
+    space, _ = _setup(box, reach_set, hand, cfg)
+    rngs = [np.random.default_rng(i) for i in range(3)]
+    batch = run_round(space, "multilevel",
+                      [draw_round(r, space, "multilevel", cfg.maxiter, cfg.children_cap)
+                       for r in rngs], cfg.temperature)
+    cands, ev = round_candidates(space, batch, 4)
+    assert cands.shape == (3, 4, 3)
+    np.testing.assert_array_equal(cands[:, 0], batch.units)
+    np.testing.assert_allclose(ev.theta.reshape(3, 4)[:, 0], batch.final.theta)
+    lvl0 = np.asarray(batch.trace_level) == 0
+    for b in range(3):
+        visited = {tuple(g) for g in batch.trace_nodes[b][lvl0]}
+        assert {tuple(g) for g in cands[b]} <= visited | {tuple(batch.units[b])}

@@ -221,7 +221,8 @@ def test_touch_mode_ignores_sampled_points(hand, urdf, spec):
     bare = synthetic.Case(case.name, case.vertices, case.faces,
                           Hypothesis(h.contacts, h.contact_normals, h.palm2obj, h.joints),
                           case.joints, case.palm2obj)
-    a, b = _run(case, urdf, spec), _run(bare, urdf, spec)
+    touch = RealizeConfig(contact_point="touch")
+    a, b = _run(case, urdf, spec, touch), _run(bare, urdf, spec, touch)
     np.testing.assert_array_equal(a.joints, b.joints)
     np.testing.assert_array_equal(a.error_trace, b.error_trace)
 

@@ -196,8 +196,9 @@ def test_cli_sampled_contact_points_from_the_plans_reach(tmp_path):
     assert g.runs[0].stable
     np.testing.assert_allclose(g.runs[0].final.local_points, _pads_local(hand))
     assert {r.role for r in prov.inputs} == {"plans", "mesh", "hand", "reach"}
-    # the default (touch) does not read the reach set
-    assert main(["realize", str(plans), "-o", str(out)]) == 0
+    # touch does not read the reach set
+    assert main(["realize", str(plans), "-o", str(out), "--set",
+                 "realize.contact_point=touch"]) == 0
     g, prov = grasps.read(out)
     assert g.contact_model == "touch" and g.runs[0].final.local_points is None
     assert "reach" not in {r.role for r in prov.inputs}

@@ -23,5 +23,6 @@ class EvalConfig:
     curves_object: str = param("bunny", "object of the curves experiment (paper: bunny)")
     ablation_objects: tuple[str, ...] = param(("bunny", "plane", "waschmittel"), "objects of the ablation")
     ablation_methods: tuple[str, ...] = param(("multilevel", "flat", "random"), "search methods compared by the ablation (plan.method values)")
+    ablation_variants: tuple[str, ...] = param(("paper/code", "paper/fit", "complete/code", "complete/fit"), "hand-model variants compared by the ablation with the multilevel search, each 'reach.code/plan.final_check': the paper's 6-number code or the complete one, the rigidly aligned nearest sample or the kinematic fit")
     ablation_runs: int = param(30, "runs per object and method in the ablation", ge=1)
     cache: bool = param(True, "reuse fresh upstream artifacts (artifacts/<object>/<size>/, DIR/cache/) and write new ones to DIR/cache/")

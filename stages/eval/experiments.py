@@ -36,6 +36,10 @@ class Pipeline(Protocol):
     def runs(self, space: Space, n: int, method: str, stream: str, realize: bool = True,
              tick: Tick | None = None) -> list[RunOutcome]: ...
 
+    def variant(self, **sections: dict[str, Any]) -> Pipeline: ...
+
+    def close(self) -> None: ...
+
 
 def _noop(_: str) -> None:
     pass
@@ -51,10 +55,22 @@ def _summary(outcomes: list[RunOutcome]) -> dict[str, float]:
     total_rounds = sum(o.rounds for o in outcomes)
     total_time = sum(o.plan_time_s for o in outcomes)
     rm, rs = mean_std(rounds)
+    realized = [o for o in planned if o.realized]
+    pos = [float(np.max(o.fit_position_error)) for o in planned]
+    nrm = [float(np.max(o.fit_normal_error)) for o in planned]
     return {
         "runs": n,
         "stable_pct": 100.0 * sum(o.stable for o in outcomes) / n,
         "planned_pct": 100.0 * len(planned) / n,
+        # of the hypotheses that passed the final check and were executed, the share stable
+        "precision_pct": 100.0 * sum(o.stable for o in realized) / len(realized)
+        if realized else np.nan,
+        "fit_position_mm": 1e3 * float(np.nanmedian(pos)) if planned and np.isfinite(pos).any()
+        else np.nan,
+        "fit_normal_deg": float(np.degrees(np.nanmedian(nrm))) if planned and
+        np.isfinite(nrm).any() else np.nan,
+        "tip_pct": 100.0 * float(np.mean([o.on_tip.mean() for o in planned])) if planned
+        else np.nan,
         "rounds_mean": rm,
         "rounds_std": rs,
         "time_per_round_s": total_time / max(total_rounds, 1),
@@ -148,8 +164,9 @@ def table(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
             row.update(paper_units=p_units, paper_stable_pct=p_stable, paper_rounds=p_rounds,
                        paper_time_per_round_s=p_time)
             rows.append(row)
-    cols = ["object", "size", "units", "runs", "stable_pct", "planned_pct", "rounds_mean",
-            "rounds_std", "time_per_round_s", "realize_time_s", "q_real_mean", "wall_s",
+    cols = ["object", "size", "units", "runs", "stable_pct", "planned_pct", "precision_pct",
+            "rounds_mean", "rounds_std", "time_per_round_s", "realize_time_s", "q_real_mean",
+            "fit_position_mm", "fit_normal_deg", "tip_pct", "wall_s",
             "paper_units", "paper_stable_pct", "paper_rounds", "paper_time_per_round_s"]
     return EvalResult("table", {"table": make_table(rows, cols)}, series,
                       {"runs": runs, "failures": failures, "reasons": reasons},
@@ -310,40 +327,65 @@ def curves(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
 
 # --- ablation ---------------------------------------------------------------------------------
 
+def _ablation_row(pipe: Pipeline, space: Space | None, name: str, runs: int, method: str,
+                  stream: str, tick: Tick, failures: dict[str, str],
+                  series: dict[str, np.ndarray], key: str, row: dict[str, Any]) -> dict[str, Any]:
+    if space is None:
+        for _ in range(runs):
+            tick(f"{name} {method}")
+        return row
+    outs = _try_runs(pipe, space, runs, method, stream, True, tick, failures)
+    if outs is None:
+        return row
+    s = _summary(outs)
+    first = [o.plan_time_s for o in outs if o.planned]
+    row.update(units=space.units, runs=s["runs"], planned_pct=s["planned_pct"],
+               stable_pct=s["stable_pct"], precision_pct=s["precision_pct"],
+               rounds_mean=s["rounds_mean"], time_to_first_s=mean_std(first)[0],
+               time_per_round_s=s["time_per_round_s"], fit_position_mm=s["fit_position_mm"],
+               fit_normal_deg=s["fit_normal_deg"],
+               theta_mean=mean_std([o.theta_plan for o in outs if o.planned])[0])
+    series.update(_series(key, outs))
+    return row
+
+
 def ablation(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
-    """Multilevel vs flat vs random search under the plan stage's common budget."""
+    """Multilevel vs flat vs random search under the plan stage's common budget, then the
+    hand-model variants (``eval.ablation_variants``: contact code × final check) with the
+    multilevel search."""
     cfg = pipe.cfg.eval
+    code, check = pipe.cfg.reach.code, pipe.cfg.plan.final_check
     t0 = time.perf_counter()
     rows, series, failures = [], {}, {}
     for name in cfg.ablation_objects:
         space = _space_or_none(pipe, name, cfg.fingertip, "mesh", failures)
         for method in cfg.ablation_methods:
-            row: dict[str, Any] = {"object": name, "size": cfg.fingertip, "method": method}
-            if space is None:
-                for _ in range(runs):
-                    tick(f"{name} {method}")
-                rows.append(row)
-                continue
-            outs = _try_runs(pipe, space, runs, method, f"eval/ablation/{name}", True, tick,
-                             failures)
-            if outs is None:
-                rows.append(row)
-                continue
-            s = _summary(outs)
-            first = [o.plan_time_s for o in outs if o.planned]
-            row.update(units=space.units, runs=s["runs"], planned_pct=s["planned_pct"],
-                       stable_pct=s["stable_pct"], rounds_mean=s["rounds_mean"],
-                       time_to_first_s=mean_std(first)[0],
-                       time_per_round_s=s["time_per_round_s"],
-                       theta_mean=mean_std([o.theta_plan for o in outs if o.planned])[0])
-            rows.append(row)
-            series.update(_series(f"{name}/{method}", outs))
-    cols = ["object", "size", "method", "units", "runs", "planned_pct", "stable_pct",
-            "rounds_mean", "time_to_first_s", "time_per_round_s", "theta_mean"]
+            row = {"object": name, "size": cfg.fingertip, "method": method, "group": "method",
+                   "code": code, "final_check": check}
+            rows.append(_ablation_row(pipe, space, name, runs, method, f"eval/ablation/{name}",
+                                      tick, failures, series, f"{name}/{method}", row))
+    for variant in cfg.ablation_variants:
+        v_code, v_check = variant.split("/")
+        vp = pipe.variant(reach={"code": v_code}, plan={"final_check": v_check})
+        try:
+            for name in cfg.ablation_objects:
+                space = _space_or_none(vp, name, cfg.fingertip, "mesh", failures)
+                row = {"object": name, "size": cfg.fingertip, "method": "multilevel",
+                       "group": "variant", "code": v_code, "final_check": v_check}
+                rows.append(_ablation_row(vp, space, name, runs, "multilevel",
+                                          f"eval/ablation/{name}", tick, failures, series,
+                                          f"{name}/{v_code}-{v_check}", row))
+        finally:
+            if vp is not pipe:
+                vp.close()
+    cols = ["object", "size", "method", "group", "code", "final_check", "units", "runs", "planned_pct",
+            "stable_pct", "precision_pct", "rounds_mean", "time_to_first_s", "time_per_round_s",
+            "fit_position_mm", "fit_normal_deg", "theta_mean"]
     return EvalResult("ablation", {"ablation": make_table(rows, cols)}, series,
                       {"runs": runs, "failures": failures,
                        "definition": "time_to_first_s = planning time until the first hypothesis "
-                                     "that passes the final check (mean over runs that found one)"},
+                                     "that passes the final check (mean over runs that found one); "
+                                     "precision_pct = stable share of the executed hypotheses"},
                       time.perf_counter() - t0)
 
 
@@ -368,5 +410,6 @@ def work_units(cfg: Any, experiment: str, runs: int) -> int:
         "noisy": len(e.tolerance_objects) * runs,
         "partial": len(e.tolerance_objects) * runs,
         "curves": max(1, min(runs, 10)),
-        "ablation": len(e.ablation_objects) * len(e.ablation_methods) * runs,
+        "ablation": len(e.ablation_objects) * (len(e.ablation_methods)
+                                               + len(e.ablation_variants)) * runs,
     }[experiment]

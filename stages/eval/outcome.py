@@ -50,7 +50,9 @@ class RunOutcome:
     realize_time_s; reason : '' or why the run did not end stable;
     trace : per-iteration arrays of the final round (theta, q, r, level);
     error_trace : contact error per descent iteration, m;
-    round_reasons : the final-check outcome of every round ('' = passed).
+    round_reasons : the final-check outcome of every round ('' = passed);
+    fit_position_error (3,) m, fit_normal_error (3,) rad, on_tip (3,) bool: how the final
+    check posed the fingers on the final hypothesis (NaN / False when none).
     """
 
     planned: bool
@@ -70,6 +72,9 @@ class RunOutcome:
     trace: dict[str, np.ndarray] = field(default_factory=dict)
     error_trace: np.ndarray = field(default_factory=lambda: np.zeros(0))
     round_reasons: tuple[str, ...] = ()
+    fit_position_error: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    fit_normal_error: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    on_tip: np.ndarray = field(default_factory=lambda: np.zeros(3, bool))
 
     @property
     def time_per_round_s(self) -> float:

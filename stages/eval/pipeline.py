@@ -58,6 +58,27 @@ class EvalPipeline:
         self._hand = None
         self._reach = None
         self._inputs: dict[str, InputRef] = {}
+        self._parent: EvalPipeline | None = None
+
+    def variant(self, **sections: dict[str, Any]) -> EvalPipeline:
+        """This pipeline with some config values replaced (``plan={"final_check": "code"}``):
+        it shares the objects and, while extract and hierarchy are unchanged, the fingertip
+        spaces; its own reach set, plans and simulators (caches under ``DIR/cache/variant-*``)."""
+        from fgs.config import replace_section
+
+        cfg = self.cfg
+        for name, changes in sections.items():
+            cfg = replace_section(cfg, name, **changes)
+        if cfg == self.cfg:
+            return self
+        tag = "-".join(f"{k}={v}" for n in sorted(sections) for k, v in sorted(sections[n].items()))
+        out = EvalPipeline(cfg, self.out_dir)
+        out.cache_dir = self.cache_dir / f"variant-{tag}"
+        out._objects = self._objects
+        if all(cfg.section(s) == self.cfg.section(s) for s in ("fingertips", "extract",
+                                                                "hierarchy")):
+            out._parent = self
+        return out
 
     # --- provenance -----------------------------------------------------------------------
     def provenance(self, experiment: str) -> Provenance:
@@ -127,6 +148,13 @@ class EvalPipeline:
     def space(self, name: str, size: str, source: str = "mesh") -> Space:
         key = (name, size, source)
         if key in self._spaces:
+            return self._spaces[key]
+        if self._parent is not None:
+            import dataclasses
+
+            sp = self._parent.space(name, size, source)
+            keep = {k: sp.handles[k] for k in ("fingertips", "hierarchy")}
+            self._spaces[key] = dataclasses.replace(sp, handles=keep)
             return self._spaces[key]
         from fgs.hierarchy.core import build_hierarchy
 
@@ -219,7 +247,7 @@ class EvalPipeline:
         check = sp.handles.get("check")
         if check is None:
             check = FinalCheck.from_config(reach_set, self.hand(), sp.points, p, self.cfg.quality,
-                                           index=index)
+                                           index=index, normals=sp.normals)
             sp.handles["check"] = check
         return list(plan(search, check, p, self.cfg.seed, runs=run_ids, method=method).runs)
 
@@ -301,6 +329,10 @@ def _outcome(run, rz) -> RunOutcome:
         theta_plan=hyp.theta if hyp is not None else float("nan"),
         reason=run.reason, trace=trace,
         round_reasons=tuple(h.reason for h in run.rounds))
+    if hyp is not None:
+        base.update(fit_position_error=np.asarray(hyp.fit_position_error, float),
+                    fit_normal_error=np.asarray(hyp.fit_normal_error, float),
+                    on_tip=np.asarray(hyp.on_tip, bool))
     if rz is None:
         return RunOutcome(**base)
     reason = rz.reason or ("" if rz.stable else "realized contacts are not force closure (Q = 0)")

@@ -89,12 +89,17 @@ def _table_section(res: EvalResult) -> tuple[str, list[str]]:
     rows = table_rows(res.tables["table"])
     body = md_table(
         ["object (size)", "#units fgs", "#units paper", "stable % fgs", "stable % paper",
-         "rounds fgs", "rounds paper", "s/round fgs", "s/round paper"],
+         "precision %", "rounds fgs", "rounds paper", "s/round fgs", "s/round paper",
+         "fit mm / deg"],
         [[f"{r['object']} ({r['size']})", _f(r["units"], 0), _f(r["paper_units"], 0),
-          _f(r["stable_pct"], 0), _f(r["paper_stable_pct"], 0), _f(r["rounds_mean"]),
-          _f(r["paper_rounds"]), _f(r["time_per_round_s"]), _f(r["paper_time_per_round_s"])]
+          _f(r["stable_pct"], 0), _f(r["paper_stable_pct"], 0), _f(r.get("precision_pct"), 0),
+          _f(r["rounds_mean"]), _f(r["paper_rounds"]), _f(r["time_per_round_s"]),
+          _f(r["paper_time_per_round_s"]),
+          f"{_f(r.get('fit_position_mm'), 2)} / {_f(r.get('fit_normal_deg'), 1)}"]
          for r in rows])
-    notes = []
+    notes = ["Precision = the share of executed hypotheses (those that passed the final check) "
+             "that realize stable; fit = the median over passing hypotheses of the worst "
+             "finger's fit error (position, normal)."]
     o, t = _pair([r["stable_pct"] for r in rows], [r["paper_stable_pct"] for r in rows])
     if len(o):
         notes.append(f"Over the {len(o)} rows the paper reports, the mean stable share is "
@@ -118,9 +123,10 @@ def _table_section(res: EvalResult) -> tuple[str, list[str]]:
     o, t = _pair([r["rounds_mean"] for r in rows], [r["paper_rounds"] for r in rows])
     if len(o):
         notes.append(f"Rounds per successful run average {o.mean():.2f} here vs {t.mean():.2f} "
-                     "in the paper; a round is rejected by Q = 0, by a reachability residual above "
-                     "`plan.residual_max` or by a colliding aligned hand, and those thresholds are "
-                     "ours (the paper gives none), so the round counts measure our final check.")
+                     "in the paper; a round is rejected by Q = 0, by a kinematic fit of the hand "
+                     "that cannot put a finger on its contact, or by a colliding fitted hand "
+                     "(docs/fit.md), and those thresholds are ours (the paper gives none), so the "
+                     "round counts measure our final check.")
     o, t = _pair([r["time_per_round_s"] for r in rows], [r["paper_time_per_round_s"] for r in rows])
     if len(o):
         ratio = float(np.median(t / np.maximum(o, 1e-9)))
@@ -262,13 +268,17 @@ def _curves_section(res: EvalResult) -> tuple[str, list[str]]:
 
 def _ablation_section(res: EvalResult) -> tuple[str, list[str]]:
     rows = table_rows(res.tables["ablation"])
-    body = md_table(["object", "method", "runs", "found a grasp %", "stable %", "rounds",
-                     "time to first grasp (s)", "s/round", "mean Θ"],
-                    [[r["object"], r["method"], _f(r.get("runs"), 0), _f(r.get("planned_pct"), 0),
-                      _f(r.get("stable_pct"), 0), _f(r.get("rounds_mean")),
-                      _f(r.get("time_to_first_s")), _f(r.get("time_per_round_s")),
-                      _f(r.get("theta_mean"), 3)] for r in rows])
+    body = md_table(["object", "method", "code", "final check", "runs", "found a grasp %",
+                     "stable %", "precision %", "rounds", "time to first grasp (s)", "s/round",
+                     "mean Θ"],
+                    [[r["object"], r["method"], r.get("code", ""), r.get("final_check", ""),
+                      _f(r.get("runs"), 0), _f(r.get("planned_pct"), 0),
+                      _f(r.get("stable_pct"), 0), _f(r.get("precision_pct"), 0),
+                      _f(r.get("rounds_mean")), _f(r.get("time_to_first_s")),
+                      _f(r.get("time_per_round_s")), _f(r.get("theta_mean"), 3)] for r in rows])
     notes = [res.meta.get("definition", "")]
+    variants = [r for r in rows if r.get("group") == "variant"]
+    rows = [r for r in rows if r.get("group", "method") == "method"]
     methods = list(dict.fromkeys(r["method"] for r in rows))
     agg = {}
     for m in methods:
@@ -293,6 +303,18 @@ def _ablation_section(res: EvalResult) -> tuple[str, list[str]]:
             notes.append("The methods do not differ in stable share or in runs that found a grasp.")
         else:
             notes.append(f"Most stable grasps (then most runs finding one): {', '.join(best)}.")
+    parts = []
+    for key in dict.fromkeys((r["code"], r["final_check"]) for r in variants):
+        sel = [r for r in variants if (r["code"], r["final_check"]) == key]
+        st, pr = _finite([r.get("stable_pct") for r in sel]), _finite([r.get("precision_pct") for r in sel])
+        rd = _finite([r.get("rounds_mean") for r in sel])
+        if len(st):
+            parts.append(f"{key[0]} code + {key[1]} check: {st.mean():.0f} % stable, precision "
+                         f"{pr.mean() if len(pr) else float('nan'):.0f} %, "
+                         f"{rd.mean() if len(rd) else float('nan'):.2f} rounds")
+    if parts:
+        notes.append("Hand-model variants (multilevel search), averaged over objects — "
+                     + "; ".join(parts) + ".")
     return body, [n for n in notes if n]
 
 

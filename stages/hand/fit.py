@@ -22,8 +22,10 @@ the two to first order (``normal_weight`` m per rad: 10° ↔ 1 mm at the defaul
 
 Solver: projected Levenberg–Marquardt with the analytic Jacobian (revolute joints: ``a × (p −
 o)``), every problem of the batch stepped at once; the step is accepted where it lowers the
-problem's cost. :func:`residual_reference` is the scalar cross-check of the residual (the
-Jacobian is checked against its finite differences in the tests).
+problem's cost. Converged and stalled problems drop out, and after a quarter of the iterations
+only each hypothesis' ``keep`` best seeds go on. :func:`residual_reference` is the scalar
+cross-check of the residual (the Jacobian is checked against its finite differences in the
+tests).
 """
 
 from __future__ import annotations
@@ -221,6 +223,7 @@ def fit_hand(
     standoff: float = 0.0005,
     across_max: float = 0.00575,
     iterations: int = 40,
+    keep: int = 3,
     best: bool = True,
 ) -> FitResult:
     """Fit the hand to B contact sets from S seeds each; the best seed's fit is returned (with
@@ -231,6 +234,8 @@ def fit_hand(
     seed_palm2obj : (B, S, 4, 4) float64 initial palm poses
     seed_joints   : (B, S, 8) float64 rad initial joints (made drive-reachable by projection)
     seed_surface  : (B, S, 3) float64 m initial ``s`` per finger (None: the pad centre)
+    keep          : after a quarter of the iterations only the ``keep`` best seeds of each
+                    hypothesis are iterated further
     """
     h = _Hand(hand, across_max)
     c = np.asarray(contacts, float)
@@ -250,37 +255,47 @@ def fit_hand(
     cost = (res ** 2).sum(1)
     lam = np.full(n, 1e-3)
     eye = np.eye(N_VARS)
-    for _ in range(iterations):
-        jac = _jacobian(h, geo, pivot, normal_weight)
+    geo = [np.array(a) for a in geo]
+    act = np.arange(n)  # problems still iterating: converged or stalled ones drop out
+    prune = max(1, iterations // 4) if keep < s_n else -1
+    for it in range(iterations):
+        if it == prune:
+            # By now the seeds' costs tell the basins apart: only the best ``keep`` seeds of
+            # each hypothesis go on (the others keep their partial fits, ranked below).
+            rank = np.argsort(np.argsort(cost.reshape(b, s_n), axis=1), axis=1).reshape(-1)
+            act = act[rank[act] < keep]
+        if act.size == 0:
+            break
+        jac = _jacobian(h, tuple(a[act] for a in geo), pivot[act], normal_weight)
         jt = jac.transpose(0, 2, 1)
         jtj = jt @ jac
-        g = (jt @ res[..., None])[..., 0]
+        g = (jt @ res[act][..., None])[..., 0]
         diag = np.einsum("nii->ni", jtj).copy()
         # Isotropic damping of the rotation and translation blocks keeps the fit equivariant
         # under a rigid motion of the object (Marquardt's per-axis scaling would not be).
         diag[:, _W] = diag[:, _W].mean(1, keepdims=True)
         diag[:, _T] = diag[:, _T].mean(1, keepdims=True)
-        a = jtj + lam[:, None, None] * (diag[:, :, None] * eye + 1e-9 * eye)
+        a = jtj + lam[act, None, None] * (diag[:, :, None] * eye + 1e-9 * eye)
         step = -np.linalg.solve(a, g[..., None])[..., 0]
-        x_new = h.project(x + np.concatenate([np.zeros((n, 6)), step[:, 6:]], 1))
+        x_new = h.project(x[act] + np.concatenate([np.zeros((len(act), 6)), step[:, 6:]], 1))
         r_step = _rotvec(step[:, _W])
-        rot_new = r_step @ rot
-        trans_new = np.einsum("nij,nj->ni", r_step, trans - pivot) + pivot + step[:, _T]
+        rot_new = r_step @ rot[act]
+        trans_new = np.einsum("nij,nj->ni", r_step, trans[act] - pivot[act]) + pivot[act] \
+            + step[:, _T]
         geo_new = _geometry(h, x_new, rot_new, trans_new)
-        res_new = _residual(geo_new[0], geo_new[1], target, target_n, normal_weight)
+        res_new = _residual(geo_new[0], geo_new[1], target[act], target_n[act], normal_weight)
         cost_new = (res_new ** 2).sum(1)
-        ok = cost_new < cost
-        x = np.where(ok[:, None], x_new, x)
-        rot = np.where(ok[:, None, None], rot_new, rot)
-        trans = np.where(ok[:, None], trans_new, trans)
-        geo = tuple(_select(ok, a_new, a_old) for a_new, a_old in zip(geo_new, geo, strict=True))
-        res = np.where(ok[:, None], res_new, res)
-        gain = cost - cost_new
-        cost = np.where(ok, cost_new, cost)
-        lam = np.clip(np.where(ok, lam * 0.3, lam * 10.0), 1e-9, 1e9)
-        if np.all((~ok & (lam > 1e6)) | (ok & (gain < 1e-14)) | (cost < 1e-14)):
-            break
-    fits = _result(h, x, rot, trans, geo, target, target_n, cost, np.tile(np.arange(s_n), b))
+        ok = cost_new < cost[act]
+        upd = act[ok]
+        x[upd], rot[upd], trans[upd], res[upd] = x_new[ok], rot_new[ok], trans_new[ok], res_new[ok]
+        for whole, part in zip(geo, geo_new, strict=True):
+            whole[upd] = part[ok]
+        gain = cost[act] - cost_new
+        cost[upd] = cost_new[ok]
+        lam[act] = np.clip(np.where(ok, lam[act] * 0.3, lam[act] * 10.0), 1e-9, 1e9)
+        done = (cost[act] < 1e-12) | (lam[act] > 1e6) | (ok & (gain < 1e-6 * cost[act]))
+        act = act[~done]
+    fits = _result(h, x, rot, trans, tuple(geo), target, target_n, cost, np.tile(np.arange(s_n), b))
     if not best:
         return fits
     return fits.take(np.arange(b) * s_n + cost.reshape(b, s_n).argmin(1))
@@ -292,10 +307,6 @@ def _rotvec(w: np.ndarray) -> np.ndarray:
     k = _skew(w / np.maximum(th, 1e-300)[:, None])
     s, c = np.sin(th)[:, None, None], np.cos(th)[:, None, None]
     return np.eye(3) + s * k + (1 - c) * (k @ k)
-
-
-def _select(ok: np.ndarray, new: np.ndarray, old: np.ndarray) -> np.ndarray:
-    return np.where(ok.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)
 
 
 def _result(h, x, rot, trans, geo, target, target_n, cost, seed) -> FitResult:

@@ -59,10 +59,45 @@ def plan_space(cfg: PipelineConfig, tree, points, hand, reach_set, index, method
                runs: int, **changes):
     pc = dataclasses.replace(cfg.plan, runs=runs, **changes)
     space = make_space(tree, index, pc, cfg.quality)
-    check = FinalCheck.from_config(reach_set, hand, points, pc)
+    check = FinalCheck.from_config(reach_set, hand, points, pc, cfg.quality, index=index)
     t0 = time.perf_counter()
     result = plan(space, check, pc, cfg.seed, method=method)
     return result, time.perf_counter() - t0
+
+
+FIT_TARGET_MS = 2.0
+
+
+def fit_rows(cfg: PipelineConfig, spaces, hand, reach_set, index, quick: bool) -> list[dict]:
+    """The kinematic fit alone: time per hypothesis, batched as the planner calls it (every
+    round's hypothesis of 20 runs on the bunny, or the first space), and its errors."""
+    key = ("bunny", "r1") if ("bunny", "r1") in spaces else next(iter(spaces), None)
+    if key is None:
+        return []
+    tree, points = spaces[key]
+    result, _ = plan_space(cfg, tree, points, hand, reach_set, index, "multilevel",
+                           4 if quick else 20, max_rounds=10)
+    hyps = [h for r in result.runs for h in r.rounds]
+    contacts = np.array([h.contacts for h in hyps])
+    normals = np.array([h.contact_normals for h in hyps])
+    check = FinalCheck.from_config(reach_set, hand, points, cfg.plan, cfg.quality, index=index)
+    t0 = time.perf_counter()
+    fit = check.fit(contacts, normals)
+    ms = 1e3 * (time.perf_counter() - t0) / len(hyps)
+    passed = np.array([h.passed for h in hyps])
+    name = f"{key[0]} {key[1]}"
+    rows = [{"name": f"fit: time per hypothesis ({cfg.plan.fit_seeds} seeds, batch of "
+                     f"{len(hyps)}, {name})", "value": round(ms, 3), "unit": "ms",
+             "target": f"<= {FIT_TARGET_MS}", "ok": ms <= FIT_TARGET_MS}]
+    if passed.any():
+        rows += [
+            {"name": f"fit: median worst-finger position error of passing hypotheses ({name})",
+             "value": round(1e3 * float(np.median(fit.position_error[passed].max(1))), 3),
+             "unit": "mm"},
+            {"name": f"fit: median worst-finger normal error of passing hypotheses ({name})",
+             "value": round(float(np.degrees(np.median(fit.normal_error[passed].max(1)))), 2),
+             "unit": "deg"}]
+    return rows
 
 
 def run(quick: bool = False) -> list[dict]:
@@ -93,6 +128,7 @@ def run(quick: bool = False) -> list[dict]:
                 "wall_s": round(wall, 2), "reach_samples": reach_set.n_samples,
                 "max_rounds": max_rounds,
             })
+    rows += fit_rows(cfg, spaces, hand, reach_set, index, quick)
     for method in METHODS:
         if per_round[method]:
             med = float(np.median(per_round[method]))

@@ -10,7 +10,10 @@
 - (c) ``collision``: the fitted posture against the **whole** cloud (:class:`CloudClearance`):
   every checked link but the distal ones keeps ``link_clearance`` from every cloud point (the
   simulator counts a link within its contact distance as touching), and the distal links, which
-  rest on the object, sink no deeper than ``pad_penetration`` anywhere.
+  rest on the object, sink no deeper than ``pad_penetration`` anywhere;
+- (d) ``touch`` (with the cloud's normals): every cloud point a distal link comes within
+  ``touch_distance`` of faces like its contact, within ``touch_normal_max_deg`` of the contact's
+  normal — else the simulator's contact lands on that other surface, not on the planned one.
 
 ``plan.final_check: code`` is the paper's check, kept for the ablation: the nearest reach sample
 aligned rigidly onto the contacts (pad points → contacts, pad normals → inward normals), (b) R ≤
@@ -31,7 +34,7 @@ from fgs.hand.fit import fit_hand, surface_of
 from fgs.plan.collision import CloudClearance
 from fgs.quality.core import cone_wrenches, epsilon
 
-REASONS = ("", "no_force_closure", "residual", "fit", "collision")
+REASONS = ("", "no_force_closure", "residual", "fit", "collision", "touch")
 
 
 @dataclass(frozen=True)
@@ -70,11 +73,14 @@ class FinalCheck:
 
     def __init__(self, reach_set, hand, cloud: np.ndarray, *, mode: str = "fit",
                  residual_max: float = 0.15, link_clearance: float = 0.001,
-                 pad_penetration: float = 0.001, links: str = "all", fit_seeds: int = 4,
-                 fit_iterations: int = 40, fit_normal_weight: float = 0.001 / np.radians(10),
+                 pad_penetration: float = 0.001, links: str = "all", fit_seeds: int = 8,
+                 fit_iterations: int = 40, fit_keep: int = 3,
+                 fit_normal_weight: float = 0.001 / np.radians(10),
                  fit_standoff: float = 0.0005, fit_across_max: float = 0.00575,
                  fit_position_max: float = 0.002, fit_normal_max: float = np.radians(20.0),
-                 friction: float = 0.5, cone_edges: int = 8, index=None) -> None:
+                 touch_normal_max: float = np.radians(30.0), touch_distance: float = 0.001,
+                 friction: float = 0.5,
+                 cone_edges: int = 8, index=None, normals: np.ndarray | None = None) -> None:
         if mode not in ("fit", "code"):
             raise ValueError(f"unknown final check {mode!r} (fit, code)")
         self.reach_set, self.hand, self.mode = reach_set, hand, mode
@@ -84,7 +90,7 @@ class FinalCheck:
         self.residual_max = float(residual_max)
         self.link_clearance, self.pad_penetration = float(link_clearance), float(pad_penetration)
         self.fit_kw = dict(normal_weight=fit_normal_weight, standoff=fit_standoff,
-                           across_max=fit_across_max, iterations=fit_iterations)
+                           across_max=fit_across_max, iterations=fit_iterations, keep=fit_keep)
         self.fit_seeds = int(fit_seeds)
         self.position_max, self.normal_max = float(fit_position_max), float(fit_normal_max)
         self.mu, self.k = float(friction), int(cone_edges)
@@ -99,7 +105,9 @@ class FinalCheck:
         self.checked = np.array([i for i in range(hand.n_links) if i not in skip[links]], np.int64)
         self.pad_mask = np.isin(self.checked, list(pads))
         reach = max(self.link_clearance, 0.0) + 1e-3
-        self.clearance = CloudClearance(hand, pts, reach=reach)
+        self.clearance = CloudClearance(hand, pts, reach=reach, normals=normals)
+        self.touch_normal_max = float(touch_normal_max)
+        self.touch_distance = float(touch_distance)
         if index is None and mode == "fit":
             from fgs.reach.query import ReachIndex
 
@@ -108,18 +116,23 @@ class FinalCheck:
 
     @classmethod
     def from_config(cls, reach_set, hand, cloud: np.ndarray, cfg, quality=None,
-                    index=None) -> FinalCheck:
+                    index=None, normals: np.ndarray | None = None) -> FinalCheck:
         """The checks as ``cfg`` (:class:`fgs.plan.config.PlanConfig`) and ``quality``
-        (:class:`fgs.quality.config.QualityConfig`, None: its defaults) set them."""
+        (:class:`fgs.quality.config.QualityConfig`, None: its defaults) set them; ``normals``
+        (n, 3) outward, the cloud's, enable check (d)."""
         qkw = {} if quality is None else dict(friction=quality.friction,
                                               cone_edges=quality.cone_edges)
         return cls(reach_set, hand, cloud, mode=cfg.final_check, residual_max=cfg.residual_max,
                    link_clearance=cfg.link_clearance, pad_penetration=cfg.pad_penetration,
                    links=cfg.collision_links, fit_seeds=cfg.fit_seeds,
-                   fit_iterations=cfg.fit_iterations, fit_normal_weight=cfg.fit_normal_weight,
+                   fit_iterations=cfg.fit_iterations, fit_keep=cfg.fit_keep,
+                   fit_normal_weight=cfg.fit_normal_weight,
                    fit_standoff=cfg.fit_standoff, fit_across_max=cfg.fit_across_max,
                    fit_position_max=cfg.fit_position_max,
-                   fit_normal_max=np.radians(cfg.fit_normal_max_deg), index=index, **qkw)
+                   fit_normal_max=np.radians(cfg.fit_normal_max_deg),
+                   touch_normal_max=np.radians(cfg.touch_normal_max_deg),
+                   touch_distance=cfg.touch_distance, index=index,
+                   normals=normals, **qkw)
 
     # --- the pieces -------------------------------------------------------------------------
     def quality(self, points: np.ndarray, normals_out: np.ndarray) -> np.ndarray:
@@ -212,10 +225,16 @@ class FinalCheck:
         feas &= (q > 0)[:, None]
         pen = np.zeros(b * s_n)
         link = np.full(b * s_n, -1)
+        elsewhere = np.zeros(b * s_n, bool)
         todo = np.flatnonzero(feas.reshape(-1))
         if todo.size:
-            pen[todo], link[todo] = self._posture_violation(fits.palm2obj[todo], fits.joints[todo])
-        free = feas & (link.reshape(b, s_n) < 0)
+            frames = fits.palm2obj[todo, None] @ self.hand.fk(fits.joints[todo]).link_frames
+            pen[todo], link[todo] = self._violation(frames)
+            m_rep = np.repeat(m, s_n, axis=0)[todo]
+            ang = self.clearance.touch_angle(frames, self.hand.pad_links, m_rep,
+                                             self.touch_distance)
+            elsewhere[todo] = ang.max(1) > self.touch_normal_max
+        free = feas & (link.reshape(b, s_n) < 0) & ~elsewhere.reshape(b, s_n)
         cost = fits.cost.reshape(b, s_n)
         rank = np.where(free, 0.0, np.where(feas, 1.0, 2.0)) * 1e6 + cost / (1.0 + cost)
         pick = np.arange(b) * s_n + rank.argmin(1)
@@ -225,6 +244,7 @@ class FinalCheck:
         reason[~(q > 0) | ~(q_fit > 0)] = "no_force_closure"
         reason[(reason == "") & ~feas.any(1)] = "fit"
         reason[(reason == "") & (link[pick] >= 0)] = "collision"
+        reason[(reason == "") & elsewhere[pick]] = "touch"
         return self._records(reason, f.palm2obj, f.joints, pen[pick], link[pick],
                              f.position_error, f.normal_error, f.local_points, f.local_normals,
                              f.on_tip, q_fit)

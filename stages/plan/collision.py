@@ -35,13 +35,30 @@ class CloudClearance:
     reach : m, clearances larger than this are reported as ``+inf``
     """
 
-    def __init__(self, hand: HandModel, cloud: np.ndarray, reach: float = 0.005) -> None:
+    def __init__(self, hand: HandModel, cloud: np.ndarray, reach: float = 0.005,
+                 normals: np.ndarray | None = None) -> None:
         self.hand = hand
         self.cloud = np.asarray(cloud, dtype=float).reshape(-1, 3)
+        self.normals = None if normals is None else np.asarray(normals, float).reshape(-1, 3)
         self.tree = cKDTree(self.cloud) if len(self.cloud) else None
         self.reach = float(reach)
         self.shapes = [(li, s, _bounding_radius(s)) for li, link in enumerate(hand.links)
                        for s in link.shapes]
+
+    def _near(self, frames: np.ndarray, li: int, shape, radius: float):
+        """Cloud points near one shape of link ``li`` in each of B postures: ``(owner (k,),
+        point index (k,), signed distance (k,))``, or None."""
+        b = len(frames)
+        shape2obj = frames[:, li] @ shape.shape2link  # (B, 4, 4)
+        lists = self.tree.query_ball_point(shape2obj[:, :3, 3], radius + self.reach)
+        counts = np.fromiter((len(x) for x in lists), dtype=np.int64, count=b)
+        if not counts.any():
+            return None
+        idx = np.fromiter((i for x in lists for i in x), dtype=np.int64, count=int(counts.sum()))
+        owner = np.repeat(np.arange(b), counts)
+        r = shape2obj[owner, :3, :3]
+        local = np.einsum("kji,kj->ki", r, self.cloud[idx] - shape2obj[owner, :3, 3])
+        return owner, idx, sd_shape(shape, local)
 
     def __call__(self, link2obj: np.ndarray, links: np.ndarray | None = None) -> np.ndarray:
         """``(B, n_links)`` clearance, m, of postures ``link2obj (B, n_links, 4, 4)``; links not
@@ -55,20 +72,40 @@ class CloudClearance:
         for li, shape, radius in self.shapes:
             if li not in wanted:
                 continue
-            shape2obj = frames[:, li] @ shape.shape2link  # (B, 4, 4)
-            lists = self.tree.query_ball_point(shape2obj[:, :3, 3], radius + self.reach)
-            counts = np.fromiter((len(x) for x in lists), dtype=np.int64, count=b)
-            if not counts.any():
+            near = self._near(frames, li, shape, radius)
+            if near is None:
                 continue
-            idx = np.fromiter((i for x in lists for i in x), dtype=np.int64, count=int(counts.sum()))
-            owner = np.repeat(np.arange(b), counts)
-            r = shape2obj[owner, :3, :3]
-            local = np.einsum("kji,kj->ki", r, self.cloud[idx] - shape2obj[owner, :3, 3])
-            d = sd_shape(shape, local)
+            owner, _, d = near
             best = np.full(b, np.inf)
             np.minimum.at(best, owner, d)
             best[best > self.reach] = np.inf
             out[:, li] = np.minimum(out[:, li], best)
+        return out
+
+    def touch_angle(self, link2obj: np.ndarray, links, normals_out: np.ndarray,
+                    touch: float) -> np.ndarray:
+        """``(B, len(links))`` rad: the largest angle between the cloud normal of any point
+        within ``touch`` (m, signed distance) of link ``links[f]`` and ``normals_out[:, f]``
+        (B, F, 3) — how differently from its planned contact a finger touches the object
+        (0 when it touches nothing; needs the cloud's normals)."""
+        frames = np.asarray(link2obj, dtype=float)
+        b = len(frames)
+        out = np.zeros((b, len(links)))
+        if self.tree is None or self.normals is None or b == 0:
+            return out
+        for f, li in enumerate(links):
+            for shape_link, shape, radius in self.shapes:
+                if shape_link != li:
+                    continue
+                near = self._near(frames, li, shape, radius)
+                if near is None:
+                    continue
+                owner, idx, d = near
+                hit = d <= touch
+                cos = np.einsum("ki,ki->k", self.normals[idx[hit]], normals_out[owner[hit], f])
+                worst = np.full(b, 1.0)
+                np.minimum.at(worst, owner[hit], cos)
+                out[:, f] = np.maximum(out[:, f], np.arccos(np.clip(worst, -1.0, 1.0)))
         return out
 
 

@@ -36,7 +36,7 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
     cfg = replace_section(cfg, "plan", runs=runs, method=method)
     pc = cfg.plan
     tree, h_prov = hierarchy_art.read(hierarchy)
-    points, _ = hierarchy_art.read_cloud(hierarchy)
+    points, cloud_normals = hierarchy_art.read_cloud(hierarchy)
     reach_set, r_prov = reach_art.read(reach)
     hand_ref = r_prov.input("hand")
     hand_spec = hand_ref.path if hand_ref is not None and Path(hand_ref.path).is_file() \
@@ -46,7 +46,8 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
     except FileNotFoundError:
         raise InputError(f"{reach}: its hand {hand_spec!r} cannot be found") from None
     space = make_space(tree, ReachIndex(reach_set), pc, cfg.quality)
-    check = FinalCheck.from_config(reach_set, hand, points, pc, cfg.quality)
+    check = FinalCheck.from_config(reach_set, hand, points, pc, cfg.quality,
+                                   normals=cloud_normals)
     with click.progressbar(length=pc.runs, label=f"plan {pc.method}", file=sys.stderr) as bar:
         result = plan(space, check, pc, cfg.seed, progress=bar.update)
     prov = Provenance(

@@ -121,6 +121,31 @@ class PlanResult:
         return sum(r.time_s for r in self.runs) / n if n else float("nan")
 
 
+def round_candidates(space: SearchSpace, batch, k: int):
+    """The hypotheses a round offers the final check: ``(units (B, k, 3) int64, their
+    Evaluation over the B·k rows)``. Candidate 0 is the round's level-0 result (the paper's
+    hypothesis); with ``k`` > 1 the next are the best other distinct grasps the level-0 climb
+    visited (by Θ, force closure first); a run with fewer repeats its result."""
+    final = batch.units
+    b_n = len(final)
+    out = np.repeat(final[:, None], k, axis=1)
+    if k > 1:
+        lvl0 = np.asarray(batch.trace_level) == 0
+        for b in range(b_n):
+            nodes = batch.trace_nodes[b][lvl0]
+            if not len(nodes):
+                continue
+            uniq, first = np.unique(nodes, axis=0, return_index=True)
+            theta = batch.trace_theta[b][lvl0][first]
+            q = batch.trace_q[b][lvl0][first]
+            order = np.lexsort((-theta, ~(q > 0)))
+            others = [g for g in uniq[order] if not np.array_equal(g, final[b])
+                      and np.isfinite(theta[order][0])][: k - 1]
+            for j, g in enumerate(others):
+                out[b, j + 1] = g
+    return out, space.evaluate(0, out.reshape(-1, 3))
+
+
 def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig) -> SearchSpace:
     """The hierarchy prepared for the search; one-line error when it has fewer than 3 units."""
     n_units = len(hierarchy.levels[0].positions) if hierarchy.levels else 0
@@ -163,20 +188,29 @@ def plan(
         draws = [draw_round(rngs[i], space, method, cfg.maxiter, cfg.children_cap)
                  for i in active]
         batch = run_round(space, method, draws, cfg.temperature)
-        u_all = batch.units
-        checked = check.batch(level0.positions[u_all], level0.normals[u_all], batch.final.q,
-                              batch.final.r, batch.final.sample)
-        outcomes = [(u_all[b], level0.positions[u_all[b]], level0.normals[u_all[b]], reason, al)
-                    for b, (reason, al) in enumerate(checked)]
+        cands, ev = round_candidates(space, batch, cfg.round_candidates)  # (B, k, 3), (B*k,)
+        b_n, k = cands.shape[:2]
+        flat = cands.reshape(-1, 3)
+        checked = check.batch(level0.positions[flat], level0.normals[flat], ev.q, ev.r,
+                              ev.sample)
+        passed = np.array([reason == "" for reason, _ in checked]).reshape(b_n, k)
+        # The first passing candidate, in order of Θ (the level-0 result first), else that one.
+        pick = np.where(passed.any(1), passed.argmax(1), 0)
+        outcomes = []
+        for b in range(b_n):
+            j = b * k + pick[b]
+            u = flat[j]
+            outcomes.append((u, level0.positions[u], level0.normals[u], *checked[j],
+                             (float(ev.theta[j]), float(ev.q[j]), float(ev.r[j]),
+                              int(ev.sample[j]))))
         share = (time.perf_counter() - t0) / len(active)
         per_run_evals = batch.evaluations / len(active)
         still = []
         for b, i in enumerate(active):
-            u, contacts, normals, reason, al = outcomes[b]
+            u, contacts, normals, reason, al, (theta, q, r, sample) = outcomes[b]
             rounds[i].append(Hypothesis(
                 units=u.copy(), contacts=contacts, contact_normals=normals,
-                theta=float(batch.final.theta[b]), q=float(batch.final.q[b]),
-                r=float(batch.final.r[b]), sample=int(batch.final.sample[b]),
+                theta=theta, q=q, r=r, sample=sample,
                 palm2obj=al.palm2obj, joints=al.joints, penetration=al.penetration,
                 reason=reason, time_s=share, fit_position_error=al.position_error,
                 fit_normal_error=al.normal_error, local_points=al.local_points,

@@ -29,10 +29,13 @@ class RealizeConfig:
         0.02, "when the aligned palm or a knuckle is inside the object, withdraw the palm along its "
         "approach axis in 2 mm steps up to this far (m) before giving the round up; 0 = the "
         "paper's procedure", ge=0, le=0.1)
+    # sampled by default since the plan's final check fits the hand: the descent keeps the
+    # fitted finger points on the contacts instead of moving a flush pad's patch centre there
+    # (milk box r2, 20 runs: 75 -> 100 % stable; docs/fit.md).
     contact_point: str = param(
-        "touch", "what the descent brings onto each synthesized contact: touch = wherever the "
-        "distal link touches the object; sampled = also the reach sample's finger contact point "
-        "(reach.contact_region pad / pad_and_tip), weighted by sampled_weight",
+        "sampled", "what the descent brings onto each synthesized contact: touch = wherever the "
+        "distal link touches the object; sampled = also the finger point the plan's final "
+        "check put there (the fit's, else the reach sample's), weighted by sampled_weight",
         choices=("touch", "sampled"))
     sampled_weight: float = param(
         1.0, "contact_point sampled: weight of the sampled finger point's (tangential) distance "
