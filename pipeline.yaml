@@ -127,3 +127,10 @@ eval:
   ablation_methods: [multilevel, flat, random]
   ablation_runs: 30
   cache: true                    # reuse fresh artifacts/<object>/<size>/ and reach artifacts
+
+batch:
+  sizes: [r1]                    # fingertip sizes of every object (--sizes r1,r2)
+  workers: 2                     # LocalCluster worker processes, one thread each (--workers)
+  memory_limit_gb: 2.0           # per worker; measured peak task RSS in docs/batch.md
+  retries: 2                     # Dask reruns of a task whose worker died
+  rss_interval_s: 0.05           # sampling interval of the per-task peak RSS

@@ -1,6 +1,7 @@
 """The ``fgs`` command: one subcommand per stage, loaded lazily.
 
-``fgs extract | hierarchy | reach | plan | realize | eval`` are the pipeline stages;
+``fgs extract | hierarchy | reach | plan | realize | eval`` are the pipeline stages, ``fgs batch``
+runs them over many objects;
 ``fgs inspect`` summarises any artifact, ``fgs hand`` works with hand descriptions and
 ``fgs data`` fetches the demo objects. Each subcommand lives in ``fgs.<stage>.command`` and is
 imported only when it runs, so ``fgs --help`` stays fast.
@@ -25,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "plan": ("fgs.plan.command", "command", "Hierarchy + reach -> grasp hypotheses (plans.h5)."),
     "realize": ("fgs.realize.command", "command", "Plans -> grasps executed in pybullet (grasps.h5)."),
     "eval": ("fgs.eval.command", "command", "Reproduce the paper's experiments."),
+    "batch": ("fgs.batch.command", "command", "Many objects through the pipeline on Dask."),
     "inspect": ("fgs.artifacts.command", "command", "Summarise any fgs artifact."),
     "hand": ("fgs.hand.command", "command", "Hand descriptions: write the URDF, show FK."),
     "data": ("fgs.objects.command", "command", "Fetch and list the demo objects."),

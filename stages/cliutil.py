@@ -95,6 +95,13 @@ def recording(path: Path | None, app_id: str) -> Iterator[Any]:
     click.echo(f"recording written: {path}", err=True)
 
 
+def progress_bar(total: int, label: str) -> Any:
+    """A progress bar on stderr for a registry run function's ``bar`` (fgs.registry)."""
+    import sys
+
+    return click.progressbar(length=total, label=label, file=sys.stderr)
+
+
 def echo_kv(rows: list[tuple[str, Any]]) -> None:
     """Print a small aligned key/value table."""
     width = max((len(k) for k, _ in rows), default=0)
@@ -102,5 +109,5 @@ def echo_kv(rows: list[tuple[str, Any]]) -> None:
         click.echo(f"{k:<{width}}  {v}")
 
 
-__all__ = ["config_options", "record_option", "output_option", "recording", "echo_kv",
+__all__ = ["config_options", "record_option", "output_option", "recording", "echo_kv", "progress_bar",
            "PipelineConfig"]

@@ -6,7 +6,7 @@ Layout of the file (every section optional; missing keys take the documented def
     fingertips: {r1: 0.0115, r2: 0.024}      # fingertip disc radii, m
     objects: {bunny: {path: data/objects/bunny.ply, ...}, ...}
     extract: {...}  hierarchy: {...}  reach: {...}  quality: {...}
-    plan: {...}  realize: {...}  sensor: {...}  eval: {...}
+    plan: {...}  realize: {...}  sensor: {...}  eval: {...}  batch: {...}
 
 Relative paths in the file are resolved against the file's directory. ``--set a.b=v`` overrides
 one value (``v`` parsed as YAML) before validation, so overrides are checked like the file.
@@ -20,6 +20,7 @@ from typing import Any
 
 import yaml
 
+from fgs.batch.config import BatchConfig
 from fgs.configtypes import build, param, to_dict
 from fgs.errors import ConfigError
 from fgs.eval.config import EvalConfig
@@ -63,6 +64,7 @@ class PipelineConfig:
     realize: RealizeConfig = param(default_factory=RealizeConfig, doc="fgs realize")
     sensor: SensorConfig = param(default_factory=SensorConfig, doc="virtual depth sensor")
     eval: EvalConfig = param(default_factory=EvalConfig, doc="fgs eval")
+    batch: BatchConfig = param(default_factory=BatchConfig, doc="fgs batch")
     #: Directory that relative paths are resolved against (not a file key).
     base_dir: str = param(".", "directory relative paths are resolved against (set by the loader)")
 

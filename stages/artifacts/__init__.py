@@ -2,7 +2,7 @@
 
 ``core`` holds what every artifact shares (provenance, atomic writes, checks); each kind has its
 own module whose docstring documents its layout: ``fingertips``, ``hierarchy``, ``reach``,
-``plans``, ``grasps``, ``scan``, ``evalresults``. Each kind module defines ``KIND``,
+``plans``, ``grasps``, ``scan``, ``evalresults``, ``batch``. Each kind module defines ``KIND``,
 ``SCHEMA_VERSION``, ``write(path, record, provenance)``, ``read(path) -> (record, provenance)``
 and ``summary(path) -> dict`` (used by ``fgs inspect``).
 """
@@ -16,4 +16,5 @@ KIND_MODULES = {
     "grasps": "fgs.artifacts.grasps",
     "scan": "fgs.artifacts.scan",
     "eval": "fgs.artifacts.evalresults",
+    "batch": "fgs.artifacts.batch",
 }

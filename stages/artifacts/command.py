@@ -25,6 +25,7 @@ def inspect_artifact(path: Path) -> dict:
         prov = Provenance.from_attrs(f.attrs)
     out = {"kind": kind, "schema_version": version, "path": str(path)}
     out.update(module.summary(path))
+    out["pipeline"] = pipeline_place(kind)
     out["provenance"] = {
         "stage": prov.stage,
         "fgs_version": prov.fgs_version,
@@ -37,6 +38,16 @@ def inspect_artifact(path: Path) -> dict:
     return out
 
 
+def pipeline_place(kind: str) -> dict:
+    """Where ``kind`` sits in the stage registry: the stage writing it and those reading it."""
+    from fgs.registry import consumers, producer
+
+    made = producer(kind)
+    return {"stage": made.name if made else None, "order": made.order if made else None,
+            "from": list(made.inputs) if made else [],
+            "feeds": [s.name for s in consumers(kind)]}
+
+
 @click.command("inspect")
 @click.argument("file", type=click.Path(path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
@@ -47,11 +58,16 @@ def command(file: Path, as_json: bool) -> None:
         click.echo(json.dumps(info, indent=2, default=float))
         return
     prov = info.pop("provenance")
+    place = info.pop("pipeline")
     click.echo(f"{info.pop('path')}: {info.pop('kind')} (schema v{info.pop('schema_version')})")
     for k, v in info.items():
         click.echo(f"  {k}: {v}")
     click.echo(f"  written by fgs {prov['stage']} {prov['fgs_version']} at {prov['created']}, "
                f"seed {prov['seed']}")
+    if place["stage"]:
+        feeds = ", ".join(f"fgs {s}" for s in place["feeds"]) or "nothing"
+        click.echo(f"  pipeline: stage {place['order']} (fgs {place['stage']}, from "
+                   f"{' + '.join(place['from'])}), feeds {feeds}")
     if prov["object"]:
         click.echo(f"  object: {prov['object'].get('name', '?')} ({prov['object'].get('path', '')})")
     for ref in prov["inputs"]:

@@ -56,6 +56,7 @@ class EvalPipeline:
         self._sims: dict[str, Any] = {}
         self._normals: dict[str, Any] = {}
         self._hand = None
+        self._hand_file: Path | None = None
         self._reach = None
         self._inputs: dict[str, InputRef] = {}
 
@@ -146,10 +147,9 @@ class EvalPipeline:
     # --- hand and reach -------------------------------------------------------------------
     def hand(self):
         if self._hand is None:
-            from fgs.hand import load_hand
-            from fgs.hand.model import hand_path
+            from fgs.registry import resolve_hand
 
-            self._hand = load_hand(hand_path(self.cfg.reach.hand))
+            self._hand, self._hand_file = resolve_hand(self.cfg)
         return self._hand
 
     def reach(self):
@@ -189,15 +189,11 @@ class EvalPipeline:
         return None
 
     def _build_reach(self):
-        from fgs.hand.model import hand_path
-        from fgs.reach.core import build_reach_set
+        from fgs.registry import build_reach
 
-        # The same recipe as `fgs reach`, so the cached file equals the CLI's artifact.
-        path = hand_path(self.cfg.reach.hand)
+        # The registry's recipe, as `fgs reach`, so the cached file equals the CLI's artifact.
         log.info("building the reach set (%d samples)", self.cfg.reach.samples)
-        reach_set = build_reach_set(self.hand(), self.cfg.reach, run_rng(self.cfg.seed, "reach", 0))
-        prov = Provenance(stage="reach", config={"reach": self.cfg.section("reach")},
-                          seed=self.cfg.seed, inputs=(InputRef.of("hand", path),))
+        reach_set, prov = build_reach(self.cfg, self.hand(), self._hand_file)
         if self.cfg.eval.cache:
             from fgs.artifacts import reach as artifact
 
@@ -207,17 +203,17 @@ class EvalPipeline:
 
     # --- planning and realization ---------------------------------------------------------
     def _plan(self, sp: Space, method: str, run_ids: list[int]) -> list:
-        from fgs.plan.checks import FinalCheck
-        from fgs.plan.core import make_space, plan
+        from fgs.plan.core import plan
+        from fgs.registry import plan_check, plan_search
 
         reach_set, index = self.reach()
-        p = self.cfg.plan
         search = sp.handles.get("search")
         if search is None:
-            search = make_space(sp.handles["hierarchy"], index, p, self.cfg.quality)
+            search = plan_search(self.cfg, sp.handles["hierarchy"], index)
             sp.handles["search"] = search
-        check = FinalCheck.from_config(reach_set, self.hand(), sp.points, p)
-        return list(plan(search, check, p, self.cfg.seed, runs=run_ids, method=method).runs)
+        check = plan_check(self.cfg, reach_set, self.hand(), sp.points)
+        return list(plan(search, check, self.cfg.plan, self.cfg.seed, runs=run_ids,
+                         method=method).runs)
 
     def _world(self, name: str):
         if name not in self._sims:

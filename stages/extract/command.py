@@ -23,10 +23,8 @@ from fgs.cliutil import config_options, echo_kv, output_option, record_option, r
 def command(object_spec: str, output: Path, fingertip: str | None, viewpoint: str | None,
             record: Path | None, cfg) -> None:
     """Sample OBJECT (a catalogue name or a mesh/cloud file) and extract its fingertip units."""
-    from fgs.artifacts import fingertips as artifact
-    from fgs.extract.pipeline import run_extract
+    from fgs.registry import run_extract
 
-    label, radius = cfg.fingertip_radius(fingertip)
     eye = None
     if viewpoint is not None:
         try:
@@ -35,8 +33,9 @@ def command(object_spec: str, output: Path, fingertip: str | None, viewpoint: st
             eye = []
         if len(eye) != 3:
             raise click.BadParameter(f"{viewpoint!r} is not X,Y,Z in metres", param_hint="--viewpoint")
-    space, provenance = run_extract(cfg, object_spec, radius, label, viewpoint=eye)
-    artifact.write(output, space, provenance, fingertip=label)
+    ran = run_extract(cfg, object_spec, output, fingertip, viewpoint=eye)
+    space, provenance = ran.record, ran.provenance
+    label, radius = ran.info["label"], ran.info["radius"]
     with recording(record, "fgs extract") as rec:
         if rec is not None:
             from fgs.viz.extract import log_fingertip_space

@@ -23,6 +23,14 @@ def smallest_radius(cfg: PipelineConfig, radius: float) -> float:
     return min([radius, *cfg.fingertips.values()])
 
 
+def extract_config(cfg: PipelineConfig, label: str, radius: float,
+                   viewpoint: np.ndarray | None = None) -> dict:
+    """The configuration an extract artifact records (its freshness key for reruns)."""
+    return {"extract": cfg.section("extract"), "fingertips": cfg.section("fingertips"),
+            "fingertip": {"name": label, "radius": radius},
+            "viewpoint": None if viewpoint is None else [float(v) for v in viewpoint]}
+
+
 def run_extract(
     cfg: PipelineConfig,
     object_spec: str,
@@ -55,9 +63,7 @@ def run_extract(
         )
     provenance = Provenance(
         stage="extract",
-        config={"extract": cfg.section("extract"), "fingertips": cfg.section("fingertips"),
-                "fingertip": {"name": label, "radius": radius},
-                "viewpoint": None if viewpoint is None else [float(v) for v in viewpoint]},
+        config=extract_config(cfg, label, radius, viewpoint),
         seed=cfg.seed,
         inputs=(InputRef.of("object", source.path),),
         object=source.provenance(),

@@ -16,23 +16,10 @@ from fgs.cliutil import config_options, echo_kv, output_option, record_option, r
 @config_options
 def command(fingertips_path: Path, output: Path, record: Path | None, cfg) -> None:
     """Cluster the fingertip units of FINGERTIPS.h5 into a hierarchy."""
-    from fgs.artifacts import fingertips
-    from fgs.artifacts import hierarchy as artifact
-    from fgs.artifacts.core import InputRef, Provenance
-    from fgs.hierarchy.core import build_hierarchy
+    from fgs.registry import run_hierarchy
 
-    space, ft_prov = fingertips.read(fingertips_path)
-    tree = build_hierarchy(space.unit_positions, space.unit_normals, space.centroid,
-                           space.object_radius, cfg.hierarchy)
-    label = fingertips.fingertip_name(fingertips_path)
-    provenance = Provenance(
-        stage="hierarchy",
-        config={"hierarchy": cfg.section("hierarchy")},
-        seed=-1,
-        inputs=(InputRef.of("fingertips", fingertips_path),),
-        object=dict(ft_prov.object),
-    )
-    artifact.write(output, tree, provenance, (space.points, space.normals), space.radius, label)
+    ran = run_hierarchy(cfg, fingertips_path, output)
+    tree, space, ft_prov = ran.record, ran.info["space"], ran.info["fingertips_provenance"]
     with recording(record, "fgs hierarchy") as rec:
         if rec is not None:
             from fgs.viz.hierarchy import log_hierarchy

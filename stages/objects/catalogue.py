@@ -24,7 +24,8 @@ class ObjectSource:
 
 
 def resolve_object(cfg: PipelineConfig, spec: str | Path) -> ObjectSource:
-    """A catalogue name (``bunny``) or a path to a mesh/cloud file."""
+    """A catalogue name (``bunny``), a path to a mesh/cloud file, or a ``.urdf`` whose mesh and
+    scale are read (:func:`fgs.objects.urdf.urdf_mesh`; the object keeps the URDF's name)."""
     spec_s = str(spec)
     if spec_s in cfg.objects:
         entry = cfg.objects[spec_s]
@@ -41,4 +42,9 @@ def resolve_object(cfg: PipelineConfig, spec: str | Path) -> ObjectSource:
         raise InputError(
             f"{spec_s} is neither a catalogue object ({known}) nor an existing mesh/cloud file"
         )
+    if path.suffix.lower() == ".urdf":
+        from fgs.objects.urdf import urdf_mesh
+
+        mesh, scale = urdf_mesh(path)
+        return ObjectSource(path.stem, mesh, scale)
     return ObjectSource(path.stem, path.resolve(), 1.0)

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import click
 
-from fgs.cliutil import config_options, echo_kv, output_option, record_option, recording
+from fgs.cliutil import config_options, echo_kv, output_option, progress_bar, record_option, recording
 
 
 @click.command("plan")
@@ -22,41 +21,10 @@ from fgs.cliutil import config_options, echo_kv, output_option, record_option, r
 def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | None,
             output: Path, record: Path | None) -> None:
     """Search the fingertip HIERARCHY for 3-finger grasps the hand of REACH can reach."""
-    from fgs.artifacts import hierarchy as hierarchy_art
-    from fgs.artifacts import plans as artifact
-    from fgs.artifacts import reach as reach_art
-    from fgs.artifacts.core import InputRef, Provenance
-    from fgs.config import replace_section
-    from fgs.errors import InputError
-    from fgs.hand import load_hand
-    from fgs.plan.checks import FinalCheck
-    from fgs.plan.core import make_space, plan
-    from fgs.reach.query import ReachIndex
+    from fgs.registry import run_plan
 
-    cfg = replace_section(cfg, "plan", runs=runs, method=method)
-    pc = cfg.plan
-    tree, h_prov = hierarchy_art.read(hierarchy)
-    points, _ = hierarchy_art.read_cloud(hierarchy)
-    reach_set, r_prov = reach_art.read(reach)
-    hand_ref = r_prov.input("hand")
-    hand_spec = hand_ref.path if hand_ref is not None and Path(hand_ref.path).is_file() \
-        else reach_set.hand
-    try:
-        hand = load_hand(hand_spec)
-    except FileNotFoundError:
-        raise InputError(f"{reach}: its hand {hand_spec!r} cannot be found") from None
-    space = make_space(tree, ReachIndex(reach_set), pc, cfg.quality)
-    check = FinalCheck.from_config(reach_set, hand, points, pc)
-    with click.progressbar(length=pc.runs, label=f"plan {pc.method}", file=sys.stderr) as bar:
-        result = plan(space, check, pc, cfg.seed, progress=bar.update)
-    prov = Provenance(
-        stage="plan",
-        config={"plan": cfg.section("plan"), "quality": cfg.section("quality")},
-        seed=cfg.seed,
-        inputs=(InputRef.of("hierarchy", hierarchy), InputRef.of("reach", reach)),
-        object=dict(h_prov.object),
-    )
-    artifact.write(output, result, prov)
+    ran = run_plan(cfg, hierarchy, reach, output, runs, method, bar=progress_bar)
+    result, points = ran.record, ran.info["points"]
     with recording(record, "fgs plan") as rec:
         if rec is not None:
             from fgs.viz.plan import log_plan

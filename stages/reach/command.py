@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import click
 
-from fgs.cliutil import config_options, echo_kv, output_option, record_option, recording
+from fgs.cliutil import config_options, echo_kv, output_option, progress_bar, record_option, recording
 
 
 @click.command("reach")
@@ -21,27 +20,10 @@ from fgs.cliutil import config_options, echo_kv, output_option, record_option, r
 def command(cfg, hand: str | None, samples: int | None, output: Path,
             record: Path | None) -> None:
     """Sample postures of the hand whose pads face each other; write their codes (reach.h5)."""
-    from fgs.artifacts import reach as artifact
-    from fgs.artifacts.core import InputRef, Provenance
-    from fgs.config import replace_section
-    from fgs.hand.model import hand_path, load_hand
-    from fgs.reach.core import build_reach_set
-    from fgs.rng import run_rng
+    from fgs.registry import run_reach
 
-    cfg = replace_section(cfg, "reach", hand=hand, samples=samples)
-    rc = cfg.reach
-    spec = rc.hand
-    if hand is None and Path(spec).suffix in (".yaml", ".yml"):
-        spec = str(cfg.resolve(spec))  # a path in pipeline.yaml is relative to that file
-    path = hand_path(spec)
-    model = load_hand(path)
-    rng = run_rng(cfg.seed, "reach", 0)
-    with click.progressbar(length=rc.samples, label=f"reach {model.name}",
-                           file=sys.stderr) as bar:
-        result = build_reach_set(model, rc, rng, progress=bar.update)
-    prov = Provenance(stage="reach", config={"reach": cfg.section("reach")}, seed=cfg.seed,
-                      inputs=(InputRef.of("hand", path),))
-    artifact.write(output, result, prov)
+    ran = run_reach(cfg, output, hand, samples, bar=progress_bar)
+    result, model = ran.record, ran.info["hand"]
     with recording(record, "fgs reach") as rec:
         if rec is not None:
             from fgs.viz.reach import log_reach

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import click
 
-from fgs.cliutil import config_options, echo_kv, output_option, record_option, recording
+from fgs.cliutil import config_options, echo_kv, output_option, progress_bar, record_option, recording
 
 
 @click.command("realize")
@@ -26,19 +25,10 @@ def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | Non
             hand: str | None, runs: int | None, record: Path | None, cfg) -> None:
     """Realize every run of PLANS on the true object mesh (SPEC.md §7) and write grasps.h5."""
     from fgs.artifacts import grasps as artifact
-    from fgs.realize.pipeline import prepare_realize, run_realize
+    from fgs.registry import run_realize
 
-    job = prepare_realize(cfg, plans, object_spec, mesh, hand)
-    n = len(job.plan_result.runs) if runs is None else min(runs, len(job.plan_result.runs))
-    with click.progressbar(length=n, label="realize", file=sys.stderr) as bar:
-        done = [0]
-
-        def progress(k: int) -> None:
-            bar.update(k - done[0])
-            done[0] = k
-
-        grasps, prov = run_realize(cfg, job, runs, progress)
-    artifact.write(output, grasps, prov)
+    ran = run_realize(cfg, plans, output, object_spec, mesh, hand, runs, bar=progress_bar)
+    grasps, job = ran.record, ran.info["job"]
     with recording(record, "fgs realize") as rec:
         if rec is not None:
             from fgs.viz.realize import log_grasps

@@ -1,0 +1,1 @@
+"""``fgs batch``: the whole pipeline over many objects, as Dask tasks."""
