@@ -13,7 +13,7 @@ DEMO_SIZE ?= r1
 DEMO_RUNS ?= 20
 HAND := barrett_bh8_282
 
-.PHONY: venv data demo test test-fast bench lint clean reproduce extract hierarchy reach plan realize eval urdf
+.PHONY: venv data demo test test-fast bench lint clean reproduce extract hierarchy reach plan realize eval urdf batch
 .DEFAULT_GOAL := demo
 
 # --- set-up -------------------------------------------------------------------------------
@@ -70,6 +70,14 @@ test: $(STAMP)
 
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow"
+
+# The catalogue (or BATCH_OBJECTS: names, files, directories, globs) through the pipeline on a
+# LocalCluster of BATCH_WORKERS processes; reruns skip fresh artifacts (docs/batch.md).
+BATCH_OBJECTS ?= $(OBJECTS)
+BATCH_WORKERS ?= 2
+BATCH_RUNS ?= $(DEMO_RUNS)
+batch: data | $(STAMP)
+	OMP_NUM_THREADS=1 $(FGS) batch $(BATCH_OBJECTS) -o $(ART)/batch --runs $(BATCH_RUNS) --workers $(BATCH_WORKERS)
 
 # --- benchmarks, reproduction, hygiene -----------------------------------------------------
 bench: data | $(STAMP)

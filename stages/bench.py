@@ -26,7 +26,7 @@ def best_of(fn, repeats: int = 1) -> tuple[float, object]:
     return best, out
 
 
-AREAS = ("extract", "hierarchy", "reach", "quality", "plan", "realize", "sensor")
+AREAS = ("extract", "hierarchy", "reach", "quality", "plan", "realize", "sensor", "batch")
 
 
 def machine() -> dict:

@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from fgs.cliutil import config_options, echo_kv
+from fgs.errors import NoResultError
 
 
 @click.command("batch")
@@ -26,7 +27,10 @@ from fgs.cliutil import config_options, echo_kv
 def command(objects: tuple[str, ...], output: Path, sizes: str | None, runs: int | None,
             workers: int | None, scheduler: str | None, cfg) -> None:
     """Run extract -> hierarchy -> plan -> realize for every object in OBJECTS (catalogue names,
-    mesh/cloud/.urdf files, directories, globs) as Dask tasks; fresh artifacts are skipped."""
+    mesh/cloud/.urdf files, directories, globs) as Dask tasks; fresh artifacts are skipped.
+
+    A failed object is a row of DIR/summary.csv with its error; the exit code is 0 unless every
+    object failed (3)."""
     from fgs.batch.objects import expand_objects
     from fgs.batch.runner import open_client, run_batch
     from fgs.config import replace_section
@@ -62,3 +66,5 @@ def command(objects: tuple[str, ...], output: Path, sizes: str | None, runs: int
     ])
     for r in summary.failed:
         click.echo(f"failed: {r['object']} {r['size']}: {r['error']}", err=True)
+    if len(summary.failed) == len(summary.rows):
+        raise NoResultError(f"every object failed; see {output / 'summary.csv'}")

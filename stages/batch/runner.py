@@ -66,6 +66,8 @@ def open_client(cfg: PipelineConfig, workers: int | None = None,
     # thread-safe; OMP_NUM_THREADS=1 keeps BLAS from oversubscribing the cores.
     with LocalCluster(n_workers=workers or bc.workers, threads_per_worker=1, processes=True,
                       memory_limit=f"{bc.memory_limit_gb}GiB", dashboard_address=None,
+                      # no dashboard, and its HTTP server on a free port: never a clash on 8787
+                      scheduler_kwargs={"dashboard": False, "dashboard_address": ":0"},
                       silence_logs=logging.ERROR if quiet else False,
                       env={"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
                            "OPENBLAS_NUM_THREADS": "1"}) as cluster, Client(cluster) as client:
@@ -129,7 +131,8 @@ def run_batch(client: Any, cfg: PipelineConfig, objects: list[BatchObject], out_
             progress(done, failed, total, f"{name} {size}")
     reach_rec = _reach_record(reach)
     ordered = tuple(rows[(o.name, s)] for o in objects for s in sizes if (o.name, s) in rows)
-    meta = {"workers": _workers(client), "scheduler": str(getattr(client, "scheduler", "")),
+    meta = {"workers": _workers(client),
+            "scheduler": str(getattr(getattr(client, "scheduler", None), "address", "")),
             "wall_s": time.perf_counter() - start, "sizes": list(sizes), "runs": cfg.plan.runs,
             "reach_path": str(reach_path), "reach_ran": bool(reach_rec.get("ran")),
             "reach_time_s": reach_rec.get("time_s", 0.0), "reach_error": reach_rec.get("error", ""),
