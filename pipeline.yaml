@@ -133,4 +133,5 @@ batch:
   workers: 2                     # LocalCluster worker processes, one thread each (--workers)
   memory_limit_gb: 2.0           # per worker; measured peak task RSS in docs/batch.md
   retries: 2                     # Dask reruns of a task whose worker died
+  connect_timeout_s: 10.0        # --scheduler: how long to wait for the scheduler
   rss_interval_s: 0.05           # sampling interval of the per-task peak RSS

@@ -105,3 +105,25 @@ def test_batch_refuses_workers_with_scheduler_and_bad_sizes(tmp_path, capsys):
     assert main(["batch", "x.stl", "-o", str(tmp_path), "--sizes", "r9"]) == 2
     err = capsys.readouterr().err
     assert "not both" in err and "r9" in err
+
+
+def test_batch_on_an_existing_scheduler(objects, tmp_path, capsys):
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, dashboard_address=None,
+                      scheduler_kwargs={"dashboard": False, "dashboard_address": ":0"}) as cluster:
+        argv = ["batch", str(objects / "box.stl"), "-o", str(tmp_path / "o"), "--runs", "1",
+                "--scheduler", cluster.scheduler_address]
+        for s in SETS:
+            argv += ["--set", s]
+        assert main(argv) == 0
+    s, _ = batch_art.read(tmp_path / "o" / "summary.h5")
+    assert [r["status"] for r in s.rows] == ["ok"] and s.meta["workers"] == 1
+    assert s.meta["scheduler"] == cluster.scheduler_address
+
+
+def test_batch_on_a_missing_scheduler_is_one_line(tmp_path, capsys):
+    assert main(["batch", "bunny", "-o", str(tmp_path), "--scheduler", "tcp://127.0.0.1:9",
+                 "--set", "batch.connect_timeout_s=1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("fgs: error: no Dask scheduler at tcp://127.0.0.1:9")

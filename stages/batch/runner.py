@@ -54,7 +54,7 @@ def open_client(cfg: PipelineConfig, workers: int | None = None,
     logging.getLogger("distributed").setLevel(logging.WARNING if quiet else logging.DEBUG)
     if scheduler is not None:
         try:
-            client = Client(scheduler, timeout="10s")
+            client = Client(scheduler, timeout=f"{cfg.batch.connect_timeout_s}s")
         except OSError as exc:
             raise InputError(f"no Dask scheduler at {scheduler} ({one_line(exc)}); start one with "
                              "`dask scheduler` (docs/batch.md)") from None
