@@ -9,7 +9,9 @@ imported only when it runs, so ``fgs --help`` stays fast.
 from __future__ import annotations
 
 import importlib
+import signal
 import sys
+import traceback
 from typing import Any
 
 import click
@@ -54,21 +56,56 @@ def cli() -> None:
     """fgs: precision grasps for multi-fingered hands from object point clouds."""
 
 
+#: Exit codes: 2 = bad input, 3 = no result (see fgs.errors), 4 = an internal error (a bug).
+EXIT_INTERNAL = 4
+EXIT_INTERRUPTED = 130
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    # SIGTERM unwinds like Ctrl-C, so every temp file and folder is removed on the way out.
+    raise KeyboardInterrupt
+
+
+def _verbose(argv: list[str]) -> bool:
+    return any(a in ("-v", "-vv", "--verbose") or (a.startswith("-v") and set(a[1:]) == {"v"})
+               for a in argv)
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point: runs the CLI and turns FgsError into one line and a non-zero exit."""
+    """Entry point: one line and a documented exit code for every way a run can end.
+
+    ``FgsError`` -> its code (2 bad input, 3 no result); Ctrl-C or SIGTERM -> 130 with temp files
+    removed; any other exception is a bug: one line and exit 4, the trace under ``-v``.
+    """
+    args = list(sys.argv[1:] if argv is None else argv)
+    previous = signal.getsignal(signal.SIGTERM)
     try:
-        cli.main(args=argv, prog_name="fgs", standalone_mode=False)
+        signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not the main thread (e.g. a test runner's worker): keep the default
+        previous = None
+    try:
+        cli.main(args=args, prog_name="fgs", standalone_mode=False)
     except FgsError as exc:
         click.echo(f"fgs: error: {exc}", err=True)
         return exc.exit_code
-    except click.exceptions.Abort:
-        click.echo("fgs: aborted", err=True)
-        return 130
+    except (click.exceptions.Abort, KeyboardInterrupt):
+        click.echo("fgs: interrupted", err=True)
+        return EXIT_INTERRUPTED
     except click.ClickException as exc:
         exc.show()
         return exc.exit_code
     except click.exceptions.Exit as exc:
         return exc.exit_code
+    except Exception as exc:  # noqa: BLE001 - the last line of defence, by design
+        if _verbose(args):
+            traceback.print_exc(file=sys.stderr)
+        text = " ".join(str(exc).split())[:300]
+        click.echo(f"fgs: internal error: {exc.__class__.__name__}: {text} "
+                   "(a bug; run with -v for the trace)", err=True)
+        return EXIT_INTERNAL
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return 0
 
 

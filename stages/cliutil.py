@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -45,12 +46,22 @@ def config_options(func: Callable[..., Any]) -> Callable[..., Any]:
     return wrapper
 
 
+def _checked(what: str) -> Callable[[Any, Any, Path | None], Path | None]:
+    def callback(ctx: Any, param: Any, value: Path | None) -> Path | None:
+        if value is not None:
+            check_output_path(value, what)
+        return value
+
+    return callback
+
+
 def record_option(func: Callable[..., Any]) -> Callable[..., Any]:
     """Add ``--record FILE.rrd``: write a rerun recording of the stage."""
     return click.option(
         "--record",
         type=click.Path(dir_okay=False, path_type=Path),
         default=None,
+        callback=_checked("recording"),
         help="Write a rerun recording (.rrd) of this stage; open it with `rerun FILE`.",
     )(func)
 
@@ -62,27 +73,70 @@ def output_option(default: str | None = None) -> Callable[[Callable[..., Any]], 
         type=click.Path(dir_okay=False, path_type=Path),
         required=default is None,
         default=default,
+        callback=_checked("output"),
         help="Artifact to write (.h5).",
     )
 
 
+class _NoBar:
+    def update(self, n: int) -> None:
+        pass
+
+
+@contextlib.contextmanager
+def progress_bar(length: int, label: str) -> Iterator[Any]:
+    """A click progress bar on stderr when it is a terminal; silent otherwise.
+
+    click prints the label once on a non-terminal, which leaves a stray line in logs and pipes.
+    """
+    if not sys.stderr.isatty():
+        yield _NoBar()
+        return
+    with click.progressbar(length=length, label=label, file=sys.stderr) as bar:
+        yield bar
+
+
+def check_output_path(path: Path, what: str = "output") -> None:
+    """Refuse, before any work, an output that cannot be written: a directory, under a file."""
+    from fgs.errors import InputError
+
+    if path.is_dir():
+        raise InputError(f"{what} {path} is a directory (expected a file path)")
+    if len(path.name.encode()) > 255:
+        raise InputError(f"{what} {path.name[:40]}...: file name longer than 255 bytes")
+    for parent in path.absolute().parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise InputError(f"{what} {path}: {parent} is not a directory")
+            break
+
+
 @contextlib.contextmanager
 def recording(path: Path | None, app_id: str) -> Iterator[Any]:
-    """A rerun ``RecordingStream`` saving to ``path`` (``None`` when no recording is asked).
+    """A rerun ``RecordingStream`` saving to a temporary file next to ``path``.
 
-    rerun is imported only here, so a run without ``--record`` never loads it.
+    Write the artifact inside the ``with`` block: the recording is renamed into place only after
+    the block (and so the artifact) completed, and removed if anything failed; no ``--record``
+    path that cannot be written fails after the artifact exists. ``None`` when no recording is
+    asked. rerun is imported only here, so a run without ``--record`` never loads it.
     """
     if path is None:
         yield None
         return
     import rerun as rr
 
-    path.parent.mkdir(parents=True, exist_ok=True)
+    from fgs.errors import InputError
+
+    check_output_path(path, "recording")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"recording {path} cannot be written ({exc.strerror})") from None
     tmp = path.with_name(f".{path.name}.tmp")
     rec = rr.RecordingStream(application_id=app_id)
-    rec.save(str(tmp))
     ok = False
     try:
+        rec.save(str(tmp))
         yield rec
         rec.flush()
         ok = True
@@ -103,4 +157,5 @@ def echo_kv(rows: list[tuple[str, Any]]) -> None:
 
 
 __all__ = ["config_options", "record_option", "output_option", "recording", "echo_kv",
+           "progress_bar", "check_output_path",
            "PipelineConfig"]

@@ -42,14 +42,14 @@ class ObjectEntry:
 
     path: str = param(doc="mesh or cloud file, relative to the config file's directory")
     description: str = param("", "what the object is and where it comes from")
-    scale: float = param(1.0, "factor applied to the file's coordinates to get metres", gt=0)
+    scale: float = param(1.0, "factor applied to the file's coordinates to get metres", gt=0, le=1e3)
 
 
 @dataclass(frozen=True)
 class PipelineConfig:
     """Everything a run of fgs depends on."""
 
-    seed: int = param(7, "root seed of every stage's random generators", ge=0)
+    seed: int = param(7, "root seed of every stage's random generators", ge=0, le=2**63 - 1)
     fingertips: dict[str, float] = param(
         default_factory=lambda: {"r1": 0.0115, "r2": 0.024},
         doc="named fingertip disc radii, m (r1: pad centre to long edge, r2: to short edge)",
@@ -101,7 +101,14 @@ class PipelineConfig:
         return to_dict(getattr(self, name))
 
 
+#: Limits on what the loader reads: the file's size, one --set value's length.
+MAX_CONFIG_BYTES = 1 << 20
+MAX_OVERRIDE_CHARS = 1000
+
+
 def _parse_override(item: str) -> tuple[list[str], Any]:
+    if len(item) > MAX_OVERRIDE_CHARS:
+        raise ConfigError(f"--set {item[:40]!r}...: longer than {MAX_OVERRIDE_CHARS} characters")
     if "=" not in item:
         raise ConfigError(f"--set {item!r}: expected section.key=value")
     key, raw = item.split("=", 1)
@@ -110,7 +117,7 @@ def _parse_override(item: str) -> tuple[list[str], Any]:
         raise ConfigError(f"--set {item!r}: empty key")
     try:
         value = yaml.safe_load(raw)
-    except yaml.YAMLError:
+    except (yaml.YAMLError, ValueError, RecursionError):
         value = raw
     return parts, value
 
@@ -137,12 +144,23 @@ def load_config(
     source = "defaults"
     if cfg_path is not None:
         source = cfg_path.name
+        if cfg_path.stat().st_size > MAX_CONFIG_BYTES:
+            raise ConfigError(f"{cfg_path}: larger than {MAX_CONFIG_BYTES >> 20} MiB "
+                              "(expected a pipeline.yaml)")
         try:
-            loaded = yaml.safe_load(cfg_path.read_text())
+            loaded = yaml.safe_load(cfg_path.read_bytes().decode("utf-8"))
+        except OSError as exc:
+            raise ConfigError(f"{cfg_path}: cannot be read ({exc.strerror})") from None
+        except UnicodeDecodeError:
+            raise ConfigError(f"{cfg_path}: not UTF-8 text (expected a pipeline.yaml)") from None
         except yaml.YAMLError as exc:
             line = getattr(getattr(exc, "problem_mark", None), "line", None)
             where = f" at line {line + 1}" if line is not None else ""
             raise ConfigError(f"{cfg_path}: not valid YAML{where}") from None
+        except (RecursionError, ValueError) as exc:
+            raise ConfigError(f"{cfg_path}: not a usable YAML document "
+                              f"({exc.__class__.__name__}: nested too deep or a value too long)"
+                              ) from None
         if loaded is not None and not isinstance(loaded, dict):
             raise ConfigError(f"{cfg_path}: expected a mapping of sections at the top level")
         data = loaded or {}

@@ -15,6 +15,7 @@ dataclasses, and ``dict[str, <config dataclass>]``.
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
 from collections.abc import Mapping
@@ -23,6 +24,9 @@ from typing import Any
 from fgs.errors import ConfigError
 
 _MISSING = dataclasses.MISSING
+
+#: Integers are stored as int64 in artifacts; anything beyond is refused at load.
+INT_LIMIT = 2**63 - 1
 
 
 def param(
@@ -52,6 +56,12 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
+def _short(value: Any) -> str:
+    """``repr`` cut to a line: a 5 000-digit value must not flood the message."""
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def _coerce(value: Any, tp: Any, key: str, source: str) -> Any:
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
@@ -64,30 +74,36 @@ def _coerce(value: Any, tp: Any, key: str, source: str) -> Any:
         return build(tp, value, key, source)
     if origin is dict:
         if not isinstance(value, Mapping):
-            raise ConfigError(f"{source}: {key} must be a mapping, got {value!r}")
+            raise ConfigError(f"{source}: {key} must be a mapping, got {_short(value)}")
         return {str(k): _coerce(v, args[1], f"{key}.{k}", source) for k, v in value.items()}
     if origin is tuple:
         if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{source}: {key} must be a list, got {value!r}")
+            raise ConfigError(f"{source}: {key} must be a list, got {_short(value)}")
         elem = args[0]
         return tuple(_coerce(v, elem, f"{key}[{i}]", source) for i, v in enumerate(value))
     if tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(f"{source}: {key} must be true or false, got {value!r}")
+            raise ConfigError(f"{source}: {key} must be true or false, got {_short(value)}")
         return value
     if tp is int:
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
         if isinstance(value, bool) or not isinstance(value, int):
-            if isinstance(value, float) and value.is_integer():
-                return int(value)
-            raise ConfigError(f"{source}: {key} must be an integer, got {value!r}")
+            raise ConfigError(f"{source}: {key} must be an integer, got {_short(value)}")
+        if abs(value) > INT_LIMIT:
+            raise ConfigError(f"{source}: {key} = {_short(value)} is too large (expected |value| < 2**63)")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{source}: {key} must be a number, got {value!r}")
+            raise ConfigError(f"{source}: {key} must be a number, got {_short(value)}")
+        if isinstance(value, int) and abs(value) > INT_LIMIT:
+            raise ConfigError(f"{source}: {key} = {_short(value)} is too large")
+        if not math.isfinite(value):
+            raise ConfigError(f"{source}: {key} = {value!r} must be a finite number")
         return float(value)
     if tp is str:
         if not isinstance(value, str):
-            raise ConfigError(f"{source}: {key} must be a string, got {value!r}")
+            raise ConfigError(f"{source}: {key} must be a string, got {_short(value)}")
         return value
     raise TypeError(f"unsupported config type {_type_name(tp)} for {key}")
 
@@ -98,7 +114,7 @@ def _check_range(value: Any, meta: Mapping[str, Any], key: str, source: str) -> 
     choices = meta.get("choices")
     if choices is not None and value not in choices:
         raise ConfigError(
-            f"{source}: {key} = {value!r} is not one of {', '.join(map(repr, choices))}"
+            f"{source}: {key} = {_short(value)} is not one of {', '.join(map(repr, choices))}"
         )
     items = value if isinstance(value, tuple) else (value,)
     for v in items:
@@ -112,7 +128,7 @@ def _check_range(value: Any, meta: Mapping[str, Any], key: str, source: str) -> 
         ):
             if bound is not None and not ok(v, bound):
                 raise ConfigError(
-                    f"{source}: {key} = {value!r} is out of range (expected {op} {bound})"
+                    f"{source}: {key} = {_short(value)} is out of range (expected {op} {bound})"
                 )
 
 
@@ -125,14 +141,14 @@ def build(cls: type, mapping: Any, prefix: str = "", source: str = "config") -> 
     if mapping is None:
         mapping = {}
     if not isinstance(mapping, Mapping):
-        raise ConfigError(f"{source}: {prefix or 'top level'} must be a mapping, got {mapping!r}")
+        raise ConfigError(f"{source}: {prefix or 'top level'} must be a mapping, got {_short(mapping)}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(set(map(str, mapping)) - set(fields))
     if unknown:
         where = f"{prefix}." if prefix else ""
         raise ConfigError(
-            f"{source}: unknown key {where}{unknown[0]} (known keys: {', '.join(sorted(fields))})"
+            f"{source}: unknown key {where}{unknown[0][:60]} (known keys: {', '.join(sorted(fields))})"
         )
     kwargs = {}
     for name, f in fields.items():

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import importlib
 import json
+import math
 from pathlib import Path
+from typing import Any
 
 import click
 
 from fgs.artifacts import KIND_MODULES
-from fgs.artifacts.core import Provenance, peek_kind
+from fgs.artifacts.core import Provenance, corrupt_guard, peek_kind
 from fgs.errors import ArtifactError
 
 
@@ -21,10 +23,11 @@ def inspect_artifact(path: Path) -> dict:
     module = importlib.import_module(KIND_MODULES[kind])
     import h5py
 
-    with h5py.File(path, "r") as f:
-        prov = Provenance.from_attrs(f.attrs)
-    out = {"kind": kind, "schema_version": version, "path": str(path)}
-    out.update(module.summary(path))
+    with corrupt_guard(path):
+        with h5py.File(path, "r") as f:
+            prov = Provenance.from_attrs(f.attrs)
+        out = {"kind": kind, "schema_version": version, "path": str(path)}
+        out.update(module.summary(path))
     out["provenance"] = {
         "stage": prov.stage,
         "fgs_version": prov.fgs_version,
@@ -37,6 +40,22 @@ def inspect_artifact(path: Path) -> dict:
     return out
 
 
+def strict_json(value: Any) -> Any:
+    """``value`` with every NaN or infinity as ``None`` and numpy scalars as Python numbers.
+
+    Strict JSON has no NaN (a rate over zero successful runs is NaN): ``null`` stands for it.
+    """
+    if isinstance(value, dict):
+        return {str(k): strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(v) for v in value]
+    if hasattr(value, "tolist"):  # numpy scalars and arrays
+        return strict_json(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
 @click.command("inspect")
 @click.argument("file", type=click.Path(path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
@@ -44,7 +63,7 @@ def command(file: Path, as_json: bool) -> None:
     """Summarise any fgs artifact FILE."""
     info = inspect_artifact(file)
     if as_json:
-        click.echo(json.dumps(info, indent=2, default=float))
+        click.echo(json.dumps(strict_json(info), indent=2, allow_nan=False, default=str))
         return
     prov = info.pop("provenance")
     click.echo(f"{info.pop('path')}: {info.pop('kind')} (schema v{info.pop('schema_version')})")

@@ -24,93 +24,24 @@ the recorded hash: an artifact built from an input that has since changed is *st
 from __future__ import annotations
 
 import contextlib
-import datetime as _dt
-import hashlib
-import json
 import os
 import tempfile
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import h5py
 import numpy as np
 
-from fgs import __version__
-from fgs.errors import ArtifactError, InputError
+from fgs.errors import ArtifactError, FgsError, InputError
+from fgs.provenance import InputRef, Provenance, file_sha256
+
+# Re-exported: provenance lives in the h5py-free fgs.provenance; artifacts store it.
+__all__ = ["InputRef", "Provenance", "file_sha256", "write_artifact", "open_artifact",
+           "peek_kind", "read_array", "write_array", "attr_str", "require", "corrupt_guard",
+           "stale_inputs"]
 
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
-
-
-def file_sha256(path: str | Path) -> str:
-    """Hex sha256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-@dataclass(frozen=True)
-class InputRef:
-    """A file a stage read: its role (``fingertips``, ``mesh``...), absolute path and hash."""
-
-    role: str
-    path: str
-    sha256: str
-
-    @classmethod
-    def of(cls, role: str, path: str | Path) -> InputRef:
-        p = Path(path).resolve()
-        return cls(role=role, path=str(p), sha256=file_sha256(p))
-
-
-@dataclass(frozen=True)
-class Provenance:
-    """Where an artifact came from. ``config`` holds the sections the stage used."""
-
-    stage: str
-    config: Mapping[str, Any] = field(default_factory=dict)
-    seed: int = -1
-    inputs: tuple[InputRef, ...] = ()
-    object: Mapping[str, Any] = field(default_factory=dict)
-    fgs_version: str = __version__
-    created: str = ""
-
-    def input(self, role: str) -> InputRef | None:
-        for ref in self.inputs:
-            if ref.role == role:
-                return ref
-        return None
-
-    def to_attrs(self) -> dict[str, Any]:
-        return {
-            "stage": self.stage,
-            "fgs_version": self.fgs_version,
-            "created": self.created
-            or _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-            "seed": int(self.seed),
-            "config": json.dumps(self.config, sort_keys=True),
-            "inputs": json.dumps([ref.__dict__ for ref in self.inputs]),
-            "object": json.dumps(dict(self.object), sort_keys=True),
-        }
-
-    @classmethod
-    def from_attrs(cls, attrs: Mapping[str, Any]) -> Provenance:
-        def text(key: str, default: str = "") -> str:
-            v = attrs.get(key, default)
-            return v.decode() if isinstance(v, bytes) else str(v)
-
-        return cls(
-            stage=text("stage"),
-            config=json.loads(text("config", "{}")),
-            seed=int(attrs.get("seed", -1)),
-            inputs=tuple(InputRef(**d) for d in json.loads(text("inputs", "[]"))),
-            object=json.loads(text("object", "{}")),
-            fgs_version=text("fgs_version"),
-            created=text("created"),
-        )
 
 
 def write_artifact(
@@ -149,6 +80,33 @@ def write_artifact(
     return path
 
 
+#: What h5py and numpy raise on a damaged file (flipped bytes, soft-link loops, wrong types).
+CORRUPT = (OSError, KeyError, ValueError, TypeError, IndexError, AttributeError, RuntimeError,
+           RecursionError, OverflowError, UnicodeDecodeError)
+
+
+@contextlib.contextmanager
+def corrupt_guard(path: str | Path) -> Iterator[None]:
+    """Turn anything a damaged artifact makes h5py or numpy raise into one ArtifactError line."""
+    try:
+        yield
+    except FgsError as exc:
+        text = str(exc)
+        raise type(exc)(text if str(path) in text else f"{path}: {text}") from None
+    except CORRUPT as exc:
+        why = " ".join(str(exc).split())[:100]
+        raise ArtifactError(f"{path} is corrupt or not what its kind promises "
+                            f"({exc.__class__.__name__}: {why})") from None
+
+
+def _schema_version(value: Any, path: Path) -> int:
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ArtifactError(f"{path}: schema_version is {str(value)[:30]!r}, expected an integer")
+    return int(value)
+
+
 def peek_kind(path: str | Path) -> tuple[str, int]:
     """``(kind, schema_version)`` of an fgs artifact, with one-line errors for non-artifacts."""
     path = Path(path)
@@ -156,19 +114,29 @@ def peek_kind(path: str | Path) -> tuple[str, int]:
         raise InputError(f"{path} does not exist (expected an fgs artifact .h5 file)")
     if path.is_dir():
         raise InputError(f"{path} is a directory (expected an fgs artifact .h5 file)")
-    with open(path, "rb") as fh:
-        if fh.read(8) != HDF5_SIGNATURE:
-            raise ArtifactError(f"{path} is not an HDF5 file (expected an fgs artifact)")
+    if not path.is_file():
+        raise InputError(f"{path} is not a regular file (expected an fgs artifact .h5 file)")
     try:
-        with h5py.File(path, "r") as f:
-            kind = f.attrs.get("fgs_kind")
-            version = f.attrs.get("schema_version")
+        with open(path, "rb") as fh:
+            signature = fh.read(8)
     except OSError as exc:
-        raise ArtifactError(f"{path} cannot be read as HDF5 ({exc.__class__.__name__})") from None
+        raise InputError(f"{path} cannot be read ({exc.strerror})") from None
+    if signature != HDF5_SIGNATURE:
+        raise ArtifactError(f"{path} is not an HDF5 file (expected an fgs artifact)")
+    with corrupt_guard(path):
+        try:
+            with h5py.File(path, "r") as f:
+                kind = f.attrs.get("fgs_kind")
+                version = f.attrs.get("schema_version")
+        except OSError as exc:
+            raise ArtifactError(f"cannot be read as HDF5 ({exc.__class__.__name__})") from None
     if kind is None or version is None:
         raise ArtifactError(f"{path} is an HDF5 file but not an fgs artifact (no fgs_kind)")
-    kind = kind.decode() if isinstance(kind, bytes) else str(kind)
-    return kind, int(version)
+    if isinstance(kind, bytes):
+        kind = kind.decode(errors="replace")
+    if not isinstance(kind, str):
+        raise ArtifactError(f"{path}: fgs_kind is not text")
+    return kind, _schema_version(version, path)
 
 
 def stale_inputs(prov: Provenance) -> list[InputRef]:
@@ -189,7 +157,11 @@ def open_artifact(
     *,
     check_fresh: bool = True,
 ) -> Iterator[tuple[h5py.File, Provenance]]:
-    """Open an artifact for reading after checking its kind, schema version and freshness."""
+    """Open an artifact for reading after checking its kind, schema version and freshness.
+
+    Anything the reader in the ``with`` block trips over (a missing attribute, a dataset of
+    the wrong type, a damaged chunk) becomes one :class:`ArtifactError` line naming the file.
+    """
     path = Path(path)
     found, version = peek_kind(path)
     if found != kind:
@@ -199,7 +171,7 @@ def open_artifact(
             f"{path} has {kind} schema version {version}; this fgs reads version(s) "
             f"{', '.join(map(str, versions))} (re-run the stage that wrote it)"
         )
-    with h5py.File(path, "r") as f:
+    with corrupt_guard(path), h5py.File(path, "r") as f:
         prov = Provenance.from_attrs(f.attrs)
         if check_fresh:
             stale = stale_inputs(prov)
@@ -213,11 +185,36 @@ def open_artifact(
 
 
 def read_array(group: h5py.Group, name: str, dtype: Any = None) -> np.ndarray:
-    """A dataset as a numpy array (with a one-line error if it is missing)."""
+    """A dataset as a numpy array (with a one-line error if it is missing or not numeric)."""
     if name not in group:
         raise ArtifactError(f"{group.file.filename}: dataset {group.name}/{name} is missing")
-    arr = group[name][()]
-    return np.asarray(arr, dtype=dtype) if dtype is not None else np.asarray(arr)
+    ds = group[name]
+    if not isinstance(ds, h5py.Dataset):
+        raise ArtifactError(f"{group.file.filename}: {group.name}/{name} is not a dataset")
+    arr = ds[()]
+    if dtype is not None:
+        if h5py.check_string_dtype(ds.dtype) is not None or ds.dtype.kind not in "fiub":
+            raise ArtifactError(f"{group.file.filename}: dataset {group.name}/{name} holds "
+                                f"{ds.dtype}, expected numbers")
+        return np.asarray(arr, dtype=dtype)
+    return np.asarray(arr)
+
+
+def require(arr: np.ndarray, where: str, shape: tuple[int | None, ...] | None = None, *,
+            finite: bool = False, index_range: tuple[int, int] | None = None) -> np.ndarray:
+    """Check a read array: ``shape`` (``None`` = any length), finiteness, ``lo <= v < hi``."""
+    if shape is not None and (arr.ndim != len(shape) or any(
+            want is not None and got != want for got, want in zip(arr.shape, shape, strict=True))):
+        want = "(" + ", ".join("n" if w is None else str(w) for w in shape) + ")"
+        raise ArtifactError(f"{where} has shape {arr.shape}, expected {want}")
+    if finite and arr.size and not np.isfinite(arr).all():
+        raise ArtifactError(f"{where} holds NaN or infinite values")
+    if index_range is not None and arr.size:
+        lo, hi = index_range
+        if arr.min() < lo or arr.max() >= hi:
+            raise ArtifactError(f"{where} holds indices {arr.min()}..{arr.max()}, expected "
+                                f"{lo}..{hi - 1}")
+    return arr
 
 
 def write_array(group: h5py.Group, name: str, data: Any, **attrs: Any) -> h5py.Dataset:

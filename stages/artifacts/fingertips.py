@@ -44,6 +44,7 @@ from fgs.artifacts.core import (
     attr_str,
     open_artifact,
     read_array,
+    require,
     write_array,
     write_artifact,
 )
@@ -106,7 +107,29 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[FingertipSpace,
             object_radius=float(f.attrs["object_radius"]),
             **{name: read_array(cand, name) for name in _STATS},
         )
+    _check_space(space, str(path))
     return space, prov
+
+
+def _check_space(space: FingertipSpace, path: str) -> None:
+    """Shapes, finiteness and index ranges the hierarchy relies on."""
+    n = len(space.points)
+    if n == 0:
+        raise ArtifactError(f"{path}: /cloud/points is empty")
+    require(space.points, f"{path}: /cloud/points", (None, 3), finite=True)
+    require(space.normals, f"{path}: /cloud/normals", (n, 3), finite=True)
+    require(space.candidates, f"{path}: /candidates/index", (None,), index_range=(0, n))
+    require(space.reason, f"{path}: /candidates/reason", (len(space.candidates),))
+    u = len(space.unit_positions)
+    require(space.unit_positions, f"{path}: /units/positions", (None, 3), finite=True)
+    require(space.unit_normals, f"{path}: /units/normals", (u, 3), finite=True)
+    require(space.unit_candidate, f"{path}: /units/candidate", (u,),
+            index_range=(0, max(len(space.candidates), 1)))
+    require(space.centroid, f"{path}: /centroid", (3,), finite=True)
+    for name, value in (("radius", space.radius), ("object_radius", space.object_radius),
+                        ("spacing", space.spacing)):
+        if not (np.isfinite(value) and value > 0):
+            raise ArtifactError(f"{path}: attribute {name} = {value} is not a positive length")
 
 
 def fingertip_name(path: str | Path) -> str:

@@ -42,6 +42,7 @@ from fgs.artifacts.core import (
     attr_str,
     open_artifact,
     read_array,
+    require,
     write_array,
     write_artifact,
 )
@@ -93,6 +94,31 @@ def _need(f: h5py.File, path: str, what: str) -> h5py.Group:
     return f[what]
 
 
+def _check_csr(level: Level, name: str, where: str, rows: int, targets: int) -> None:
+    ptr = require(getattr(level, f"{name}_indptr"), f"{where}/{name}_indptr", (rows + 1,))
+    idx = require(getattr(level, name), f"{where}/{name}", (None,), index_range=(0, targets))
+    if ptr[0] != 0 or ptr[-1] != len(idx) or (np.diff(ptr) < 0).any():
+        raise ArtifactError(f"{where}/{name}_indptr is not a row-pointer array over {name}")
+
+
+def _check_levels(levels: list[Level], path: str) -> None:
+    """Shapes, finiteness and every index of every level in range (the plan trusts them)."""
+    if not levels:
+        raise ArtifactError(f"{path}: the hierarchy has no levels")
+    n_units = len(levels[0].positions)
+    for k, level in enumerate(levels):
+        where = f"{path}: /levels/{k}"
+        m = len(level.positions)
+        require(level.positions, f"{where}/positions", (None, 3), finite=True)
+        require(level.normals, f"{where}/normals", (m, 3), finite=True)
+        above = len(levels[k + 1].positions) if k + 1 < len(levels) else 0
+        require(level.parent, f"{where}/parent", (m,), index_range=(-1, max(above, 0)))
+        below = len(levels[k - 1].positions) if k > 0 else 0
+        _check_csr(level, "children", where, m, below)
+        _check_csr(level, "members", where, m, n_units)
+        _check_csr(level, "neighbours", where, m, m)
+
+
 def read(path: str | Path, *, check_fresh: bool = True) -> tuple[Hierarchy, Provenance]:
     """The hierarchy and provenance stored in ``path`` (kind/version/freshness checked)."""
     with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
@@ -104,6 +130,7 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[Hierarchy, Prov
                 name: read_array(g, name, np.float64 if name in ("positions", "normals")
                                  else np.int64)
                 for name in _LEVEL_FIELDS}))
+        _check_levels(levels, str(path))
         hierarchy = Hierarchy(
             levels=tuple(levels),
             centroid=read_array(f, "centroid", np.float64),
@@ -119,13 +146,22 @@ def read_cloud(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """The object's cloud kept in the hierarchy: points (n, 3) m, normals (n, 3) outward."""
     with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=False) as (f, _):
         grp = _need(f, str(path), "cloud")
-        return read_array(grp, "points", np.float64), read_array(grp, "normals", np.float64)
+        points = require(read_array(grp, "points", np.float64), f"{path}: /cloud/points",
+                         (None, 3), finite=True)
+        normals = require(read_array(grp, "normals", np.float64), f"{path}: /cloud/normals",
+                          (len(points), 3), finite=True)
+        if len(points) == 0:
+            raise ArtifactError(f"{path}: /cloud/points is empty")
+        return points, normals
 
 
 def fingertip_radius(path: str | Path) -> float:
     """r (m) of the units the hierarchy was built on."""
     with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=False) as (f, _):
-        return float(f.attrs["fingertip_radius"])
+        r = float(f.attrs["fingertip_radius"])
+    if not 0 < r < 1:
+        raise ArtifactError(f"{path}: fingertip_radius {r} is not a radius in m (0 < r < 1)")
+    return r
 
 
 def summary(path: str | Path) -> dict:

@@ -52,6 +52,7 @@ from fgs.artifacts.core import (
     attr_str,
     open_artifact,
     read_array,
+    require,
     write_array,
     write_artifact,
 )
@@ -124,6 +125,27 @@ def write(path: str | Path, result: PlanResult, provenance: Provenance) -> Path:
     return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
 
 
+def _check_rounds(rd: dict, reasons: list, rounds_ptr: np.ndarray, trace_ptr: np.ndarray,
+                  n_units: int, path: str) -> None:
+    """Shapes, finite poses and unit ids in range: realize executes what it reads here."""
+    n = len(rd["units"])
+    where = f"{path}: /rounds"
+    require(rd["units"], f"{where}/units", (n, 3), index_range=(0, max(n_units, 1)))
+    require(rd["contacts"], f"{where}/contacts", (n, 3, 3), finite=True)
+    require(rd["contact_normals"], f"{where}/contact_normals", (n, 3, 3), finite=True)
+    require(rd["palm2obj"], f"{where}/palm2obj", (n, 4, 4), finite=True)
+    require(rd["joints"], f"{where}/joints", (n, None), finite=True)
+    for name in ("sample", *_ROUND_FLOATS):
+        require(rd[name], f"{where}/{name}", (n,))
+    if len(reasons) != n:
+        raise ArtifactError(f"{where}/reason has {len(reasons)} entries, expected {n}")
+    for name, ptr in (("rounds_indptr", rounds_ptr), ("trace_indptr", trace_ptr)):
+        if len(ptr) == 0 or ptr[0] != 0 or (np.diff(ptr) < 0).any():
+            raise ArtifactError(f"{path}: /runs/{name} is not a row-pointer array")
+    if rounds_ptr[-1] != n:
+        raise ArtifactError(f"{path}: /runs/rounds_indptr ends at {rounds_ptr[-1]}, expected {n}")
+
+
 def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Provenance]:
     """The plan result and provenance stored in ``path`` (kind/version/freshness checked)."""
     with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
@@ -137,6 +159,7 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Pro
               ("units", "contacts", "contact_normals", "sample", "palm2obj", "joints",
                *_ROUND_FLOATS)}
         rd_reason = _read_strings(h, "reason")
+        _check_rounds(rd, rd_reason, rounds_ptr, trace_ptr, int(f.attrs["units"]), str(path))
         tr = {name: read_array(t, name) for name in (*_TRACE, "level", "round", "contacts")}
         run_ids = read_array(g, "run", np.int64)
         success = read_array(g, "success", bool)

@@ -39,6 +39,7 @@ from fgs.artifacts.core import (
     attr_str,
     open_artifact,
     read_array,
+    require,
     write_array,
     write_artifact,
 )
@@ -85,6 +86,11 @@ def read(path: str | Path, check_fresh: bool = True) -> tuple[ReachSet, Provenan
         if (joints.shape != (k, 8) or centres.shape != (k, 3, 3) or normals.shape != (k, 3, 3)
                 or codes.shape != (k, 6)):
             raise ArtifactError(f"{path}: reach datasets have inconsistent shapes")
+        for name, arr in (("joints", joints), ("pad_centres", centres), ("pad_normals", normals),
+                          ("codes", codes)):
+            require(arr, f"{path}: /samples/{name}", finite=True)
+        if k == 0:
+            raise ArtifactError(f"{path}: the reach set holds no samples")
         local_p = read_array(g, "local_points", float) if "local_points" in g else None
         local_n = read_array(g, "local_normals", float) if "local_normals" in g else None
         for arr in (local_p, local_n):

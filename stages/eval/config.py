@@ -11,17 +11,17 @@ from fgs.configtypes import param
 class EvalConfig:
     """The paper's experiments (SPEC.md §8). ``--runs N`` overrides every ``*runs`` count."""
 
-    runs: int = param(100, "runs per object and fingertip size in the table, noisy and partial experiments (paper: 100)", ge=1)
+    runs: int = param(100, "runs per object and fingertip size in the table, noisy and partial experiments (paper: 100)", ge=1, le=100_000)
     objects: tuple[str, ...] = param(("bunny", "plane", "waschmittel", "cup", "spoon", "milk_box"), "objects of the table experiment")
     sizes: tuple[str, ...] = param(("r1", "r2"), "fingertip sizes of the table experiment (keys of `fingertips`)")
     tolerance_objects: tuple[str, ...] = param(("bunny", "plane", "waschmittel"), "objects of the tolerance, noisy and partial experiments")
-    tolerance_grasps: int = param(100, "synthesized stable grasps per object in the tolerance experiment (paper: 100)", ge=1)
-    tolerance_perturbations: int = param(20, "perturbed copies per synthesized grasp and error range", ge=1)
+    tolerance_grasps: int = param(100, "synthesized stable grasps per object in the tolerance experiment (paper: 100)", ge=1, le=100_000)
+    tolerance_perturbations: int = param(20, "perturbed copies per synthesized grasp and error range", ge=1, le=10_000)
     tolerance_ranges: tuple[float, ...] = param((1.0, 2.0), "positioning-error ranges, in fingertip sizes r (paper: 1 and 2)", gt=0)
     fingertip: str = param("r1", "fingertip size of the tolerance, noisy, partial, curves and ablation experiments (paper: r1)")
     observed_distance: float = param(0.003, "a realized contact within this distance of an observed (scanned) point lies on the observed surface, m", gt=0)
     curves_object: str = param("bunny", "object of the curves experiment (paper: bunny)")
     ablation_objects: tuple[str, ...] = param(("bunny", "plane", "waschmittel"), "objects of the ablation")
     ablation_methods: tuple[str, ...] = param(("multilevel", "flat", "random"), "search methods compared by the ablation (plan.method values)")
-    ablation_runs: int = param(30, "runs per object and method in the ablation", ge=1)
+    ablation_runs: int = param(30, "runs per object and method in the ablation", ge=1, le=100_000)
     cache: bool = param(True, "reuse fresh upstream artifacts (artifacts/<object>/<size>/, DIR/cache/) and write new ones to DIR/cache/")

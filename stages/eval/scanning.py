@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from fgs.artifacts.core import InputRef, Provenance
 from fgs.config import PipelineConfig
 from fgs.errors import InputError
 from fgs.objects.catalogue import resolve_object
 from fgs.objects.load import load_object
+from fgs.provenance import InputRef, Provenance
 from fgs.rng import run_rng
 from fgs.sensor.core import Scan, full_scan, partial_scan
 

@@ -6,7 +6,13 @@ from pathlib import Path
 
 import click
 
-from fgs.cliutil import config_options, echo_kv, output_option, record_option, recording
+from fgs.cliutil import (
+    config_options,
+    echo_kv,
+    output_option,
+    record_option,
+    recording,
+)
 
 
 @click.command("extract")
@@ -33,15 +39,16 @@ def command(object_spec: str, output: Path, fingertip: str | None, viewpoint: st
             eye = [float(v) for v in viewpoint.split(",")]
         except ValueError:
             eye = []
-        if len(eye) != 3:
-            raise click.BadParameter(f"{viewpoint!r} is not X,Y,Z in metres", param_hint="--viewpoint")
+        if len(eye) != 3 or not all(abs(v) <= 1e3 for v in eye):
+            raise click.BadParameter(f"{viewpoint!r} is not X,Y,Z in metres (finite, within 1 km)",
+                                     param_hint="--viewpoint")
     space, provenance = run_extract(cfg, object_spec, radius, label, viewpoint=eye)
-    artifact.write(output, space, provenance, fingertip=label)
     with recording(record, "fgs extract") as rec:
         if rec is not None:
             from fgs.viz.extract import log_fingertip_space
 
             log_fingertip_space(rec, space)
+        artifact.write(output, space, provenance, fingertip=label)
     counts = space.reason_counts()
     echo_kv([
         ("object", provenance.object.get("name", object_spec)),

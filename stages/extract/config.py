@@ -13,8 +13,8 @@ class ExtractConfig:
 
     fingertip: str = param("r1", "default fingertip size: a key of `fingertips` (r1, r2)")
     spacing_factor: float = param(0.5, "candidate spacing s = spacing_factor * r (paper: 1/2)", gt=0, le=2)
-    sample_points_per_disc: float = param(80.0, "mesh sampling density: points expected in a flat disc of the smallest fingertip size (Poisson-disk sampling)", ge=3)
-    min_points_per_disc: int = param(30, "fewer front-facing cloud points within r of a candidate reject it as 'sparse'", ge=3)
+    sample_points_per_disc: float = param(80.0, "mesh sampling density: points expected in a flat disc of the smallest fingertip size (Poisson-disk sampling)", ge=3, le=10_000)
+    min_points_per_disc: int = param(30, "fewer front-facing cloud points within r of a candidate reject it as 'sparse'", ge=3, le=1_000_000)
     facing_min_cos: float = param(0.5, "a cloud point within r belongs to the disc's neighbourhood only if n_j . n_i exceeds this (drops the far side of thin parts and faces across sharp edges)", ge=-1, lt=1)
     planarity_max: float = param(0.08, "max std of signed point-to-disc distances over the disc, as a fraction of r", gt=0)
     normal_spread_max_deg: float = param(20.0, "max RMS angle between neighbour normals and the unit normal, degrees", gt=0, le=90)
@@ -22,5 +22,5 @@ class ExtractConfig:
     support_centroid_max: float = param(0.2, "max offset of the projected neighbourhood centroid from the candidate, fraction of r", gt=0, le=1)
     support_sectors: int = param(6, "the outer ring must hold points in every direction: its largest angular gap may not exceed 360 deg / support_sectors", ge=1, le=64)
     support_ring_inner: float = param(0.6, "inner radius of the outer ring, fraction of r", ge=0, lt=1)
-    normals_k: int = param(20, "k nearest neighbours for normal estimation of clouds without normals", ge=3)
-    max_cloud_points: int = param(2_000_000, "refuse to sample a mesh into more points than this", ge=1000)
+    normals_k: int = param(20, "k nearest neighbours for normal estimation of clouds without normals", ge=3, le=1000)
+    max_cloud_points: int = param(2_000_000, "refuse to sample a mesh into more points than this", ge=1000, le=50_000_000)

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from fgs.artifacts.core import InputRef, Provenance
 from fgs.config import PipelineConfig
 from fgs.errors import NoResultError
 from fgs.extract.cloud import object_cloud
 from fgs.extract.core import REASONS, FingertipSpace, extract_units
 from fgs.objects.catalogue import resolve_object
 from fgs.objects.load import load_object
+from fgs.provenance import InputRef, Provenance
 from fgs.rng import run_rng
 
 

@@ -6,7 +6,13 @@ from pathlib import Path
 
 import click
 
-from fgs.cliutil import config_options, echo_kv, output_option, record_option, recording
+from fgs.cliutil import (
+    config_options,
+    echo_kv,
+    output_option,
+    record_option,
+    recording,
+)
 
 
 @click.command("hierarchy")
@@ -32,12 +38,12 @@ def command(fingertips_path: Path, output: Path, record: Path | None, cfg) -> No
         inputs=(InputRef.of("fingertips", fingertips_path),),
         object=dict(ft_prov.object),
     )
-    artifact.write(output, tree, provenance, (space.points, space.normals), space.radius, label)
     with recording(record, "fgs hierarchy") as rec:
         if rec is not None:
             from fgs.viz.hierarchy import log_hierarchy
 
             log_hierarchy(rec, tree, space.points, space.radius)
+        artifact.write(output, tree, provenance, (space.points, space.normals), space.radius, label)
     echo_kv([
         ("object", ft_prov.object.get("name", "?")),
         ("units", tree.n_units),

@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from fgs.artifacts.core import file_sha256
 from fgs.config import PipelineConfig
 from fgs.errors import InputError
+from fgs.provenance import file_sha256
 
 
 @dataclass(frozen=True)

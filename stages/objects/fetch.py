@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fgs.artifacts.core import file_sha256
 from fgs.errors import InputError
+from fgs.provenance import file_sha256
 
 log = logging.getLogger(__name__)
 

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import click
 
-from fgs.cliutil import config_options, echo_kv, output_option, record_option, recording
+from fgs.cliutil import (
+    config_options,
+    echo_kv,
+    output_option,
+    progress_bar,
+    record_option,
+    recording,
+)
 
 
 @click.command("plan")
@@ -27,7 +33,7 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
     from fgs.artifacts import reach as reach_art
     from fgs.artifacts.core import InputRef, Provenance
     from fgs.config import replace_section
-    from fgs.errors import InputError
+    from fgs.errors import InputError, NoResultError
     from fgs.hand import load_hand
     from fgs.plan.checks import FinalCheck
     from fgs.plan.core import make_space, plan
@@ -36,6 +42,10 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
     cfg = replace_section(cfg, "plan", runs=runs, method=method)
     pc = cfg.plan
     tree, h_prov = hierarchy_art.read(hierarchy)
+    if tree.n_units < 3:
+        # A valid hierarchy that supports no 3-finger grasp: no result, not bad input.
+        raise NoResultError(f"{hierarchy} has {tree.n_units} fingertip unit(s); a 3-finger grasp "
+                            "needs at least 3 (re-run `fgs extract` with a smaller fingertip)")
     points, _ = hierarchy_art.read_cloud(hierarchy)
     reach_set, r_prov = reach_art.read(reach)
     hand_ref = r_prov.input("hand")
@@ -47,7 +57,7 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
         raise InputError(f"{reach}: its hand {hand_spec!r} cannot be found") from None
     space = make_space(tree, ReachIndex(reach_set), pc, cfg.quality)
     check = FinalCheck.from_config(reach_set, hand, points, pc)
-    with click.progressbar(length=pc.runs, label=f"plan {pc.method}", file=sys.stderr) as bar:
+    with progress_bar(pc.runs, f"plan {pc.method}") as bar:
         result = plan(space, check, pc, cfg.seed, progress=bar.update)
     prov = Provenance(
         stage="plan",
@@ -56,12 +66,12 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
         inputs=(InputRef.of("hierarchy", hierarchy), InputRef.of("reach", reach)),
         object=dict(h_prov.object),
     )
-    artifact.write(output, result, prov)
     with recording(record, "fgs plan") as rec:
         if rec is not None:
             from fgs.viz.plan import log_plan
 
             log_plan(rec, result, points)
+        artifact.write(output, result, prov)
     echo_kv([
         ("written", str(output)),
         ("method", result.method),

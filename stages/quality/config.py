@@ -11,5 +11,5 @@ from fgs.configtypes import param
 class QualityConfig:
     """Ferrari-Canny L1 quality over linearised Coulomb cones (SPEC.md §5)."""
 
-    friction: float = param(0.5, "Coulomb friction coefficient mu", gt=0)
+    friction: float = param(0.5, "Coulomb friction coefficient mu", gt=0, le=100)
     cone_edges: int = param(8, "edges k of each linearised friction cone", ge=3, le=64)

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import click
 
-from fgs.cliutil import config_options, echo_kv, output_option, record_option, recording
+from fgs.cliutil import (
+    config_options,
+    echo_kv,
+    output_option,
+    progress_bar,
+    record_option,
+    recording,
+)
 
 
 @click.command("reach")
@@ -36,17 +42,16 @@ def command(cfg, hand: str | None, samples: int | None, output: Path,
     path = hand_path(spec)
     model = load_hand(path)
     rng = run_rng(cfg.seed, "reach", 0)
-    with click.progressbar(length=rc.samples, label=f"reach {model.name}",
-                           file=sys.stderr) as bar:
+    with progress_bar(rc.samples, f"reach {model.name}") as bar:
         result = build_reach_set(model, rc, rng, progress=bar.update)
     prov = Provenance(stage="reach", config={"reach": cfg.section("reach")}, seed=cfg.seed,
                       inputs=(InputRef.of("hand", path),))
-    artifact.write(output, result, prov)
     with recording(record, "fgs reach") as rec:
         if rec is not None:
             from fgs.viz.reach import log_reach
 
             log_reach(rec, model, result)
+        artifact.write(output, result, prov)
     echo_kv([
         ("written", str(output)),
         ("hand", model.name),

@@ -13,9 +13,9 @@ class ReachConfig:
 
     hand: str = param("barrett_bh8_282",
                       "hand description: a name in data/hands/ or a path to a .yaml")
-    samples: int = param(100_000, "number K of accepted postures to keep", ge=1)
+    samples: int = param(100_000, "number K of accepted postures to keep", ge=1, le=2_000_000)
     batch: int = param(8192, "postures drawn per rejection-sampling batch (small batches stay "
-                       "in cache)", ge=1)
+                       "in cache)", ge=1, le=1_000_000)
     length_scale: float = param(0.1, "L_h, m: divides pad distances in the 6-number code", gt=0)
     min_pad_distance: float = param(0.023, "pads closer than this (m, one pad width) are "
                                     "rejected", ge=0)
@@ -23,7 +23,7 @@ class ReachConfig:
         0.0, "each pad normal must point into the pad triangle: min cosine to the direction "
         "towards the other pads' centroid", ge=-1, le=1)
     max_draws: int = param(50_000_000, "give up (NoResultError) after drawing this many postures",
-                           ge=1)
+                           ge=1, le=10_000_000_000)
     # pad_and_tip by default, against SPEC §4's pad centre: with pad-centre contacts the Barrett
     # reaches almost no grasp on objects under ~12 cm (docs/hand.md); bunny r1 plan success
     # 35 % -> 100 % in the lead's measurement.

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import click
 
-from fgs.cliutil import config_options, echo_kv, output_option, record_option, recording
+from fgs.cliutil import (
+    config_options,
+    echo_kv,
+    output_option,
+    progress_bar,
+    record_option,
+    recording,
+)
 
 
 @click.command("realize")
@@ -30,7 +36,7 @@ def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | Non
 
     job = prepare_realize(cfg, plans, object_spec, mesh, hand)
     n = len(job.plan_result.runs) if runs is None else min(runs, len(job.plan_result.runs))
-    with click.progressbar(length=n, label="realize", file=sys.stderr) as bar:
+    with progress_bar(n, "realize") as bar:
         done = [0]
 
         def progress(k: int) -> None:
@@ -38,12 +44,12 @@ def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | Non
             done[0] = k
 
         grasps, prov = run_realize(cfg, job, runs, progress)
-    artifact.write(output, grasps, prov)
     with recording(record, "fgs realize") as rec:
         if rec is not None:
             from fgs.viz.realize import log_grasps
 
             log_grasps(rec, job.hand, grasps, job.geometry.vertices, job.geometry.faces)
+        artifact.write(output, grasps, prov)
     s = artifact.summary(output)
     echo_kv([
         ("object", s["object"]),

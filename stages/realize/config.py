@@ -11,13 +11,13 @@ from fgs.configtypes import param
 class RealizeConfig:
     """Realization of planned grasps in pybullet (SPEC.md §7)."""
 
-    open_steps: int = param(10, "proportional steps used to open colliding fingers", ge=1)
+    open_steps: int = param(10, "proportional steps used to open colliding fingers", ge=1, le=10_000)
     open_mode: str = param(
         "joint", "how a colliding finger opens: drive = the motor runs back (distal follows at the "
         "coupling ratio, closing retraces the plan's posture); joint = both joints scale to 0",
         choices=("drive", "joint"))
-    close_step_deg: float = param(1.0, "proximal increment per closing step, degrees", gt=0)
-    descent_iters: int = param(50, "gradient-descent iterations on palm pose and joints", ge=0)
+    close_step_deg: float = param(1.0, "proximal increment per closing step, degrees (>= 0.01: a closing sweep stays under ~20 000 steps)", ge=0.01, le=45)
+    descent_iters: int = param(50, "gradient-descent iterations on palm pose and joints", ge=0, le=100_000)
     descent_step: float = param(0.5, "initial gradient-descent step size (x -= step * grad, unitless)", gt=0)
     descent_tolerance: float = param(
         0.0005, "descent stops once the mean contact error is below this (m) and nothing penetrates", gt=0
