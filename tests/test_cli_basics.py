@@ -22,15 +22,15 @@ def test_version(capsys):
 
 
 def test_inspect_errors_are_one_line(tmp_path, capsys):
-    assert main(["inspect", str(tmp_path / "missing.h5")]) != 0
+    assert main(["inspect", str(tmp_path / "missing.h5")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("fgs: error:") and "does not exist" in err and "\n" not in err
     plain = tmp_path / "plain.h5"
     with h5py.File(plain, "w") as f:
         f["x"] = np.zeros(3)
-    assert main(["inspect", str(plain)]) != 0
+    assert main(["inspect", str(plain)]) == 2
     assert "not an fgs artifact" in capsys.readouterr().err
 
 
 def test_unknown_command_fails(capsys):
-    assert main(["frobnicate"]) != 0
+    assert main(["frobnicate"]) == 2

@@ -11,6 +11,7 @@ import json
 import numpy as np
 import pytest
 import trimesh
+from conftest import rrd_entities
 
 from fgs.artifacts.command import inspect_artifact
 from fgs.cli import main
@@ -52,8 +53,12 @@ def test_every_stage_writes_its_artifact(run_dir):
     for kind, stage in kinds.items():
         info = inspect_artifact(run_dir / f"{kind}.h5")
         assert info["kind"] == kind and info["provenance"]["stage"] == stage
-    for rec in ("fingertips.rrd", "plans.rrd", "grasps.rrd"):
-        assert (run_dir / rec).stat().st_size > 1000
+    expected = {"fingertips.rrd": {"/object/units/points", "/object/cloud"},
+                "plans.rrd": {"/plan/cloud", "/plan/run_0/contacts", "/curves/run_0/theta"},
+                "grasps.rrd": {"/object/mesh", "/grasp/synthesized/points", "/grasp/hand/palm/boxes"}}
+    for rec, entities in expected.items():
+        found = rrd_entities(run_dir / rec)
+        assert entities <= found, (rec, entities - found)
 
 
 def test_provenance_chains_back_to_the_object(run_dir):

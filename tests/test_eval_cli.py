@@ -43,4 +43,4 @@ def test_eval_report_on_an_empty_directory_is_a_one_line_error(tmp_path, capsys)
 
 
 def test_unknown_experiment_is_refused(tmp_path):
-    assert main(["eval", "nonsense", "-o", str(tmp_path)]) != 0
+    assert main(["eval", "nonsense", "-o", str(tmp_path)]) == 2

@@ -7,22 +7,10 @@ import json
 import numpy as np
 import pytest
 import trimesh
+from conftest import assert_one_line_error
+from conftest import run_cli as run
 
 from fgs.artifacts import fingertips
-from fgs.cli import main
-
-
-def run(args, capsys):
-    code = main(args)
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-@pytest.fixture()
-def box_stl(tmp_path):
-    path = tmp_path / "box.stl"
-    trimesh.creation.box((0.08, 0.06, 0.05)).export(path)
-    return path
 
 
 def test_extract_mesh_writes_artifact(tmp_path, box_stl, capsys):
@@ -67,19 +55,11 @@ def test_cloud_without_normals_gets_oriented_estimates(tmp_path, capsys):
     assert np.einsum("ij,ij->i", radial, space.normals).min() > 0.9
 
 
-def _one_line_error(code, err, out, needle):
-    assert code != 0
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("fgs: error: "), err
-    assert needle in lines[0]
-    assert not out.exists()
-    assert not list(out.parent.glob(f".{out.name}*"))  # no temporary left behind
-
 
 def test_error_missing_file(tmp_path, capsys):
     out = tmp_path / "ft.h5"
     code, _, err = run(["extract", str(tmp_path / "nope.stl"), "-o", str(out)], capsys)
-    _one_line_error(code, err, out, "nope.stl")
+    assert_one_line_error(code, err, out, "nope.stl")
 
 
 def test_error_nan_points(tmp_path, capsys):
@@ -89,7 +69,7 @@ def test_error_nan_points(tmp_path, capsys):
     np.save(src, pts)
     out = tmp_path / "ft.h5"
     code, _, err = run(["extract", str(src), "-o", str(out)], capsys)
-    _one_line_error(code, err, out, "NaN")
+    assert_one_line_error(code, err, out, "NaN")
 
 
 def test_error_empty_cloud(tmp_path, capsys):
@@ -97,7 +77,7 @@ def test_error_empty_cloud(tmp_path, capsys):
     src.write_text("")
     out = tmp_path / "ft.h5"
     code, _, err = run(["extract", str(src), "-o", str(out)], capsys)
-    _one_line_error(code, err, out, "no points")
+    assert_one_line_error(code, err, out, "no points")
 
 
 def test_error_wrong_shape(tmp_path, capsys):
@@ -105,7 +85,7 @@ def test_error_wrong_shape(tmp_path, capsys):
     np.save(src, np.zeros((10, 2)))
     out = tmp_path / "ft.h5"
     code, _, err = run(["extract", str(src), "-o", str(out)], capsys)
-    _one_line_error(code, err, out, "shape")
+    assert_one_line_error(code, err, out, "shape")
 
 
 def test_error_no_units(tmp_path, capsys):
@@ -117,14 +97,14 @@ def test_error_no_units(tmp_path, capsys):
     np.save(src, np.hstack([pts, nrm]))
     out = tmp_path / "ft.h5"
     code, _, err = run(["extract", str(src), "-o", str(out)], capsys)
-    _one_line_error(code, err, out, "no fingertip units found")
+    assert_one_line_error(code, err, out, "no fingertip units found", expected_code=3)
     assert code == 3 and "normal" in err
 
 
 def test_error_unknown_fingertip(tmp_path, box_stl, capsys):
     out = tmp_path / "ft.h5"
     code, _, err = run(["extract", str(box_stl), "-o", str(out), "--fingertip", "r9"], capsys)
-    _one_line_error(code, err, out, "r9")
+    assert_one_line_error(code, err, out, "r9")
 
 
 def test_viewpoint_orients_estimated_normals(tmp_path, capsys):

@@ -7,25 +7,10 @@ import json
 import numpy as np
 import pytest
 import trimesh
+from conftest import assert_one_line_error
+from conftest import run_cli as run
 
 from fgs.artifacts import fingertips, hierarchy
-from fgs.cli import main
-
-
-def run(args, capsys):
-    code = main(args)
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
-@pytest.fixture(scope="module")
-def box_fingertips(tmp_path_factory):
-    d = tmp_path_factory.mktemp("hier")
-    mesh = d / "box.stl"
-    trimesh.creation.box((0.12, 0.08, 0.1)).export(mesh)
-    out = d / "fingertips.h5"
-    assert main(["extract", str(mesh), "-o", str(out)]) == 0
-    return mesh, out
 
 
 def test_hierarchy_artifact(tmp_path, box_fingertips, capsys):
@@ -70,13 +55,6 @@ def test_config_levels_and_top_size(tmp_path, box_fingertips, capsys):
     assert len(hierarchy.summary(out)["level_sizes"]) == 3
 
 
-def _one_line_error(code, err, out, needle):
-    assert code != 0
-    lines = [ln for ln in err.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("fgs: error: "), err
-    assert needle in lines[0]
-    assert not out.exists()
-
 
 def test_refuses_wrong_kind(tmp_path, box_fingertips, capsys):
     _, ft = box_fingertips
@@ -84,17 +62,17 @@ def test_refuses_wrong_kind(tmp_path, box_fingertips, capsys):
     assert run(["hierarchy", str(ft), "-o", str(h)], capsys)[0] == 0
     out = tmp_path / "h2.h5"
     code, _, err = run(["hierarchy", str(h), "-o", str(out)], capsys)
-    _one_line_error(code, err, out, "expected a 'fingertips' artifact")
+    assert_one_line_error(code, err, out, "expected a 'fingertips' artifact")
 
 
 def test_refuses_missing_and_non_hdf5(tmp_path, capsys):
     out = tmp_path / "h.h5"
     code, _, err = run(["hierarchy", str(tmp_path / "none.h5"), "-o", str(out)], capsys)
-    _one_line_error(code, err, out, "does not exist")
+    assert_one_line_error(code, err, out, "does not exist")
     junk = tmp_path / "junk.h5"
     junk.write_text("not hdf5")
     code, _, err = run(["hierarchy", str(junk), "-o", str(out)], capsys)
-    _one_line_error(code, err, out, "not an HDF5 file")
+    assert_one_line_error(code, err, out, "not an HDF5 file")
 
 
 def test_refuses_stale_fingertips(tmp_path, capsys):
@@ -105,11 +83,10 @@ def test_refuses_stale_fingertips(tmp_path, capsys):
     trimesh.creation.box((0.1, 0.1, 0.12)).export(mesh)  # the object changed since
     out = tmp_path / "h.h5"
     code, _, err = run(["hierarchy", str(ft), "-o", str(out)], capsys)
-    _one_line_error(code, err, out, "stale")
+    assert_one_line_error(code, err, out, "stale")
 
 
 def test_recordings_are_written_and_load(tmp_path, box_fingertips, capsys):
-    pytest.importorskip("rerun")
     mesh, _ = box_fingertips
     ft, h = tmp_path / "ft.h5", tmp_path / "h.h5"
     ft_rrd, h_rrd = tmp_path / "ft.rrd", tmp_path / "h.rrd"

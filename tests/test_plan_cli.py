@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from conftest import rrd_entities
 
 from fgs.artifacts import hierarchy as hierarchy_art
 from fgs.artifacts import plans as plans_art
@@ -69,7 +70,10 @@ def test_record_writes_a_rerun_file(files, tmp_path):
     rrd = tmp_path / "plan.rrd"
     assert main(["plan", str(hier), str(reach), "-o", str(tmp_path / "p.h5"), "--runs", "1",
                  "--record", str(rrd), *TINY]) == 0
-    assert rrd.is_file() and rrd.stat().st_size > 1000
+    found = rrd_entities(rrd)
+    assert {"/plan/cloud", "/plan/run_0/contacts", "/plan/run_0/final",
+            "/curves/run_0/theta", "/curves/run_0/q", "/curves/run_0/r"} <= found, found
+    assert "/plan/run_1/contacts" not in found  # one run asked, one run drawn
 
 
 def test_same_seed_same_artifact_content(files, tmp_path):
@@ -88,7 +92,7 @@ def test_same_seed_same_artifact_content(files, tmp_path):
 def test_swapped_inputs_are_a_one_line_error(files, tmp_path, capsys):
     _, hier, reach, _ = files
     out = tmp_path / "plans.h5"
-    assert main(["plan", str(reach), str(hier), "-o", str(out), *TINY]) != 0
+    assert main(["plan", str(reach), str(hier), "-o", str(out), *TINY]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("fgs: error:") and "'hierarchy'" in err and "\n" not in err
     assert not out.exists()
@@ -99,7 +103,7 @@ def test_stale_hierarchy_is_refused(files, tmp_path, capsys):
     original = upstream.read_bytes()
     try:
         upstream.write_bytes(b"changed since the hierarchy was built")
-        assert main(["plan", str(hier), str(reach), "-o", str(tmp_path / "p.h5"), *TINY]) != 0
+        assert main(["plan", str(hier), str(reach), "-o", str(tmp_path / "p.h5"), *TINY]) == 2
         assert "stale" in capsys.readouterr().err
     finally:
         upstream.write_bytes(original)
@@ -108,5 +112,5 @@ def test_stale_hierarchy_is_refused(files, tmp_path, capsys):
 def test_missing_file_is_a_one_line_error(files, tmp_path, capsys):
     _, _, reach, _ = files
     assert main(["plan", str(tmp_path / "nope.h5"), str(reach), "-o",
-                 str(tmp_path / "p.h5")]) != 0
+                 str(tmp_path / "p.h5")]) == 2
     assert "does not exist" in capsys.readouterr().err

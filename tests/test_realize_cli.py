@@ -7,6 +7,7 @@ import shutil
 import numpy as np
 import pytest
 import trimesh
+from conftest import rrd_entities
 
 from fgs.artifacts.core import file_sha256
 from fgs.config import load_config
@@ -75,7 +76,7 @@ def test_missing_planned_file_and_cloud_are_refused(meshes, tmp_path):
 
 def _plans_file(tmp_path, mesh_path, cases, reach=None):
     """A plans.h5 whose runs each have one failed and one passing round (the synthetic cases)."""
-    plans = pytest.importorskip("fgs.artifacts.plans")
+    from fgs.artifacts import plans
     from fgs.artifacts.core import Provenance
     from fgs.plan.core import Hypothesis, PlanResult, RunResult
 
@@ -125,7 +126,9 @@ def test_cli_realizes_plans(tmp_path):
     assert g.runs[1].attempts[0].reason.startswith("aligned palm intersects the object")
     assert {r.role for r in prov.inputs} == {"plans", "mesh", "hand"}
     assert prov.object["sha256"] == file_sha256(mesh)
-    assert rec.is_file() and rec.stat().st_size > 0
+    found = rrd_entities(rec)
+    assert {"/object/mesh", "/grasp/hand/palm/boxes", "/grasp/synthesized/points",
+            "/grasp/realized/points", "/descent/error_mm/run_0"} <= found, found
 
 
 def test_cli_refuses_a_foreign_mesh(tmp_path, capsys):
@@ -141,7 +144,7 @@ def test_cli_refuses_a_foreign_mesh(tmp_path, capsys):
     other = tmp_path / "other.stl"
     trimesh.creation.icosphere(2, 0.05).export(other)
     out = tmp_path / "grasps.h5"
-    assert main(["realize", str(plans), "-o", str(out), "--mesh", str(other)]) != 0
+    assert main(["realize", str(plans), "-o", str(out), "--mesh", str(other)]) == 2
     err = capsys.readouterr().err
     assert "is not the planned object box" in err and err.count("\n") == 1
     assert not out.exists()
@@ -249,7 +252,7 @@ def test_cli_refuses_a_stale_reach_set(tmp_path, capsys):
     hand_file.write_text("edited\n")
     out = tmp_path / "grasps.h5"
     assert main(["realize", str(plans), "-o", str(out), "--set",
-                 "realize.contact_point=sampled"]) != 0
+                 "realize.contact_point=sampled"]) == 2
     err = capsys.readouterr().err
     assert "stale" in err and "reach" in err and err.count("\n") == 1
     assert not out.exists()

@@ -105,7 +105,8 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[FingertipSpace,
             unit_candidate=read_array(f["units"], "candidate", np.int64),
             centroid=read_array(f, "centroid", np.float64),
             object_radius=float(f.attrs["object_radius"]),
-            **{name: read_array(cand, name) for name in _STATS},
+            **{name: read_array(cand, name, np.int64 if name == "n_neighbours" else np.float64)
+               for name in _STATS},
         )
     _check_space(space, str(path))
     return space, prov
@@ -119,7 +120,10 @@ def _check_space(space: FingertipSpace, path: str) -> None:
     require(space.points, f"{path}: /cloud/points", (None, 3), finite=True)
     require(space.normals, f"{path}: /cloud/normals", (n, 3), finite=True)
     require(space.candidates, f"{path}: /candidates/index", (None,), index_range=(0, n))
-    require(space.reason, f"{path}: /candidates/reason", (len(space.candidates),))
+    m = len(space.candidates)
+    require(space.reason, f"{path}: /candidates/reason", (m,), index_range=(0, len(REASONS)))
+    for name in _STATS:
+        require(getattr(space, name), f"{path}: /candidates/{name}", (m,))
     u = len(space.unit_positions)
     require(space.unit_positions, f"{path}: /units/positions", (None, 3), finite=True)
     require(space.unit_normals, f"{path}: /units/normals", (u, 3), finite=True)

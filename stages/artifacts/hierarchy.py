@@ -131,6 +131,14 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[Hierarchy, Prov
                                  else np.int64)
                 for name in _LEVEL_FIELDS}))
         _check_levels(levels, str(path))
+        sizes = read_array(f, "level_sizes", np.int64)
+        if sizes.tolist() != [len(level.positions) for level in levels]:
+            raise ArtifactError(f"{path}: /level_sizes {sizes.tolist()[:8]} does not match the "
+                                "levels stored")
+        n_units = len(levels[0].positions)
+        require(read_array(f, "linkage", np.float64), f"{path}: /linkage",
+                (max(n_units - 1, 0), 4), finite=True)
+        require(read_array(f, "centroid", np.float64), f"{path}: /centroid", (3,), finite=True)
         hierarchy = Hierarchy(
             levels=tuple(levels),
             centroid=read_array(f, "centroid", np.float64),

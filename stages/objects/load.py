@@ -15,6 +15,7 @@ everything refused raises a one-line :class:`InputError`. Limits (refused beyond
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -131,7 +132,8 @@ def _load_npy(path: Path) -> np.ndarray:
     # or a structured/string array is refused before anything is allocated.
     try:
         arr = np.load(path, mmap_mode="r", allow_pickle=False)
-    except (ValueError, OSError, EOFError) as exc:
+    except Exception as exc:  # noqa: BLE001 - numpy parses the header with ast: any error type
+
         why = " ".join(str(exc).split())[:80]
         raise InputError(f"{path}: not a readable .npy array ({why})") from None
     if not isinstance(arr, np.ndarray):
@@ -191,7 +193,9 @@ def load_object(path: str | Path, scale: float = 1.0) -> ObjectGeometry:
         return _cloud(arr[:, :3], arr[:, 3:6] if arr.shape[1] == 6 else None, path, scale)
     if suffix in (".xyz", ".txt"):
         try:
-            arr = np.loadtxt(path, ndmin=2, dtype=float)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # "input contains no data": refused just below
+                arr = np.loadtxt(path, ndmin=2, dtype=float)
         except (ValueError, UnicodeDecodeError) as exc:
             why = " ".join(str(exc).split())[:80]
             raise InputError(f"{path}: not a whitespace-separated table of numbers ({why})") from None
