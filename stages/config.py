@@ -14,6 +14,7 @@ one value (``v`` parsed as YAML) before validation, so overrides are checked lik
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,6 +35,23 @@ from fgs.sensor.config import SensorConfig
 #: The project root when running from a clone (stages/ sits directly below it).
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG_NAME = "pipeline.yaml"
+#: The default configuration shipped inside the package (a link to ./pipeline.yaml in a clone).
+PACKAGE_CONFIG = Path(__file__).parent / DEFAULT_CONFIG_NAME
+
+
+def data_home() -> Path:
+    """Where the package's own configuration keeps its data (``data/objects/`` below it).
+
+    ``$FGS_HOME`` when set; else the clone's root when fgs runs from a source tree; else
+    ``$XDG_DATA_HOME/fgs`` (``~/.local/share/fgs``) for an installed package.
+    """
+    env = os.environ.get("FGS_HOME")
+    if env:
+        return Path(env).expanduser().resolve()
+    if (PROJECT_ROOT / "pyproject.toml").is_file() and (PROJECT_ROOT / "stages").is_dir():
+        return PROJECT_ROOT
+    xdg = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(xdg).expanduser() / "fgs"
 
 
 @dataclass(frozen=True)
@@ -123,13 +141,15 @@ def _parse_override(item: str) -> tuple[list[str], Any]:
 
 
 def find_config(path: str | Path | None = None) -> Path | None:
-    """The config file to use: ``path``, else ./pipeline.yaml, else the project's own."""
+    """The config file to use: ``path``, else ./pipeline.yaml, else the package's own."""
     if path is not None:
         p = Path(path)
+        if p.exists() and not p.is_file():
+            raise ConfigError(f"config file {p} is not a regular file (expected a pipeline.yaml)")
         if not p.is_file():
             raise ConfigError(f"config file {p} does not exist (expected a pipeline.yaml)")
         return p
-    for candidate in (Path.cwd() / DEFAULT_CONFIG_NAME, PROJECT_ROOT / DEFAULT_CONFIG_NAME):
+    for candidate in (Path.cwd() / DEFAULT_CONFIG_NAME, PACKAGE_CONFIG):
         if candidate.is_file():
             return candidate
     return None
@@ -179,7 +199,10 @@ def load_config(
         node[parts[-1]] = value
     if "base_dir" in data:
         raise ConfigError(f"{source}: unknown key base_dir")
-    data["base_dir"] = str(cfg_path.parent.resolve()) if cfg_path else str(PROJECT_ROOT)
+    # Relative paths of a user's file are relative to that file; those of the package's own
+    # configuration to the data home (the clone, or ~/.local/share/fgs when installed).
+    own = cfg_path is None or cfg_path == PACKAGE_CONFIG
+    data["base_dir"] = str(data_home() if own else cfg_path.parent.resolve())
     return build(PipelineConfig, data, "", source)
 
 
@@ -204,4 +227,6 @@ __all__ = [
     "find_config",
     "replace_section",
     "PROJECT_ROOT",
+    "PACKAGE_CONFIG",
+    "data_home",
 ]

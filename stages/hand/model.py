@@ -23,8 +23,9 @@ import yaml
 from fgs.errors import InputError
 from fgs.geometry.transforms import make_transform, rot_axis_angle, rpy_matrix
 
-#: Where named hands live (``load_hand("barrett_bh8_282")``).
-HANDS_DIR = Path(__file__).resolve().parent.parent.parent / "data" / "hands"
+#: Where named hands live (``load_hand("barrett_bh8_282")``): package data, so an installed fgs
+#: finds them too (in a clone the files are links to data/hands/).
+HANDS_DIR = Path(__file__).resolve().parent / "hands"
 
 #: The joint order of every joint vector ``(..., 8)`` in fgs (Barrett BH8-282).
 JOINT_NAMES: tuple[str, ...] = (

@@ -1,0 +1,1 @@
+../../../data/hands/barrett_bh8_282.yaml
