@@ -17,7 +17,7 @@ from typing import Any
 import click
 
 from fgs import __version__
-from fgs.errors import FgsError
+from fgs.errors import INTERRUPTED, FgsError
 
 #: subcommand -> (module, attribute, one-line help)
 COMMANDS: dict[str, tuple[str, str, str]] = {
@@ -62,7 +62,9 @@ EXIT_INTERRUPTED = 130
 
 
 def _terminate(signum: int, frame: Any) -> None:
-    # SIGTERM unwinds like Ctrl-C, so every temp file and folder is removed on the way out.
+    # SIGTERM unwinds like Ctrl-C, so every temp file and folder is removed on the way out; the
+    # flag survives a KeyboardInterrupt that library code swallows (no rename, exit 130).
+    INTERRUPTED.set()
     raise KeyboardInterrupt
 
 
@@ -78,13 +80,17 @@ def main(argv: list[str] | None = None) -> int:
     removed; any other exception is a bug: one line and exit 4, the trace under ``-v``.
     """
     args = list(sys.argv[1:] if argv is None else argv)
-    previous = signal.getsignal(signal.SIGTERM)
+    INTERRUPTED.clear()
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGTERM, signal.SIGINT)}
     try:
-        signal.signal(signal.SIGTERM, _terminate)
-    except ValueError:  # not the main thread (e.g. a test runner's worker): keep the default
-        previous = None
+        for sig in previous:
+            signal.signal(sig, _terminate)
+    except ValueError:  # not the main thread (e.g. a test runner's worker): keep the defaults
+        previous = {}
     try:
         cli.main(args=args, prog_name="fgs", standalone_mode=False)
+        if INTERRUPTED.is_set():
+            raise KeyboardInterrupt
     except FgsError as exc:
         click.echo(f"fgs: error: {exc}", err=True)
         return exc.exit_code
@@ -104,8 +110,8 @@ def main(argv: list[str] | None = None) -> int:
                    "(a bug; run with -v for the trace)", err=True)
         return EXIT_INTERNAL
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0
 
 

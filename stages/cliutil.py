@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import os
 import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -15,6 +16,7 @@ from typing import Any
 import click
 
 from fgs.config import PipelineConfig, load_config
+from fgs.errors import INTERRUPTED
 from fgs.logsetup import configure
 
 
@@ -100,15 +102,20 @@ def check_output_path(path: Path, what: str = "output") -> None:
     """Refuse, before any work, an output that cannot be written: a directory, under a file."""
     from fgs.errors import InputError
 
-    if path.is_dir():
-        raise InputError(f"{what} {path} is a directory (expected a file path)")
-    if len(path.name.encode()) > 255:
-        raise InputError(f"{what} {path.name[:40]}...: file name longer than 255 bytes")
-    for parent in path.absolute().parents:
-        if parent.exists():
-            if not parent.is_dir():
-                raise InputError(f"{what} {path}: {parent} is not a directory")
-            break
+    if any(len(part.encode()) > 255 for part in path.parts):
+        raise InputError(f"{what} {str(path)[:40]}...: a file or folder name longer than 255 bytes")
+    try:
+        if path.is_dir():
+            raise InputError(f"{what} {path} is a directory (expected a file path)")
+        for parent in path.absolute().parents:
+            if parent.exists():
+                if not parent.is_dir():
+                    raise InputError(f"{what} {path}: {parent} is not a directory")
+                if not os.access(parent, os.W_OK | os.X_OK):
+                    raise InputError(f"{what} {path}: {parent} is not writable")
+                break
+    except OSError as exc:
+        raise InputError(f"{what} {str(path)[:60]} cannot be written ({exc.strerror})") from None
 
 
 @contextlib.contextmanager
@@ -143,10 +150,12 @@ def recording(path: Path | None, app_id: str) -> Iterator[Any]:
     finally:
         # Disconnecting closes the file sink; only a complete recording is renamed into place.
         rec.disconnect()
-        if not ok:
+        if not ok or INTERRUPTED.is_set():
             tmp.unlink(missing_ok=True)
+    if INTERRUPTED.is_set():
+        raise KeyboardInterrupt
     tmp.replace(path)
-    click.echo(f"recording written: {path}", err=True)
+    click.echo(f"recording written: {path}")
 
 
 def echo_kv(rows: list[tuple[str, Any]]) -> None:

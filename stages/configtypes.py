@@ -62,6 +62,17 @@ def _short(value: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
+def _number_text(text: str) -> Any:
+    """``1e9`` or ``1e-9`` as a number: YAML 1.1 reads exponents without a dot as strings."""
+    stripped = text.strip()
+    if len(stripped) <= 40 and stripped.lower() not in ("nan", "inf", "-inf", "+inf", "infinity"):
+        try:
+            return float(stripped)
+        except ValueError:
+            pass
+    return text
+
+
 def _coerce(value: Any, tp: Any, key: str, source: str) -> Any:
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
@@ -85,6 +96,8 @@ def _coerce(value: Any, tp: Any, key: str, source: str) -> Any:
         if not isinstance(value, bool):
             raise ConfigError(f"{source}: {key} must be true or false, got {_short(value)}")
         return value
+    if tp in (int, float) and isinstance(value, str):
+        value = _number_text(value)
     if tp is int:
         if isinstance(value, float) and value.is_integer():
             value = int(value)

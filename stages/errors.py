@@ -7,6 +7,12 @@ whose message is one line naming what was wrong and what was expected. The CLI p
 
 from __future__ import annotations
 
+import threading
+
+#: Set by the CLI's SIGINT/SIGTERM handler. Atomic writes check it before renaming into place, so
+#: an interrupt that a C library's callback swallowed still leaves no output behind.
+INTERRUPTED = threading.Event()
+
 
 class FgsError(Exception):
     """Base class: a one-line, user-facing explanation of bad input."""

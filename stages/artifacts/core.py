@@ -33,12 +33,13 @@ from typing import Any
 import h5py
 import numpy as np
 
-from fgs.errors import ArtifactError, FgsError, InputError
+from fgs.errors import INTERRUPTED, ArtifactError, FgsError, InputError
 from fgs.provenance import InputRef, Provenance, file_sha256
 
 # Re-exported: provenance lives in the h5py-free fgs.provenance; artifacts store it.
 __all__ = ["InputRef", "Provenance", "file_sha256", "write_artifact", "open_artifact",
-           "peek_kind", "read_array", "write_array", "attr_str", "require", "corrupt_guard",
+           "peek_kind", "read_array", "write_array", "attr_str", "require", "require_attrs",
+           "corrupt_guard",
            "stale_inputs"]
 
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
@@ -72,6 +73,8 @@ def write_artifact(
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
+        if INTERRUPTED.is_set():
+            raise KeyboardInterrupt  # a swallowed Ctrl-C / SIGTERM: do not publish the file
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):
@@ -198,6 +201,13 @@ def read_array(group: h5py.Group, name: str, dtype: Any = None) -> np.ndarray:
                                 f"{ds.dtype}, expected numbers")
         return np.asarray(arr, dtype=dtype)
     return np.asarray(arr)
+
+
+def require_attrs(f: h5py.File, path: str | Path, names: tuple[str, ...]) -> None:
+    """Refuse an artifact missing one of the root attributes its kind documents."""
+    for name in names:
+        if name not in f.attrs:
+            raise ArtifactError(f"{path}: root attribute {name} is missing")
 
 
 def require(arr: np.ndarray, where: str, shape: tuple[int | None, ...] | None = None, *,

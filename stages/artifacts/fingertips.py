@@ -45,6 +45,7 @@ from fgs.artifacts.core import (
     open_artifact,
     read_array,
     require,
+    require_attrs,
     write_array,
     write_artifact,
 )
@@ -88,6 +89,7 @@ def write(path: str | Path, space: FingertipSpace, provenance: Provenance,
 def read(path: str | Path, *, check_fresh: bool = True) -> tuple[FingertipSpace, Provenance]:
     """The fingertip space and provenance stored in ``path`` (kind/version/freshness checked)."""
     with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
+        require_attrs(f, path, ("radius", "spacing", "object_radius"))
         for group in ("cloud", "candidates", "units"):
             if group not in f:
                 raise ArtifactError(f"{path}: group /{group} is missing")

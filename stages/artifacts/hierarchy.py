@@ -43,6 +43,7 @@ from fgs.artifacts.core import (
     open_artifact,
     read_array,
     require,
+    require_attrs,
     write_array,
     write_artifact,
 )
@@ -122,6 +123,7 @@ def _check_levels(levels: list[Level], path: str) -> None:
 def read(path: str | Path, *, check_fresh: bool = True) -> tuple[Hierarchy, Provenance]:
     """The hierarchy and provenance stored in ``path`` (kind/version/freshness checked)."""
     with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
+        require_attrs(f, path, ("alpha", "object_radius", "n_levels", "fingertip_radius"))
         levels_grp = _need(f, str(path), "levels")
         levels = []
         for k in range(int(f.attrs["n_levels"])):

@@ -53,6 +53,7 @@ from fgs.artifacts.core import (
     open_artifact,
     read_array,
     require,
+    require_attrs,
     write_array,
     write_artifact,
 )
@@ -149,6 +150,7 @@ def _check_rounds(rd: dict, reasons: list, rounds_ptr: np.ndarray, trace_ptr: np
 def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Provenance]:
     """The plan result and provenance stored in ``path`` (kind/version/freshness checked)."""
     with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
+        require_attrs(f, path, ("levels", "units", "method"))
         for group in ("runs", "rounds", "trace"):
             if group not in f:
                 raise ArtifactError(f"{path}: group /{group} is missing")

@@ -166,9 +166,13 @@ def _normals_or_none(n: np.ndarray | None) -> np.ndarray | None:
     if n is None or len(n) == 0:
         return None
     n = np.asarray(n, dtype=float)
-    norm = np.linalg.norm(n, axis=1)
-    if not np.isfinite(n).all() or (norm < 1e-9).any():
+    if not np.isfinite(n).all():
         return None  # unusable normals are re-estimated rather than trusted
+    # Scale each row by its largest entry first: squaring 1e154 overflows.
+    n = n / np.maximum(np.abs(n).max(1, keepdims=True), 1e-300)
+    norm = np.linalg.norm(n, axis=1)
+    if not (norm > 1e-9).all():
+        return None
     return n / norm[:, None]
 
 
