@@ -16,8 +16,8 @@ import h5py
 import numpy as np
 import pytest
 import trimesh
-
 from conftest import assert_one_line_error, run_cli
+
 from fgs.objects.load import load_object
 
 # --- objects ------------------------------------------------------------------------------
