@@ -81,12 +81,12 @@ def output_option(default: str | None = None) -> Callable[[Callable[..., Any]], 
 
 
 class _NoBar:
-    def update(self, n: int) -> None:
+    def update(self, n: int, current_item: Any = None) -> None:
         pass
 
 
 @contextlib.contextmanager
-def progress_bar(length: int, label: str) -> Iterator[Any]:
+def progress_bar(length: int, label: str, **options: Any) -> Iterator[Any]:
     """A click progress bar on stderr when it is a terminal; silent otherwise.
 
     click prints the label once on a non-terminal, which leaves a stray line in logs and pipes.
@@ -94,7 +94,7 @@ def progress_bar(length: int, label: str) -> Iterator[Any]:
     if not sys.stderr.isatty():
         yield _NoBar()
         return
-    with click.progressbar(length=length, label=label, file=sys.stderr) as bar:
+    with click.progressbar(length=length, label=label, file=sys.stderr, **options) as bar:
         yield bar
 
 

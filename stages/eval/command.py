@@ -8,13 +8,12 @@ Experiments: table (Fig. 6), tolerance (Fig. 9), noisy (Fig. 11), partial (Fig. 
 
 from __future__ import annotations
 
-import sys
 import time
 from pathlib import Path
 
 import click
 
-from fgs.cliutil import config_options, echo_kv
+from fgs.cliutil import config_options, echo_kv, progress_bar
 
 NAMES = ("table", "tolerance", "noisy", "partial", "curves", "ablation")
 
@@ -48,9 +47,7 @@ def _run_all(pipe, names: tuple[str, ...], runs: int | None, out_dir: Path, cfg)
     for name in names:
         n = runs if runs is not None else experiments.default_runs(cfg, name)
         total = experiments.work_units(cfg, name, n)
-        with click.progressbar(length=total, label=f"{name:<9}", show_pos=True,
-                               file=sys.stderr,
-                               item_show_func=lambda s: s) as bar:
+        with progress_bar(total, f"{name:<9}", show_pos=True, item_show_func=lambda s: s) as bar:
             def tick(label: str) -> None:
                 bar.update(1, label)
 
