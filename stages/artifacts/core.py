@@ -59,8 +59,11 @@ def write_artifact(
     path = Path(path)
     if path.exists() and path.is_dir():
         raise InputError(f"output {path} is a directory (expected a file path ending in .h5)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as exc:
+        raise InputError(f"output {path} cannot be written ({exc.strerror})") from None
     os.close(fd)
     try:
         with h5py.File(tmp, "w", track_order=True) as f:
