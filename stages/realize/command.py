@@ -6,14 +6,7 @@ from pathlib import Path
 
 import click
 
-from fgs.cliutil import (
-    config_options,
-    echo_kv,
-    output_option,
-    progress_bar,
-    record_option,
-    recording,
-)
+from fgs.cliutil import config_options, echo_kv, output_option, progress_bar, record_option, recording
 
 
 @click.command("realize")
