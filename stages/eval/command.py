@@ -25,7 +25,7 @@ def _dir_option(func):
 
 
 def _runs_option(func):
-    return click.option("--runs", type=click.IntRange(min=1), default=None,
+    return click.option("--runs", type=click.IntRange(min=1, max=100_000), default=None,
                         help="Runs per object and size (default: the eval section of the config).")(func)
 
 
