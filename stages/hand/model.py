@@ -383,8 +383,15 @@ def hand_path(name_or_path: str | Path) -> Path:
 def load_hand(name_or_path: str | Path = "barrett_bh8_282") -> HandModel:
     """Load and validate a hand by name (``data/hands/<name>.yaml``) or path."""
     path = hand_path(name_or_path)
+    if path.stat().st_size > 1 << 20:
+        raise InputError(f"hand file {path}: larger than 1 MiB (expected a hand description)")
     try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError:
-        raise InputError(f"hand file {path}: not valid YAML") from None
-    return parse_hand(data, str(path))
+        data = yaml.safe_load(path.read_bytes().decode("utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError, RecursionError, ValueError):
+        raise InputError(f"hand file {path}: not valid UTF-8 YAML") from None
+    try:
+        return parse_hand(data, str(path))
+    except (TypeError, KeyError, ValueError, AttributeError, IndexError) as exc:
+        # parse_hand names what it checks; anything else is a file of the wrong structure.
+        raise InputError(f"hand file {path}: not a valid hand description "
+                         f"({exc.__class__.__name__}: {' '.join(str(exc).split())[:80]})") from None
