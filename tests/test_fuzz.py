@@ -281,11 +281,11 @@ def mutate(src: Path, dst: Path, how: str, target: str, attr: str, data) -> bool
                 ds[...] = arr
                 return target.endswith(("points", "normals", "positions", "palm2obj",
                                         "contacts", "joints", "centroid"))
-            arr.flat[data.draw(st.integers(0, arr.size - 1))] = 10**9 if how == "huge_index" \
-                else -5
+            big = min(10**9, np.iinfo(dtype).max) if dtype.kind == "i" else 1e9
+            arr.flat[data.draw(st.integers(0, arr.size - 1))] = big if how == "huge_index" else -5
             ds[...] = arr
             return dtype.kind == "i" and target.rsplit("/", 1)[-1] in (
-                "members", "children", "neighbours", "units", "index", "candidate")
+                "members", "children", "neighbours", "units", "index", "candidate", "reason")
         del f[target]
         if how == "string":
             f[target] = "not an array"

@@ -38,7 +38,8 @@ from fgs.provenance import InputRef, Provenance, file_sha256
 
 # Re-exported: provenance lives in the h5py-free fgs.provenance; artifacts store it.
 __all__ = ["InputRef", "Provenance", "file_sha256", "write_artifact", "open_artifact",
-           "peek_kind", "read_array", "write_array", "attr_str", "require", "require_attrs",
+           "peek_kind", "read_array", "read_strings", "write_array", "attr_str", "require",
+           "require_attrs",
            "corrupt_guard",
            "stale_inputs"]
 
@@ -204,6 +205,18 @@ def read_array(group: h5py.Group, name: str, dtype: Any = None) -> np.ndarray:
                                 f"{ds.dtype}, expected numbers")
         return np.asarray(arr, dtype=dtype)
     return np.asarray(arr)
+
+
+def read_strings(group: h5py.Group, name: str) -> list[str]:
+    """A 1-D dataset of strings as a list (one-line error when missing or of another type)."""
+    where = f"{group.file.filename}: dataset {group.name}/{name}"
+    if name not in group or not isinstance(group[name], h5py.Dataset):
+        raise ArtifactError(f"{where} is missing")
+    ds = group[name]
+    if ds.ndim != 1 or h5py.check_string_dtype(ds.dtype) is None:
+        raise ArtifactError(f"{where} holds {ds.dtype} of shape {ds.shape}, expected a list of "
+                            "strings")
+    return [v.decode(errors="replace") if isinstance(v, bytes) else str(v) for v in ds[()]]
 
 
 def require_attrs(f: h5py.File, path: str | Path, names: tuple[str, ...]) -> None:

@@ -63,7 +63,15 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from fgs.artifacts.core import Provenance, attr_str, open_artifact, read_array, write_array, write_artifact
+from fgs.artifacts.core import (
+    Provenance,
+    attr_str,
+    open_artifact,
+    read_array,
+    read_strings,
+    write_array,
+    write_artifact,
+)
 from fgs.realize.core import Realization, RunResult
 
 KIND = "grasps"
@@ -147,10 +155,6 @@ def write(path: str | Path, grasps: GraspSet, provenance: Provenance) -> Path:
     return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
 
 
-def _strings(group: h5py.Group, name: str) -> list[str]:
-    return [s.decode() if isinstance(s, bytes) else str(s) for s in read_array(group, name)]
-
-
 def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Provenance]:
     """``(GraspSet, Provenance)`` of a grasps artifact (kind/version/freshness checked)."""
     with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
@@ -162,7 +166,7 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
         cols = {name: read_array(g, name) for name in _FLOAT + _ARRAYS}
         ok, stable = read_array(g, "ok"), read_array(g, "stable")
         locked, rnd = read_array(g, "locked"), read_array(g, "round")
-        reason, touching = _strings(g, "reason"), _strings(g, "touching")
+        reason, touching = read_strings(g, "reason"), read_strings(g, "touching")
         indptr, error = read_array(g, "error_indptr"), read_array(g, "error")
         local = (read_array(g, "local_points", float) if "local_points" in g
                  else np.full((len(ok), 3, 3), np.nan))

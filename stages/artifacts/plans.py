@@ -52,6 +52,7 @@ from fgs.artifacts.core import (
     attr_str,
     open_artifact,
     read_array,
+    read_strings,
     require,
     require_attrs,
     write_array,
@@ -69,12 +70,6 @@ _TRACE = ("theta", "q", "r")
 
 def _strings(group: h5py.Group, name: str, values: list[str]) -> None:
     group.create_dataset(name, data=np.array(values, dtype=object), dtype=h5py.string_dtype())
-
-
-def _read_strings(group: h5py.Group, name: str) -> list[str]:
-    if name not in group:
-        raise ArtifactError(f"{group.file.filename}: dataset {group.name}/{name} is missing")
-    return [v.decode() if isinstance(v, bytes) else str(v) for v in group[name][()]]
 
 
 def write(path: str | Path, result: PlanResult, provenance: Provenance) -> Path:
@@ -160,14 +155,24 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Pro
         rd = {name: read_array(h, name) for name in
               ("units", "contacts", "contact_normals", "sample", "palm2obj", "joints",
                *_ROUND_FLOATS)}
-        rd_reason = _read_strings(h, "reason")
+        rd_reason = read_strings(h, "reason")
         _check_rounds(rd, rd_reason, rounds_ptr, trace_ptr, int(f.attrs["units"]), str(path))
         tr = {name: read_array(t, name) for name in (*_TRACE, "level", "round", "contacts")}
         run_ids = read_array(g, "run", np.int64)
         success = read_array(g, "success", bool)
-        reasons = _read_strings(g, "reason")
+        reasons = read_strings(g, "reason")
         times = read_array(g, "time_s", np.float64)
         evals = read_array(g, "evaluations", np.int64)
+        n_runs = len(run_ids)
+        for name, arr in (("success", success), ("reason", reasons), ("time_s", times),
+                          ("evaluations", evals), ("rounds_indptr", rounds_ptr[1:]),
+                          ("trace_indptr", trace_ptr[1:])):
+            if np.ndim(arr) != 1 or len(arr) != n_runs:
+                raise ArtifactError(f"{path}: /runs/{name} does not hold one entry per run")
+        for name in tr:
+            if len(tr[name]) != trace_ptr[-1]:
+                raise ArtifactError(f"{path}: /trace/{name} has {len(tr[name])} rows, expected "
+                                    f"{trace_ptr[-1]}")
         runs = []
         for i in range(len(run_ids)):
             hyps = tuple(
