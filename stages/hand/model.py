@@ -388,7 +388,7 @@ def load_hand(name_or_path: str | Path = "barrett_bh8_282") -> HandModel:
     try:
         data = yaml.safe_load(path.read_bytes().decode("utf-8"))
     except (yaml.YAMLError, UnicodeDecodeError, RecursionError, ValueError):
-        raise InputError(f"hand file {path}: not valid UTF-8 YAML") from None
+        raise InputError(f"hand file {path}: not valid YAML (or not UTF-8 text)") from None
     try:
         return parse_hand(data, str(path))
     except (TypeError, KeyError, ValueError, AttributeError, IndexError) as exc:
