@@ -13,7 +13,7 @@ DEMO_SIZE ?= r1
 DEMO_RUNS ?= 20
 HAND := barrett_bh8_282
 
-.PHONY: venv data demo test test-fast bench lint clean reproduce extract hierarchy reach plan realize eval urdf batch
+.PHONY: venv data demo test test-fast fuzz bench lint clean reproduce extract hierarchy reach plan realize eval urdf batch
 .DEFAULT_GOAL := demo
 
 # --- set-up -------------------------------------------------------------------------------
@@ -78,6 +78,10 @@ BATCH_WORKERS ?= 2
 BATCH_RUNS ?= $(DEMO_RUNS)
 batch: data | $(STAMP)
 	OMP_NUM_THREADS=1 $(FGS) batch $(BATCH_OBJECTS) -o $(ART)/batch --runs $(BATCH_RUNS) --workers $(BATCH_WORKERS)
+
+# The long fuzz profile (tests/test_fuzz.py; `make test` runs the quick one): 300 cases per target.
+fuzz: $(STAMP)
+	OMP_NUM_THREADS=1 $(BIN)/python -m pytest tests/test_fuzz.py --hypothesis-profile=fuzz
 
 # --- benchmarks, reproduction, hygiene -----------------------------------------------------
 bench: data | $(STAMP)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from fgs.errors import InputError
+from fgs.errors import NoResultError
 from fgs.hand import load_hand
 from fgs.hierarchy.config import HierarchyConfig
 from fgs.hierarchy.core import build_hierarchy
@@ -234,7 +234,7 @@ def test_too_few_units_is_a_one_line_error(reach_set):
     pts = np.array([[0.0, 0, 0], [0.05, 0, 0]])
     nrm = np.array([[-1.0, 0, 0], [1.0, 0, 0]])
     tree = build_hierarchy(pts, nrm, pts.mean(0), 0.025, HierarchyConfig())
-    with pytest.raises(InputError, match="at least 3"):
+    with pytest.raises(NoResultError, match="at least 3"):
         make_space(tree, ReachIndex(reach_set), FAST, QualityConfig())
 
 

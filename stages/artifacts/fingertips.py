@@ -44,6 +44,8 @@ from fgs.artifacts.core import (
     attr_str,
     open_artifact,
     read_array,
+    require,
+    require_attrs,
     write_array,
     write_artifact,
 )
@@ -87,6 +89,7 @@ def write(path: str | Path, space: FingertipSpace, provenance: Provenance,
 def read(path: str | Path, *, check_fresh: bool = True) -> tuple[FingertipSpace, Provenance]:
     """The fingertip space and provenance stored in ``path`` (kind/version/freshness checked)."""
     with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
+        require_attrs(f, path, ("radius", "spacing", "object_radius"))
         for group in ("cloud", "candidates", "units"):
             if group not in f:
                 raise ArtifactError(f"{path}: group /{group} is missing")
@@ -104,9 +107,35 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[FingertipSpace,
             unit_candidate=read_array(f["units"], "candidate", np.int64),
             centroid=read_array(f, "centroid", np.float64),
             object_radius=float(f.attrs["object_radius"]),
-            **{name: read_array(cand, name) for name in _STATS},
+            **{name: read_array(cand, name, np.int64 if name == "n_neighbours" else np.float64)
+               for name in _STATS},
         )
+    _check_space(space, str(path))
     return space, prov
+
+
+def _check_space(space: FingertipSpace, path: str) -> None:
+    """Shapes, finiteness and index ranges the hierarchy relies on."""
+    n = len(space.points)
+    if n == 0:
+        raise ArtifactError(f"{path}: /cloud/points is empty")
+    require(space.points, f"{path}: /cloud/points", (None, 3), finite=True)
+    require(space.normals, f"{path}: /cloud/normals", (n, 3), finite=True)
+    require(space.candidates, f"{path}: /candidates/index", (None,), index_range=(0, n))
+    m = len(space.candidates)
+    require(space.reason, f"{path}: /candidates/reason", (m,), index_range=(0, len(REASONS)))
+    for name in _STATS:
+        require(getattr(space, name), f"{path}: /candidates/{name}", (m,))
+    u = len(space.unit_positions)
+    require(space.unit_positions, f"{path}: /units/positions", (None, 3), finite=True)
+    require(space.unit_normals, f"{path}: /units/normals", (u, 3), finite=True)
+    require(space.unit_candidate, f"{path}: /units/candidate", (u,),
+            index_range=(0, max(len(space.candidates), 1)))
+    require(space.centroid, f"{path}: /centroid", (3,), finite=True)
+    for name, value in (("radius", space.radius), ("object_radius", space.object_radius),
+                        ("spacing", space.spacing)):
+        if not (np.isfinite(value) and value > 0):
+            raise ArtifactError(f"{path}: attribute {name} = {value} is not a positive length")
 
 
 def fingertip_name(path: str | Path) -> str:

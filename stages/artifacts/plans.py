@@ -58,6 +58,9 @@ from fgs.artifacts.core import (
     attr_str,
     open_artifact,
     read_array,
+    read_strings,
+    require,
+    require_attrs,
     write_array,
     write_artifact,
 )
@@ -76,12 +79,6 @@ _TRACE = ("theta", "q", "r")
 
 def _strings(group: h5py.Group, name: str, values: list[str]) -> None:
     group.create_dataset(name, data=np.array(values, dtype=object), dtype=h5py.string_dtype())
-
-
-def _read_strings(group: h5py.Group, name: str) -> list[str]:
-    if name not in group:
-        raise ArtifactError(f"{group.file.filename}: dataset {group.name}/{name} is missing")
-    return [v.decode() if isinstance(v, bytes) else str(v) for v in group[name][()]]
 
 
 def write(path: str | Path, result: PlanResult, provenance: Provenance) -> Path:
@@ -137,9 +134,34 @@ def write(path: str | Path, result: PlanResult, provenance: Provenance) -> Path:
     return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
 
 
+def _check_rounds(rd: dict, reasons: list, rounds_ptr: np.ndarray, trace_ptr: np.ndarray,
+                  n_units: int, path: str) -> None:
+    """Shapes, finite poses and unit ids in range: realize executes what it reads here."""
+    n = len(rd["units"])
+    where = f"{path}: /rounds"
+    require(rd["units"], f"{where}/units", (n, 3), index_range=(0, max(n_units, 1)))
+    require(rd["contacts"], f"{where}/contacts", (n, 3, 3), finite=True)
+    require(rd["contact_normals"], f"{where}/contact_normals", (n, 3, 3), finite=True)
+    require(rd["palm2obj"], f"{where}/palm2obj", (n, 4, 4), finite=True)
+    require(rd["joints"], f"{where}/joints", (n, None), finite=True)
+    for name in ("sample", *_ROUND_FLOATS):
+        require(rd[name], f"{where}/{name}", (n,))
+    for name, shape in _ROUND_FIT.items():
+        require(rd[name], f"{where}/{name}", (n, *shape))
+    require(rd["on_tip"], f"{where}/on_tip", (n, 3))
+    if len(reasons) != n:
+        raise ArtifactError(f"{where}/reason has {len(reasons)} entries, expected {n}")
+    for name, ptr in (("rounds_indptr", rounds_ptr), ("trace_indptr", trace_ptr)):
+        if len(ptr) == 0 or ptr[0] != 0 or (np.diff(ptr) < 0).any():
+            raise ArtifactError(f"{path}: /runs/{name} is not a row-pointer array")
+    if rounds_ptr[-1] != n:
+        raise ArtifactError(f"{path}: /runs/rounds_indptr ends at {rounds_ptr[-1]}, expected {n}")
+
+
 def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Provenance]:
     """The plan result and provenance stored in ``path`` (kind/version/freshness checked)."""
     with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
+        require_attrs(f, path, ("levels", "units", "method"))
         for group in ("runs", "rounds", "trace"):
             if group not in f:
                 raise ArtifactError(f"{path}: group /{group} is missing")
@@ -149,13 +171,24 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Pro
         rd = {name: read_array(h, name) for name in
               ("units", "contacts", "contact_normals", "sample", "palm2obj", "joints",
                *_ROUND_FLOATS, *_ROUND_FIT, "on_tip")}
-        rd_reason = _read_strings(h, "reason")
+        rd_reason = read_strings(h, "reason")
+        _check_rounds(rd, rd_reason, rounds_ptr, trace_ptr, int(f.attrs["units"]), str(path))
         tr = {name: read_array(t, name) for name in (*_TRACE, "level", "round", "contacts")}
         run_ids = read_array(g, "run", np.int64)
         success = read_array(g, "success", bool)
-        reasons = _read_strings(g, "reason")
+        reasons = read_strings(g, "reason")
         times = read_array(g, "time_s", np.float64)
         evals = read_array(g, "evaluations", np.int64)
+        n_runs = len(run_ids)
+        for name, arr in (("success", success), ("reason", reasons), ("time_s", times),
+                          ("evaluations", evals), ("rounds_indptr", rounds_ptr[1:]),
+                          ("trace_indptr", trace_ptr[1:])):
+            if np.ndim(arr) != 1 or len(arr) != n_runs:
+                raise ArtifactError(f"{path}: /runs/{name} does not hold one entry per run")
+        for name in tr:
+            if len(tr[name]) != trace_ptr[-1]:
+                raise ArtifactError(f"{path}: /trace/{name} has {len(tr[name])} rows, expected "
+                                    f"{trace_ptr[-1]}")
         runs = []
         for i in range(len(run_ids)):
             hyps = tuple(

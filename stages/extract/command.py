@@ -31,12 +31,13 @@ def command(object_spec: str, output: Path, fingertip: str | None, viewpoint: st
             eye = [float(v) for v in viewpoint.split(",")]
         except ValueError:
             eye = []
-        if len(eye) != 3:
-            raise click.BadParameter(f"{viewpoint!r} is not X,Y,Z in metres", param_hint="--viewpoint")
-    ran = run_extract(cfg, object_spec, output, fingertip, viewpoint=eye)
-    space, provenance = ran.record, ran.provenance
-    label, radius = ran.info["label"], ran.info["radius"]
+        if len(eye) != 3 or not all(abs(v) <= 1e3 for v in eye):
+            raise click.BadParameter(f"{viewpoint!r} is not X,Y,Z in metres (finite, within 1 km)",
+                                     param_hint="--viewpoint")
     with recording(record, "fgs extract") as rec:
+        ran = run_extract(cfg, object_spec, output, fingertip, viewpoint=eye)
+        space, provenance = ran.record, ran.provenance
+        label, radius = ran.info["label"], ran.info["radius"]
         if rec is not None:
             from fgs.viz.extract import log_fingertip_space
 

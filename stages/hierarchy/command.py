@@ -18,9 +18,9 @@ def command(fingertips_path: Path, output: Path, record: Path | None, cfg) -> No
     """Cluster the fingertip units of FINGERTIPS.h5 into a hierarchy."""
     from fgs.registry import run_hierarchy
 
-    ran = run_hierarchy(cfg, fingertips_path, output)
-    tree, space, ft_prov = ran.record, ran.info["space"], ran.info["fingertips_provenance"]
     with recording(record, "fgs hierarchy") as rec:
+        ran = run_hierarchy(cfg, fingertips_path, output)
+        tree, space, ft_prov = ran.record, ran.info["space"], ran.info["fingertips_provenance"]
         if rec is not None:
             from fgs.viz.hierarchy import log_hierarchy
 

@@ -23,9 +23,9 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
     """Search the fingertip HIERARCHY for 3-finger grasps the hand of REACH can reach."""
     from fgs.registry import run_plan
 
-    ran = run_plan(cfg, hierarchy, reach, output, runs, method, bar=progress_bar)
-    result, points = ran.record, ran.info["points"]
     with recording(record, "fgs plan") as rec:
+        ran = run_plan(cfg, hierarchy, reach, output, runs, method, bar=progress_bar)
+        result, points = ran.record, ran.info["points"]
         if rec is not None:
             from fgs.viz.plan import log_plan
 

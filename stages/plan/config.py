@@ -12,11 +12,11 @@ class PlanConfig:
     """Multilevel stochastic hill climbing (SPEC.md §6, paper Alg. 1)."""
 
     method: str = param("multilevel", "search method", choices=("multilevel", "flat", "random"))
-    runs: int = param(100, "independent runs, each with its own generator derived from (seed, run)", ge=1)
-    maxiter: int = param(100, "stochastic hill-climbing steps per level (paper: 100)", ge=0)
-    beta: float = param(0.4, "weight of the reachability residual in Theta = Q - beta R (paper: 0.4)", ge=0)
+    runs: int = param(100, "independent runs, each with its own generator derived from (seed, run)", ge=1, le=100_000)
+    maxiter: int = param(100, "stochastic hill-climbing steps per level (paper: 100)", ge=0, le=100_000)
+    beta: float = param(0.4, "weight of the reachability residual in Theta = Q - beta R (paper: 0.4)", ge=0, le=1e6)
     q_signed: bool = param(True, "Theta uses the signed epsilon (negative: distance of the origin beyond the hull's most violated facet) so the climb has a slope outside force closure; false = the paper's Q = max(epsilon, 0)")
-    temperature: float = param(0.01, "T of the acceptance probability 1/(1+exp((Theta-Theta')/T))", gt=0)
+    temperature: float = param(0.01, "T of the acceptance probability 1/(1+exp((Theta-Theta')/T))", gt=0, le=1e6)
     final_check: str = param("fit", "how the final check poses the hand: fit (the kinematic fit of the hand onto the contacts, fgs.hand.fit; checks Q, the fit errors and collision of that posture) or code (the paper's: the nearest reach sample aligned rigidly; checks Q, R and collision)", choices=("fit", "code"))
     residual_max: float = param(0.15, "final check (b) with final_check code: a hypothesis with R above this is rejected", gt=0)
     round_candidates: int = param(1, "hypotheses of one round given to the final check: the round's level-0 result (1, the paper) and the next best distinct grasps its level-0 climb visited; the first that passes ends the run", ge=1, le=64)
@@ -35,4 +35,4 @@ class PlanConfig:
     fit_position_max: float = param(0.002, "final check (b): every fitted finger point within this (m) of its contact", gt=0, le=0.1)
     fit_normal_max_deg: float = param(20.0, "final check (b): every fitted finger normal within this (deg) of the inward object normal", gt=0, le=180)
     min_contact_distance: float = param(0.023, "contacts closer than this (m, one pad width) are inadmissible: two pads cannot touch there", ge=0)
-    children_cap: int = param(512, "children combinations evaluated per level; larger products are sampled", ge=1)
+    children_cap: int = param(512, "children combinations evaluated per level; larger products are sampled", ge=1, le=1_000_000)

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fgs.errors import InputError
+from fgs.errors import NoResultError
 from fgs.plan.checks import FinalCheck
 from fgs.plan.config import PlanConfig
 from fgs.plan.search import draw_round, run_round
@@ -150,7 +150,8 @@ def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig) 
     """The hierarchy prepared for the search; one-line error when it has fewer than 3 units."""
     n_units = len(hierarchy.levels[0].positions) if hierarchy.levels else 0
     if n_units < 3:
-        raise InputError(
+        # A valid hierarchy that supports no 3-finger grasp: no result, not bad input.
+        raise NoResultError(
             f"the hierarchy has {n_units} fingertip unit(s); a 3-finger grasp needs at least 3 "
             "(re-run `fgs extract` with a smaller fingertip or a denser cloud)"
         )

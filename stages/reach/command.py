@@ -22,9 +22,9 @@ def command(cfg, hand: str | None, samples: int | None, output: Path,
     """Sample postures of the hand whose pads face each other; write their codes (reach.h5)."""
     from fgs.registry import run_reach
 
-    ran = run_reach(cfg, output, hand, samples, bar=progress_bar)
-    result, model = ran.record, ran.info["hand"]
     with recording(record, "fgs reach") as rec:
+        ran = run_reach(cfg, output, hand, samples, bar=progress_bar)
+        result, model = ran.record, ran.info["hand"]
         if rec is not None:
             from fgs.viz.reach import log_reach
 

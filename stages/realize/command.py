@@ -27,9 +27,9 @@ def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | Non
     from fgs.artifacts import grasps as artifact
     from fgs.registry import run_realize
 
-    ran = run_realize(cfg, plans, output, object_spec, mesh, hand, runs, bar=progress_bar)
-    grasps, job = ran.record, ran.info["job"]
     with recording(record, "fgs realize") as rec:
+        ran = run_realize(cfg, plans, output, object_spec, mesh, hand, runs, bar=progress_bar)
+        grasps, job = ran.record, ran.info["job"]
         if rec is not None:
             from fgs.viz.realize import log_grasps
 
