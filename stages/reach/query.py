@@ -2,7 +2,7 @@
 
 R(C) = the Euclidean distance from the code of C (the set's ``code``: the paper's 6 numbers,
 :func:`fgs.reach.code.contact_code`, or the complete 12, :func:`fgs.reach.code.complete_code`)
-to the nearest code of the sampled postures (SPEC.md §4); the nearest posture also gives the
+to the nearest code of the sampled postures (docs/CONVENTIONS.md §4); the nearest posture also gives the
 initial joints and pad poses for realization. The kd-tree is rebuilt from the codes whenever a
 ``ReachSet`` is loaded (a fraction of a second for 10^5 codes) instead of being stored.
 """
