@@ -79,7 +79,7 @@ fuzz: $(STAMP)
 bench: data | $(STAMP)
 	$(BIN)/python -m fgs.bench --out $(ART)/bench/bench.json
 
-# Every experiment of the paper (SPEC.md §8), JOBS at a time, then REPORT.md with the runtime.
+# Every experiment of the paper (docs/CONVENTIONS.md §8), JOBS at a time, then REPORT.md with the runtime.
 # The shared upstream artifacts (reach set, hand URDF) are built once before the experiments
 # start, which reuse them. EVAL_RUNS runs per object, size and method (the paper: 100; the
 # default, 50, took 14.4 min on the shared 2-core machine; EVAL_RUNS=100 is estimated at ~30 min;

@@ -1,6 +1,6 @@
 # fgs pipeline configuration. Every key is validated at load (unknown keys and out-of-range
 # values are errors naming the key). Override one value with --set section.key=value.
-# Units: SI (m, rad unless a key says _deg). Paper defaults from SPEC.md.
+# Units: SI (m, rad unless a key says _deg). Paper defaults from docs/CONVENTIONS.md.
 
 seed: 7
 
@@ -61,8 +61,8 @@ reach:
   min_pad_distance: 0.023
   facing_min_cos: 0.0
   max_draws: 50000000
-  # pad_centre (SPEC §4) | pad | pad_and_tip: where a finger may touch (docs/hand.md, small objects)
-  # pad_and_tip (our extension; SPEC §4 says pad_centre): small objects are pinched on the
+  # pad_centre (docs/CONVENTIONS.md §4) | pad | pad_and_tip: where a finger may touch (docs/hand.md, small objects)
+  # pad_and_tip (our extension; docs/CONVENTIONS.md §4 says pad_centre): small objects are pinched on the
   # tilted pad or the tip round, not the pad centres (docs/hand.md)
   contact_region: pad_and_tip
 

@@ -133,7 +133,7 @@ def test_rigid_motion_invariance_of_structure(tree):
             assert np.array_equal(getattr(a, name), getattr(b, name))
         np.testing.assert_allclose(a.normals @ rot.T, b.normals, atol=1e-12)
     np.testing.assert_allclose(h.levels[0].positions @ rot.T + t, g.levels[0].positions)
-    # The coordinate-wise median (SPEC.md §3) follows translations, not rotations.
+    # The coordinate-wise median (docs/CONVENTIONS.md §3) follows translations, not rotations.
     moved = build_hierarchy(p + t, n, c + t, L, CFG)
     for a, b in zip(h.levels, moved.levels, strict=True):
         np.testing.assert_allclose(a.positions + t, b.positions, atol=1e-12)

@@ -1,4 +1,4 @@
-"""The multilevel search (SPEC.md §6): Eq. 6 acceptance, level order, success on simple shapes,
+"""The multilevel search (docs/CONVENTIONS.md §6): Eq. 6 acceptance, level order, success on simple shapes,
 determinism, the baselines' budgets, failed runs."""
 
 from __future__ import annotations

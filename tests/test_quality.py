@@ -1,4 +1,4 @@
-"""Grasp quality ε (SPEC.md §5): reference values, invariants, batch = scalar reference."""
+"""Grasp quality ε (docs/CONVENTIONS.md §5): reference values, invariants, batch = scalar reference."""
 
 from __future__ import annotations
 

@@ -28,7 +28,7 @@ from fgs.reach.core import (
 from fgs.reach.query import ReachIndex
 
 HAND = load_hand("barrett_bh8_282")
-# The pad-centre model of SPEC §4: stored pads are then exactly the FK pad centres.
+# The pad-centre model of docs/CONVENTIONS.md §4: stored pads are then exactly the FK pad centres.
 CFG = ReachConfig(samples=3000, batch=2048, contact_region="pad_centre")
 
 

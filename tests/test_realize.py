@@ -1,4 +1,4 @@
-"""Realization in pybullet (SPEC §7): posing, the four steps, acceptance of synthetic grasps."""
+"""Realization in pybullet (CONVENTIONS.md §7): posing, the four steps, acceptance of synthetic grasps."""
 
 from __future__ import annotations
 

@@ -109,7 +109,7 @@ pad:
   offset: 0.0095          # FACTS §4.4: palmar face plane at v = 9.5 mm (= Barrett D3)
   length: 0.048           # FACTS §4.4: flat from the boss tangent u = 0 to the tip round u = 48 mm
   width: 0.023            # FACTS §4.4: 23 mm across (z); FACTS recommends 23 x 48 for the BH8-282
-  centre_u: 0.024         # centre of the 48 mm face (u = 24 mm); SPEC §2 r2 = 24 mm = half the length
+  centre_u: 0.024         # centre of the 48 mm face (u = 24 mm); docs/CONVENTIONS.md §2 r2 = 24 mm = half the length
 
 links:
   palm:

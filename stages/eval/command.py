@@ -71,7 +71,7 @@ def _experiment_command(name: str) -> click.Command:
 
 @click.group("eval")
 def command() -> None:
-    """Reproduce the paper's experiments (SPEC.md §8)."""
+    """Reproduce the paper's experiments (docs/CONVENTIONS.md §8)."""
 
 
 for _name in NAMES:

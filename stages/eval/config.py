@@ -9,7 +9,7 @@ from fgs.configtypes import param
 
 @dataclass(frozen=True)
 class EvalConfig:
-    """The paper's experiments (SPEC.md §8). ``--runs N`` overrides every ``*runs`` count."""
+    """The paper's experiments (docs/CONVENTIONS.md §8). ``--runs N`` overrides every ``*runs`` count."""
 
     runs: int = param(100, "runs per object and fingertip size in the table, noisy and partial experiments (paper: 100)", ge=1, le=100_000)
     objects: tuple[str, ...] = param(("bunny", "plane", "waschmittel", "cup", "spoon", "milk_box"), "objects of the table experiment")

@@ -1,4 +1,4 @@
-"""The paper's experiments (SPEC.md §8) over a pipeline: each returns an :class:`EvalResult`.
+"""The paper's experiments (docs/CONVENTIONS.md §8) over a pipeline: each returns an :class:`EvalResult`.
 
 An experiment only needs ``pipe.space(object, size, source) -> Space`` and
 ``pipe.runs(space, n, method, stream, realize) -> list[RunOutcome]`` (see

@@ -1,4 +1,4 @@
-"""``fgs extract OBJECT -o fingertips.h5``: an object's fingertip units (SPEC.md §1–2)."""
+"""``fgs extract OBJECT -o fingertips.h5``: an object's fingertip units (docs/CONVENTIONS.md §1–2)."""
 
 from __future__ import annotations
 

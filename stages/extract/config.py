@@ -18,7 +18,7 @@ class ExtractConfig:
     facing_min_cos: float = param(0.5, "a cloud point within r belongs to the disc's neighbourhood only if n_j . n_i exceeds this (drops the far side of thin parts and faces across sharp edges)", ge=-1, lt=1)
     planarity_max: float = param(0.08, "max std of signed point-to-disc distances over the disc, as a fraction of r", gt=0)
     normal_spread_max_deg: float = param(20.0, "max RMS angle between neighbour normals and the unit normal, degrees", gt=0, le=90)
-    support: bool = param(True, "require the disc to be covered on all sides (our addition; see SPEC.md §2)")
+    support: bool = param(True, "require the disc to be covered on all sides (our addition; see CONVENTIONS.md §2)")
     support_centroid_max: float = param(0.2, "max offset of the projected neighbourhood centroid from the candidate, fraction of r", gt=0, le=1)
     support_sectors: int = param(6, "the outer ring must hold points in every direction: its largest angular gap may not exceed 360 deg / support_sectors", ge=1, le=64)
     support_ring_inner: float = param(0.6, "inner radius of the outer ring, fraction of r", ge=0, lt=1)

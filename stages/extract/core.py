@@ -1,4 +1,4 @@
-"""Fingertip units from an oriented point cloud (SPEC.md §2, paper §III-A, Eq. 2).
+"""Fingertip units from an oriented point cloud (docs/CONVENTIONS.md §2, paper §III-A, Eq. 2).
 
 A candidate p_i (the cloud subsampled Poisson-disk at spacing s = r/2) becomes a fingertip unit
 ω_i = (p_i, n̄_i) when the cloud around it supports a flat disc of radius r. Its neighbourhood
@@ -18,7 +18,7 @@ criteria, checked in this order (the first that fails is the candidate's reason)
   360°/``support_sectors``. The gap is measured between sorted azimuths, so it does not depend
   on the in-plane basis and the test is invariant under rigid motions.
 
-The disc axis is n̄_i rather than the candidate's own normal n_i (SPEC.md's wording): it is the
+The disc axis is n̄_i rather than the candidate's own normal n_i (docs/CONVENTIONS.md's wording): it is the
 normal the unit carries, and it is not thrown off by one noisy normal.
 """
 

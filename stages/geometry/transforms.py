@@ -1,6 +1,6 @@
 """Rigid transforms, quaternions (wxyz) and the rigid fit of point + normal sets.
 
-Conventions (SPEC.md §0): transforms are 4x4 float64 named ``a2b`` (maps coordinates in frame a
+Conventions (docs/CONVENTIONS.md §0): transforms are 4x4 float64 named ``a2b`` (maps coordinates in frame a
 to frame b); quaternions are ``(w, x, y, z)`` inside fgs, pybullet's ``(x, y, z, w)`` only at
 the pybullet boundary (see :func:`quat_wxyz_to_xyzw`).
 """

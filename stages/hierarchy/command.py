@@ -1,4 +1,4 @@
-"""``fgs hierarchy fingertips.h5 -o hierarchy.h5``: the fingertip hierarchy (SPEC.md §3)."""
+"""``fgs hierarchy fingertips.h5 -o hierarchy.h5``: the fingertip hierarchy (docs/CONVENTIONS.md §3)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The fingertip hierarchy (SPEC.md §3, paper §III-B, Eq. 3–4, Fig. 2).
+"""The fingertip hierarchy (docs/CONVENTIONS.md §3, paper §III-B, Eq. 3–4, Fig. 2).
 
 Units ω = (p, n) are clustered bottom-up with the distance
 d(ω_i, ω_j)² = ‖p_i − p_j‖²/L² + α‖n_i − n_j‖² (L = object radius). That distance is the
@@ -106,7 +106,7 @@ def level_sizes(n_units: int, levels: int, top_size: int) -> list[int]:
 
 def embedding(positions: np.ndarray, normals: np.ndarray, object_radius: float,
               alpha: float) -> np.ndarray:
-    """(u, 6) points whose Euclidean distance is the unit distance d of SPEC.md §3."""
+    """(u, 6) points whose Euclidean distance is the unit distance d of docs/CONVENTIONS.md §3."""
     return np.hstack([positions / object_radius, math.sqrt(alpha) * normals])
 
 

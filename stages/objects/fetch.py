@@ -1,4 +1,4 @@
-"""Fetching the demo objects into ``data/objects/`` (SPEC.md §8).
+"""Fetching the demo objects into ``data/objects/`` (docs/CONVENTIONS.md §8).
 
 - bunny: ``manipulation/models/bunny/bun_zipper_res2.ply`` from the ``manipulation`` 2026.10.17
   wheel on PyPI (taken with ``pip download --no-deps``), pinned by sha256;

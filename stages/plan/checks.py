@@ -1,8 +1,8 @@
-"""Final checks of a round's hypothesis (SPEC.md §6): (a) Q > 0, (b) R below its threshold,
+"""Final checks of a round's hypothesis (docs/CONVENTIONS.md §6): (a) Q > 0, (b) R below its threshold,
 (c) the hand, posed from the nearest reachability sample aligned to the contacts, is free of
 collision with the object's cloud except at the pads.
 
-The alignment is realization step 1 (SPEC.md §7): the rigid transform palm2obj that best maps
+The alignment is realization step 1 (docs/CONVENTIONS.md §7): the rigid transform palm2obj that best maps
 the sample's pad centres and pad normals onto the contacts and the *inward* contact normals
 (a pad's normal points out of the pad, into the object: pad normal = −object normal).
 

@@ -9,7 +9,7 @@ from fgs.configtypes import param
 
 @dataclass(frozen=True)
 class PlanConfig:
-    """Multilevel stochastic hill climbing (SPEC.md §6, paper Alg. 1)."""
+    """Multilevel stochastic hill climbing (docs/CONVENTIONS.md §6, paper Alg. 1)."""
 
     method: str = param("multilevel", "search method", choices=("multilevel", "flat", "random"))
     runs: int = param(100, "independent runs, each with its own generator derived from (seed, run)", ge=1, le=100_000)

@@ -1,5 +1,5 @@
 """The planner's pure core: runs of rounds of the multilevel search, each round ending with the
-final checks (SPEC.md §6). No files, no CLI: arrays and records in, a :class:`PlanResult` out.
+final checks (docs/CONVENTIONS.md §6). No files, no CLI: arrays and records in, a :class:`PlanResult` out.
 
 A run repeats rounds — each from a new random start — until a hypothesis passes the checks or
 ``max_rounds`` is exhausted; the latter is a failed run with its reason, not an error. Run i draws

@@ -1,4 +1,4 @@
-"""One search round for a batch of independent runs, in lockstep (SPEC.md §6, paper Alg. 1).
+"""One search round for a batch of independent runs, in lockstep (docs/CONVENTIONS.md §6, paper Alg. 1).
 
 Every run owns its generator; the random numbers a round needs are drawn from it up front
 (:func:`draw_round`), so a run's result does not depend on which other runs share its batch.

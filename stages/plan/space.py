@@ -1,5 +1,5 @@
 """The search space of the planner: per hierarchy level, the nodes' contacts, neighbours and
-children, with the objective Θ = Q − β R evaluated in batches (SPEC.md §6).
+children, with the objective Θ = Q − β R evaluated in batches (docs/CONVENTIONS.md §6).
 
 A grasp C on level l assigns one node of that level to each finger: ``(B, 3)`` int64 node ids, in
 finger order F1, F2, F3 (the order the reachability code uses; F3 is the opposing thumb). A node

@@ -1,4 +1,4 @@
-"""Grasp quality Q: the Ferrari–Canny L1 measure ε over linearised Coulomb cones (SPEC.md §5).
+"""Grasp quality Q: the Ferrari–Canny L1 measure ε over linearised Coulomb cones (docs/CONVENTIONS.md §5).
 
 Conventions (fixed here, because ε depends on every one of them):
 

@@ -8,7 +8,7 @@
 - batched query rate on fresh reachable codes (target >= 1e5/s) and on codes far from the
   manifold (perturbed by N(0, 0.3) per code entry, as random unit triples often are);
 - R of canonical small-object contact sets (spheres, box pinches) with contacts at the pad
-  centres (SPEC) and with ``reach.contact_region = pad_and_tip``;
+  centres (docs/CONVENTIONS.md) and with ``reach.contact_region = pad_and_tip``;
 - peak traced memory (``tracemalloc``, numpy included) of building the default manifold.
 
 The machine is shared: timings are the best of a few repeats and still noisy.
@@ -108,7 +108,7 @@ def run(quick: bool = False) -> list[dict]:
     rows.append({"name": "query rate, far codes, upper_bound = plan.residual_max",
                  "value": round(len(far) / t_cap), "unit": "1/s"})
 
-    # Small objects: R of canonical contact sets, pad centres (SPEC) vs pad and tip contacts.
+    # Small objects: R of canonical contact sets, pad centres (docs/CONVENTIONS.md) vs pad and tip contacts.
     tip_index, centre_index = (
         ReachIndex(build_reach_set(hand, replace(cfg_default, contact_region=region),
                                    np.random.default_rng(1)))

@@ -1,4 +1,4 @@
-"""The 6-number code of a 3-contact set (SPEC.md §4): what the reachability manifold indexes.
+"""The 6-number code of a 3-contact set (docs/CONVENTIONS.md §4): what the reachability manifold indexes.
 
 For finger pairs (1,2), (1,3), (2,3), in that order::
 

@@ -9,7 +9,7 @@ from fgs.configtypes import param
 
 @dataclass(frozen=True)
 class ReachConfig:
-    """The sampled reachability manifold of the hand (SPEC.md §4)."""
+    """The sampled reachability manifold of the hand (docs/CONVENTIONS.md §4)."""
 
     hand: str = param("barrett_bh8_282",
                       "hand description: a name in data/hands/ or a path to a .yaml")
@@ -24,9 +24,9 @@ class ReachConfig:
         "towards the other pads' centroid", ge=-1, le=1)
     max_draws: int = param(50_000_000, "give up (NoResultError) after drawing this many postures",
                            ge=1, le=10_000_000_000)
-    # pad_and_tip by default, against SPEC §4's pad centre: with pad-centre contacts the Barrett
+    # pad_and_tip by default, against CONVENTIONS.md §4's pad centre: with pad-centre contacts the Barrett
     # reaches almost no grasp on objects under ~12 cm (docs/hand.md); bunny r1 plan success
     # 35 % -> 100 % in the lead's measurement.
     contact_region: str = param(
-        "pad_and_tip", "where a finger touches: the pad centre (SPEC §4), anywhere along the pad "
+        "pad_and_tip", "where a finger touches: the pad centre (CONVENTIONS.md §4), anywhere along the pad "
         "face, or along the face and round the tip", choices=("pad_centre", "pad", "pad_and_tip"))

@@ -1,4 +1,4 @@
-"""The sampled reachability manifold of a hand (SPEC.md §4, paper §IV-B), pure numpy.
+"""The sampled reachability manifold of a hand (docs/CONVENTIONS.md §4, paper §IV-B), pure numpy.
 
 Rejection sampling of the postures the real hand can take: the spread uniform in its range
 (one motor for F1 and F2), every proximal uniform in its range and every distal uniform between
@@ -13,7 +13,7 @@ breakaway). A drawn posture is kept when, tested in this order:
 The first failed test is the posture's rejection reason. A kept posture is stored with its pad
 centres, pad normals (palm frame) and its 6-number code (:func:`contact_code`).
 
-``reach.contact_region`` chooses where a finger touches. ``pad_centre`` (default, SPEC §4): the
+``reach.contact_region`` chooses where a finger touches. ``pad_centre`` (default, docs/CONVENTIONS.md §4): the
 centre of the distal link's inner face. ``pad`` / ``pad_and_tip`` (our extension) also draw,
 per finger, a contact point along the face (and round the fingertip), so the tests and the code
 use that point and its surface normal: the Barrett's pads are parallel to each other only when
@@ -116,7 +116,7 @@ def draw_contacts(hand: HandModel, rng: np.random.Generator, n: int,
                   region: str) -> tuple[np.ndarray, np.ndarray] | None:
     """Contact points and normals on the distal links, distal-link frame, ``(n, 3, 3)`` each.
 
-    ``pad_centre``: ``None`` (the pad centre and face normal, SPEC §4). ``pad``: a point
+    ``pad_centre``: ``None`` (the pad centre and face normal, docs/CONVENTIONS.md §4). ``pad``: a point
     uniform along the face's centre line (u in [0, pad length]), face normal. ``pad_and_tip``:
     the same face line continued round the tip (the arc of radius ``pad.offset`` about
     (u = length, v = 0), normal turning from the face normal to the finger's direction), a

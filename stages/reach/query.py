@@ -1,7 +1,7 @@
 """``ReachIndex``: the residual R(C) of contact sets against a hand's reachability manifold.
 
 R(C) = the Euclidean distance from the 6-number code of C (:func:`fgs.reach.code.contact_code`)
-to the nearest code of the sampled postures (SPEC.md §4); the nearest posture also gives the
+to the nearest code of the sampled postures (docs/CONVENTIONS.md §4); the nearest posture also gives the
 initial joints and pad poses for realization. The kd-tree is rebuilt from the codes whenever a
 ``ReachSet`` is loaded (a fraction of a second for 10^5 codes) instead of being stored.
 """

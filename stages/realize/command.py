@@ -23,7 +23,7 @@ from fgs.cliutil import config_options, echo_kv, output_option, progress_bar, re
 @config_options
 def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | None,
             hand: str | None, runs: int | None, record: Path | None, cfg) -> None:
-    """Realize every run of PLANS on the true object mesh (SPEC.md §7) and write grasps.h5."""
+    """Realize every run of PLANS on the true object mesh (docs/CONVENTIONS.md §7) and write grasps.h5."""
     from fgs.artifacts import grasps as artifact
     from fgs.realize.pipeline import prepare_realize, run_realize
 

@@ -9,7 +9,7 @@ from fgs.configtypes import param
 
 @dataclass(frozen=True)
 class RealizeConfig:
-    """Realization of planned grasps in pybullet (SPEC.md §7)."""
+    """Realization of planned grasps in pybullet (docs/CONVENTIONS.md §7)."""
 
     open_steps: int = param(10, "proportional steps used to open colliding fingers", ge=1, le=10_000)
     open_mode: str = param(

@@ -1,4 +1,4 @@
-"""Realizing a grasp hypothesis with the hand against the true object mesh (SPEC §7, paper §IV-D).
+"""Realizing a grasp hypothesis with the hand against the true object mesh (CONVENTIONS.md §7, paper §IV-D).
 
 Steps, each recorded in the :class:`Realization`:
 
