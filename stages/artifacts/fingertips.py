@@ -28,6 +28,15 @@ Datasets (object frame; lengths in m; normals unit, pointing **outward**):
 ``units/positions``                 (u, 3)     float64  unit positions p_i (cloud points)
 ``units/normals``                   (u, 3)     float64  unit normals (mean neighbourhood normal)
 ``units/candidate``                 (u,)       int64    index of each unit into candidates
+``units/scan_border``               (u,)       bool     the unit's disc holds a scan-border point
+                                                        (False for a complete cloud)
+``candidates/support_mode``         (m,)       int8     how an accepted disc is supported: 0 disc,
+                                                        1 strip, 2 scan border (``names`` attr.)
+``cloud/scan_border``               (n,)       bool     point on a scan border (partial scans)
+==================================  =========  =======  ===================================
+
+The last three datasets are absent in files written before they existed; they read as
+False / 0 (disc).
 ==================================  =========  =======  ===================================
 """
 
@@ -49,6 +58,7 @@ from fgs.artifacts.core import (
 )
 from fgs.errors import ArtifactError
 from fgs.extract.core import REASONS, FingertipSpace
+from fgs.extract.support import SUPPORT_MODES
 
 KIND = "fingertips"
 SCHEMA_VERSION = 1
@@ -80,6 +90,10 @@ def write(path: str | Path, space: FingertipSpace, provenance: Provenance,
         write_array(units, "positions", space.unit_positions, unit="m", frame="object")
         write_array(units, "normals", space.unit_normals, frame="object", doc="unit, outward")
         write_array(units, "candidate", space.unit_candidate.astype(np.int64))
+        write_array(units, "scan_border", space.unit_scan_border.astype(bool))
+        ds = write_array(cand, "support_mode", space.support_mode.astype(np.int8))
+        ds.attrs["names"] = json.dumps(list(SUPPORT_MODES))
+        write_array(cloud, "scan_border", space.scan_border.astype(bool))
 
     return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
 
@@ -105,8 +119,17 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[FingertipSpace,
             centroid=read_array(f, "centroid", np.float64),
             object_radius=float(f.attrs["object_radius"]),
             **{name: read_array(cand, name) for name in _STATS},
+            support_mode=_optional(cand, "support_mode", np.int8, len(cand["index"])),
+            scan_border=_optional(f["cloud"], "scan_border", bool, f["cloud/points"].shape[0]),
+            unit_scan_border=_optional(f["units"], "scan_border", bool,
+                                       f["units/positions"].shape[0]),
         )
     return space, prov
+
+
+def _optional(group: h5py.Group, name: str, dtype: type, n: int) -> np.ndarray:
+    """A dataset added after schema 1 was fixed; zeros (False, disc) in older files."""
+    return read_array(group, name, dtype) if name in group else np.zeros(n, dtype)
 
 
 def fingertip_name(path: str | Path) -> str:

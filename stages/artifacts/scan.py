@@ -13,6 +13,10 @@ dataset                     shape         dtype      meaning
 ``/cam2obj``                (v, 4, 4)     float64    camera poses; camera frame x right, y down,
                                                      z forward (OpenCV)
 ``/intrinsics``             (6,)          float64    width, height (px), fx, fy, cx, cy (px)
+``/depth_jump``             (n,)          float64    how much nearer an image neighbour (2 px) is, m
+                                                     (optional: absent in older files, read as 0)
+``/pixel``                  (n,)          int64      pixel of the point in its view, v·width + u
+                                                     (optional, as ``/depth_jump``)
 ==========================  ============  =========  ===============================================
 
 Root attributes beyond the common provenance: ``noise_sigma`` (float, m, std of the noise along
@@ -48,6 +52,9 @@ def write(path: str | Path, record: Scan, provenance: Provenance) -> Path:
         write_array(f, "cam2obj", record.cam2obj, unit="m", doc="camera (OpenCV) to object")
         write_array(f, "intrinsics", record.intrinsics.as_array(),
                     doc="width, height, fx, fy, cx, cy (pixels)")
+        write_array(f, "depth_jump", record.depth_jump, unit="m",
+                    doc="nearer image neighbour within 2 px, by this much")
+        write_array(f, "pixel", record.pixel.astype(np.int64), doc="v * width + u")
 
     return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
 
@@ -64,6 +71,10 @@ def read(path: str | Path) -> tuple[Scan, Provenance]:
             intrinsics=Intrinsics.from_array(read_array(f, "intrinsics", float)),
             noise_sigma=float(f.attrs["noise_sigma"]),
             rays_cast=int(f.attrs["rays_cast"]),
+            depth_jump=(read_array(f, "depth_jump", float) if "depth_jump" in f
+                        else np.zeros(f["points"].shape[0])),
+            pixel=(read_array(f, "pixel", np.int64) if "pixel" in f
+                   else np.zeros(f["points"].shape[0], np.int64)),
         )
     return record, prov
 

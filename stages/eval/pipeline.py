@@ -104,6 +104,7 @@ class EvalPipeline:
         return space if same else None
 
     def _fingertips(self, name: str, size: str, radius: float, source: str):
+        from fgs.extract.borders import scan_border
         from fgs.extract.core import REASONS, extract_units
 
         if source == "mesh":
@@ -116,7 +117,10 @@ class EvalPipeline:
         record, _ = scan_object(self.cfg, name, partial=(source == "partial"))
         space = extract_units(record.points, record.normals, radius, self.cfg.extract,
                               normals_source="pca-towards-camera",
-                              rng=run_rng(self.cfg.seed, "extract.candidates"))
+                              rng=run_rng(self.cfg.seed, "extract.candidates"),
+                              scan_border=scan_border(record.points, record.normals,
+                                                      record.eyes(), record.depth_jump,
+                                                      self.cfg.extract))
         if space.n_units == 0:
             counts = space.reason_counts()
             raise NoResultError(

@@ -16,7 +16,10 @@ criteria, checked in this order (the first that fails is the candidate's reason)
   projected on the disc plane lies farther than ``support_centroid_max``·r from p_i, or the
   points of the outer ring (ρ ∈ [``support_ring_inner``·r, r]) leave an angular gap wider than
   360°/``support_sectors``. The gap is measured between sorted azimuths, so it does not depend
-  on the in-plane basis and the test is invariant under rigid motions.
+  on the in-plane basis and the test is invariant under rigid motions. Two exceptions
+  (:mod:`fgs.extract.support`): missing support on the side of a *scan border* (the surface
+  goes on unseen) is not held against the disc; and a candidate on a part narrower than the
+  disc is accepted by *strip support* when a strip of surface runs the disc's length under it.
 
 The disc axis is n̄_i rather than the candidate's own normal n_i (SPEC.md's wording): it is the
 normal the unit carries, and it is not thrown off by one noisy normal.
@@ -35,6 +38,16 @@ from fgs.errors import InputError
 from fgs.extract.config import ExtractConfig
 from fgs.geometry.neighbours import radius_neighbourhoods, segment_sum
 from fgs.geometry.sampling import poisson_disk_subsample
+from fgs.extract.support import (
+    DISC,
+    SCAN_BORDER,
+    STRIP,
+    SUPPORT_MODES,
+    border_on_gap_side,
+    max_gaps,
+    strip_support,
+    strip_reference,
+)
 
 log = logging.getLogger(__name__)
 
@@ -54,6 +67,9 @@ class FingertipSpace:
     n_neighbours (m,) int64 — |N_i| ; planarity (m,) — std of signed distances / r ;
     normal_spread_deg (m,) — RMS angle to n̄_i ; centroid_offset (m,) — / r ;
     max_gap_deg (m,) — largest azimuthal gap of the outer ring (360 when it is empty)
+    support_mode (m,) int8 — codes into SUPPORT_MODES: how an accepted candidate is supported
+    scan_border (n,) bool — cloud points on a scan border (all False for a complete cloud)
+    unit_scan_border (u,) bool — the unit's disc holds a scan-border point
     """
 
     points: np.ndarray
@@ -73,6 +89,9 @@ class FingertipSpace:
     normal_spread_deg: np.ndarray
     centroid_offset: np.ndarray
     max_gap_deg: np.ndarray
+    support_mode: np.ndarray
+    scan_border: np.ndarray
+    unit_scan_border: np.ndarray
 
     @property
     def n_units(self) -> int:
@@ -112,21 +131,6 @@ def _tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, np.cross(n, e1)
 
 
-def _max_gaps(query: np.ndarray, azimuth: np.ndarray, m: int) -> np.ndarray:
-    """Largest gap (rad) between consecutive azimuths of each query, wrapping at 2π (2π if none)."""
-    out = np.full(m, 2 * math.pi)
-    if len(query) == 0:
-        return out
-    order = np.lexsort((azimuth, query))
-    q, a = query[order], azimuth[order]
-    starts = np.flatnonzero(np.r_[True, q[1:] != q[:-1]])
-    ends = np.r_[starts[1:], len(q)] - 1
-    gap = np.diff(a, append=0.0)
-    gap[ends] = a[starts] + 2 * math.pi - a[ends]  # wrap-around gap closes each circle
-    out[q[starts]] = np.maximum.reduceat(gap, starts)
-    return out
-
-
 def evaluate_candidates(
     points: np.ndarray,
     normals: np.ndarray,
@@ -134,11 +138,15 @@ def evaluate_candidates(
     radius: float,
     cfg: ExtractConfig,
     tree: cKDTree | None = None,
+    border: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """The criteria for every candidate at once (vectorised over all neighbour pairs).
 
-    Returns ``reason (m,) int8``, ``unit_normal (m, 3)`` and the statistics of
-    :class:`FingertipSpace` (``n_neighbours``, ``planarity``, ...), each ``(m,)``.
+    border : (n,) bool or None — cloud points on a scan border (see :mod:`fgs.extract.borders`).
+    Returns ``reason (m,) int8``, ``unit_normal (m, 3)``, ``support_mode (m,) int8`` (codes
+    into SUPPORT_MODES, meaningful for accepted candidates), ``scan_border (m,) bool`` (the
+    disc holds a scan-border point) and the statistics of :class:`FingertipSpace`
+    (``n_neighbours``, ``planarity``, ...), each ``(m,)``.
     """
     m = len(candidates)
     p_c, n_c = points[candidates], normals[candidates]
@@ -169,19 +177,33 @@ def evaluate_candidates(
     ring = rho >= cfg.support_ring_inner * radius
     az = np.arctan2(np.einsum("ij,ij->i", flat[ring], e2[q[ring]]),
                     np.einsum("ij,ij->i", flat[ring], e1[q[ring]]))
-    gap_deg = np.degrees(_max_gaps(q[ring], az, m))
+    gap, gap_mid = max_gaps(q[ring], az, m)
+    gap_deg = np.degrees(gap)
 
     reason = np.full(m, ACCEPTED, np.int8)
+    mode = np.full(m, DISC, np.int8)
     unsupported = (offset > cfg.support_centroid_max) | (gap_deg > 360.0 / cfg.support_sectors)
+    touches = np.zeros(m, bool)
+    if border is not None and cfg.support:
+        centroid_vec = segment_sum(flat, q, m)
+        waived, touches = border_on_gap_side(flat, q, np.asarray(border, bool)[j], m, gap_mid,
+                                             gap, e1, e2, centroid_vec)
+        mode[unsupported & waived] = SCAN_BORDER
+        unsupported &= ~waived
     # Assign in reverse priority so the first failing criterion wins.
     if cfg.support:
         reason[unsupported] = SUPPORT
     reason[spread > cfg.normal_spread_max_deg] = NORMAL
     reason[planarity > cfg.planarity_max] = PLANARITY
     reason[count < cfg.min_points_per_disc] = SPARSE
+    if cfg.strip:
+        strip = strip_support(flat, dist, normals[j], q, m, unit_n, radius, cfg)["ok"]
+        rescued = strip & (reason != ACCEPTED)
+        reason[rescued] = ACCEPTED
+        mode[rescued] = STRIP
     return {"reason": reason, "unit_normal": unit_n, "n_neighbours": count.astype(np.int64),
             "planarity": planarity, "normal_spread_deg": spread, "centroid_offset": offset,
-            "max_gap_deg": gap_deg}
+            "max_gap_deg": gap_deg, "support_mode": mode, "scan_border": touches}
 
 
 def extract_units(
@@ -192,13 +214,21 @@ def extract_units(
     *,
     normals_source: str = "given",
     rng: np.random.Generator | None = None,
+    scan_border: np.ndarray | None = None,
 ) -> FingertipSpace:
     """The fingertip space of a cloud for a disc of ``radius`` (m).
 
     points : (n, 3) float64, m, object frame ; normals : (n, 3) unit outward
     rng    : draws the Poisson-disk candidate subset (default: a fixed generator, seed 0)
+    scan_border : (n,) bool — points where a partial scan's surface goes on unseen
+    (:func:`fgs.extract.borders.scan_border`); None for a complete cloud
     """
     points, normals = check_cloud(points, normals)
+    if scan_border is not None:
+        scan_border = np.asarray(scan_border, bool)
+        if scan_border.shape != (len(points),):
+            raise InputError(f"scan_border has shape {scan_border.shape}, expected "
+                             f"({len(points)},)")
     if not radius > 0:
         raise InputError(f"fingertip radius {radius} m must be > 0")
     rng = rng if rng is not None else np.random.default_rng(0)
@@ -207,10 +237,12 @@ def extract_units(
     spacing = cfg.spacing_factor * radius
     tree = cKDTree(points)
     candidates = poisson_disk_subsample(points, spacing, rng, normals, tree=tree)
-    res = evaluate_candidates(points, normals, candidates, radius, cfg, tree)
+    res = evaluate_candidates(points, normals, candidates, radius, cfg, tree, scan_border)
     accepted = np.flatnonzero(res["reason"] == ACCEPTED)
-    log.info("%d points, %d candidates at %.4g m, %d units", len(points), len(candidates),
-             spacing, len(accepted))
+    modes = np.bincount(res["support_mode"][accepted], minlength=len(SUPPORT_MODES))
+    log.info("%d points, %d candidates at %.4g m, %d units (%s)", len(points), len(candidates),
+             spacing, len(accepted),
+             ", ".join(f"{k} {v}" for k, v in zip(SUPPORT_MODES, modes, strict=True)))
     return FingertipSpace(
         points=points, normals=normals, normals_source=normals_source, radius=float(radius),
         spacing=float(spacing), candidates=candidates.astype(np.int64), reason=res["reason"],
@@ -219,11 +251,15 @@ def extract_units(
         object_radius=object_radius, n_neighbours=res["n_neighbours"],
         planarity=res["planarity"], normal_spread_deg=res["normal_spread_deg"],
         centroid_offset=res["centroid_offset"], max_gap_deg=res["max_gap_deg"],
+        support_mode=res["support_mode"],
+        scan_border=scan_border if scan_border is not None else np.zeros(len(points), bool),
+        unit_scan_border=res["scan_border"][accepted],
     )
 
 
 def evaluate_candidate_reference(
-    points: np.ndarray, normals: np.ndarray, i: int, radius: float, cfg: ExtractConfig
+    points: np.ndarray, normals: np.ndarray, i: int, radius: float, cfg: ExtractConfig,
+    border: np.ndarray | None = None,
 ) -> tuple[int, np.ndarray]:
     """Scalar reference of :func:`evaluate_candidates` for candidate point ``i``: (reason, n̄)."""
     p_i, n_i = points[i], normals[i]
@@ -231,26 +267,44 @@ def evaluate_candidate_reference(
           if np.linalg.norm(points[j] - p_i) <= radius and normals[j] @ n_i > cfg.facing_min_cos]
     mean = np.sum([normals[j] for j in nb], axis=0) if nb else n_i
     n_bar = mean / np.linalg.norm(mean) if np.linalg.norm(mean) > 1e-12 else n_i
+    reason = _disc_reference(points, normals, nb, p_i, n_bar, radius, cfg, border)
+    if reason != ACCEPTED and cfg.strip and strip_reference(points, normals, nb, p_i, n_bar,
+                                                            radius, cfg):
+        return ACCEPTED, n_bar
+    return reason, n_bar
+
+
+def _disc_reference(points, normals, nb, p_i, n_bar, radius, cfg, border) -> int:
     if len(nb) < cfg.min_points_per_disc:
-        return SPARSE, n_bar
+        return SPARSE
     d = np.array([(points[j] - p_i) @ n_bar for j in nb])
     if d.std() / radius > cfg.planarity_max:
-        return PLANARITY, n_bar
+        return PLANARITY
     ang = np.array([math.acos(min(1.0, max(-1.0, normals[j] @ n_bar))) for j in nb])
     if math.degrees(math.sqrt(np.mean(ang**2))) > cfg.normal_spread_max_deg:
-        return NORMAL, n_bar
+        return NORMAL
     if not cfg.support:
-        return ACCEPTED, n_bar
-    flat = [(points[j] - p_i) - ((points[j] - p_i) @ n_bar) * n_bar for j in nb]
-    if np.linalg.norm(np.mean(flat, axis=0)) / radius > cfg.support_centroid_max:
-        return SUPPORT, n_bar
+        return ACCEPTED
+    flat = {j: (points[j] - p_i) - ((points[j] - p_i) @ n_bar) * n_bar for j in nb}
+    centroid = np.mean(list(flat.values()), axis=0)
     e1 = np.cross(n_bar, [1.0, 0, 0] if abs(n_bar[0]) < 0.9 else [0, 1.0, 0])
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(n_bar, e1)
-    az = sorted(math.atan2(f @ e2, f @ e1) for f in flat
+    az = sorted(math.atan2(f @ e2, f @ e1) for f in flat.values()
                 if np.linalg.norm(f) >= cfg.support_ring_inner * radius)
-    gaps = [b - a for a, b in zip(az, az[1:], strict=False)]
-    gaps.append(az[0] + 2 * math.pi - az[-1] if az else 2 * math.pi)
-    if math.degrees(max(gaps)) > 360.0 / cfg.support_sectors:
-        return SUPPORT, n_bar
-    return ACCEPTED, n_bar
+    gaps = [(b - a, a) for a, b in zip(az, az[1:], strict=False)]
+    gaps.append((az[0] + 2 * math.pi - az[-1], az[-1]) if az else (2 * math.pi, -0.5 * math.pi))
+    gap, start = max(gaps)
+    if (np.linalg.norm(centroid) / radius <= cfg.support_centroid_max
+            and math.degrees(gap) <= 360.0 / cfg.support_sectors):
+        return ACCEPTED
+    if border is not None:
+        mid = start + 0.5 * gap
+        for j in nb:
+            if not border[j]:
+                continue
+            a = math.atan2(flat[j] @ e2, flat[j] @ e1)
+            diff = abs((a - mid + math.pi) % (2 * math.pi) - math.pi)
+            if diff <= 0.5 * gap + math.radians(30.0) or flat[j] @ centroid <= 0:
+                return ACCEPTED
+    return SUPPORT

@@ -13,7 +13,7 @@ Pure numpy apart from the ray casting; the generator is injected.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -26,6 +26,7 @@ from fgs.sensor.camera import (
     pixel_window,
 )
 from fgs.sensor.config import SensorConfig
+from fgs.sensor.depth import depth_jumps
 from fgs.sensor.normals import view_normals
 
 log = logging.getLogger(__name__)
@@ -44,6 +45,9 @@ class Scan:
     intrinsics     : the pinhole intrinsics shared by every view
     noise_sigma    : float, m — σ of the noise along each ray
     rays_cast      : int — rays cast over all views (hits and misses)
+    depth_jump     : (n,) float64, m — how much nearer an image neighbour (2 px) of the point's
+                     pixel is (:func:`fgs.sensor.depth.depth_jumps`; 0 if none is nearer)
+    pixel          : (n,) int64 — the point's pixel in its view's image, v · width + u
     """
 
     points: np.ndarray
@@ -55,10 +59,25 @@ class Scan:
     intrinsics: Intrinsics
     noise_sigma: float
     rays_cast: int
+    depth_jump: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    pixel: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     @property
     def n_views(self) -> int:
         return len(self.cam2obj)
+
+    def eyes(self) -> np.ndarray:
+        """(n, 3) m: the centre of the camera that saw each point."""
+        return self.cam2obj[self.view, :3, 3]
+
+    def depth_image(self, v: int = 0) -> np.ndarray:
+        """(height, width) m: view ``v``'s measured depth (z along the optical axis), NaN = none."""
+        sel = self.view == v
+        obj2cam = np.linalg.inv(self.cam2obj[v])
+        z = self.points[sel] @ obj2cam[2, :3] + obj2cam[2, 3]
+        img = np.full(self.intrinsics.height * self.intrinsics.width, np.nan)
+        img[self.pixel[sel]] = z
+        return img.reshape(self.intrinsics.height, self.intrinsics.width)
 
     def cloud(self) -> np.ndarray:
         """(n, 6) float64: x y z nx ny nz — the ``.npy`` cloud ``fgs extract`` reads."""
@@ -125,17 +144,23 @@ def scan(vertices: np.ndarray, faces: np.ndarray, cfg: SensorConfig, rng: np.ran
     parts: list[tuple[np.ndarray, ...]] = []
     rays_cast = 0
     for v, pose in enumerate(views):
-        origin, dirs = pixel_rays(intr, pose, pixel_window(intr, pose, vertices))
-        rays_cast += len(dirs)
-        t, tri = cast(origin, dirs)
-        hit = np.isfinite(t)
-        t, tri, dirs = t[hit], tri[hit].astype(np.int64), dirs[hit]
+        u0, u1, v0, v1 = window = pixel_window(intr, pose, vertices)
+        origin, dirs_all = pixel_rays(intr, pose, window)
+        rays_cast += len(dirs_all)
+        t, tri = cast(origin, dirs_all)
+        keep = np.flatnonzero(np.isfinite(t))
+        t, tri, dirs = t[keep], tri[keep].astype(np.int64), dirs_all[keep]
         grazing = np.abs(np.einsum("ij,ij->i", fnormals[tri], dirs)) < cos_min
-        t, tri, dirs = t[~grazing], tri[~grazing], dirs[~grazing]
+        keep, t, tri, dirs = keep[~grazing], t[~grazing], tri[~grazing], dirs[~grazing]
         noisy = t + rng.normal(0.0, cfg.noise_sigma, len(t)) if cfg.noise_sigma > 0 else t
+        # The window's depth image (z along the optical axis) for the depth discontinuities.
+        img = np.full((v1 - v0) * (u1 - u0), np.nan)
+        img[keep] = noisy * (dirs @ pose[:3, 2])
+        jump = depth_jumps(img.reshape(v1 - v0, u1 - u0)).ravel()[keep]
+        pixel = (keep // (u1 - u0) + v0) * intr.width + keep % (u1 - u0) + u0
         parts.append((origin + noisy[:, None] * dirs, origin + t[:, None] * dirs, tri,
-                      np.full(len(t), v, np.int32)))
-        log.debug("view %d: %d rays, %d returns", v, len(hit), len(t))
+                      np.full(len(t), v, np.int32), jump, pixel))
+        log.debug("view %d: %d rays, %d returns", v, len(dirs_all), len(t))
     points = np.concatenate([p[0] for p in parts])
     if len(points) == 0:
         raise NoResultError(f"sensor: none of the {len(views)} views sees the object "
@@ -143,11 +168,13 @@ def scan(vertices: np.ndarray, faces: np.ndarray, cfg: SensorConfig, rng: np.ran
     surface = np.concatenate([p[1] for p in parts])
     tris = np.concatenate([p[2] for p in parts])
     view = np.concatenate([p[3] for p in parts])
+    jumps = np.concatenate([p[4] for p in parts])
+    pixels = np.concatenate([p[5] for p in parts]).astype(np.int64)
     normals = view_normals(points, view, views[:, :3, 3], cfg.normals_k)
     ok = np.isfinite(normals).all(1)  # views with < 3 returns cannot give normals
     log.info("scan: %d views, %d rays, %d points", len(views), rays_cast, int(ok.sum()))
     return Scan(points[ok], normals[ok], view[ok], surface[ok], tris[ok], views, intr,
-                float(cfg.noise_sigma), rays_cast)
+                float(cfg.noise_sigma), rays_cast, jumps[ok], pixels[ok])
 
 
 def full_scan(vertices: np.ndarray, faces: np.ndarray, cfg: SensorConfig,

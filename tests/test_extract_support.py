@@ -1,0 +1,137 @@
+"""Strip support (parts narrower than a pad) and scan borders (partial scans)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import trimesh
+
+from fgs.extract.borders import grazing, scan_border
+from fgs.extract.config import ExtractConfig
+from fgs.extract.core import (
+    ACCEPTED,
+    REASONS,
+    SUPPORT,
+    evaluate_candidate_reference,
+    evaluate_candidates,
+    extract_units,
+)
+from fgs.extract.support import DISC, SCAN_BORDER, STRIP
+from fgs.geometry.sampling import min_distance_for, sample_surface_poisson
+from fgs.sensor.depth import depth_jumps
+
+R = 0.0115
+CFG = ExtractConfig()
+NO_STRIP = dataclasses.replace(CFG, strip=False)
+
+
+def cloud_of(mesh: trimesh.Trimesh, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    return sample_surface_poisson(np.asarray(mesh.vertices), np.asarray(mesh.faces),
+                                  min_distance_for(80.0, R), rng)
+
+
+def test_thin_strip_narrower_than_the_pad_gets_strip_units():
+    # A 12 mm wide, 2 mm thick bar: narrower than the 23 mm disc, so no disc fits on it.
+    pts, nrm = cloud_of(trimesh.creation.box((0.12, 0.012, 0.002)))
+    off = extract_units(pts, nrm, R, NO_STRIP, rng=np.random.default_rng(1))
+    on = extract_units(pts, nrm, R, CFG, rng=np.random.default_rng(1))
+    assert off.n_units == 0
+    assert on.n_units >= 10
+    acc = on.reason == ACCEPTED
+    assert (on.support_mode[acc] == STRIP).all()
+    units = on.unit_positions
+    # The pad lies on a face (not on the 2 mm sides), its whole length on the bar.
+    assert np.abs(on.unit_normals[:, 2]).min() > 0.99
+    assert np.abs(units[:, 0]).max() <= 0.06 - 0.6 * R + 1e-3
+    assert np.abs(units[:, 1]).max() < 0.25 * 0.012
+
+
+def test_thin_rod_gets_units_along_its_top():
+    pts, nrm = cloud_of(trimesh.creation.cylinder(0.006, 0.15, sections=64))
+    side = np.abs(nrm[:, 2]) < 0.5
+    off = extract_units(pts[side], nrm[side], R, NO_STRIP, rng=np.random.default_rng(1))
+    on = extract_units(pts[side], nrm[side], R, CFG, rng=np.random.default_rng(1))
+    assert off.n_units == 0 and on.n_units >= 20
+    # Each unit's normal is the rod's radial direction at the unit.
+    radial = on.unit_positions[:, :2] / np.linalg.norm(on.unit_positions[:, :2], axis=1,
+                                                       keepdims=True)
+    assert np.einsum("ij,ij->i", radial, on.unit_normals[:, :2]).min() > 0.95
+    assert np.abs(on.unit_normals[:, 2]).max() < 0.2
+
+
+@pytest.mark.parametrize("shape", ["plate", "sphere"])
+def test_wide_surfaces_are_unchanged_by_strip_support(shape):
+    mesh = (trimesh.creation.box((0.1, 0.1, 0.001)) if shape == "plate"
+            else trimesh.creation.icosphere(4, 0.03))
+    pts, nrm = cloud_of(mesh)
+    if shape == "plate":
+        pts, nrm = pts[nrm[:, 2] > 0.9], nrm[nrm[:, 2] > 0.9]
+    on = extract_units(pts, nrm, R, CFG, rng=np.random.default_rng(3))
+    off = extract_units(pts, nrm, R, NO_STRIP, rng=np.random.default_rng(3))
+    assert np.array_equal(on.reason, off.reason)
+    assert (on.support_mode == DISC).all()
+    assert (on.reason == SUPPORT).sum() > 0 or shape == "sphere"
+
+
+def test_strip_and_border_match_scalar_reference():
+    pts, nrm = cloud_of(trimesh.creation.box((0.1, 0.014, 0.002)))
+    pts = pts + np.random.default_rng(5).normal(0, 0.0002, pts.shape)
+    border = pts[:, 0] > 0.03
+    cand = np.arange(0, len(pts), max(1, len(pts) // 80))
+    res = evaluate_candidates(pts, nrm, cand, R, CFG, border=border)
+    seen = set()
+    for k, i in enumerate(cand):
+        reason, _ = evaluate_candidate_reference(pts, nrm, int(i), R, CFG, border)
+        assert reason == res["reason"][k], (k, REASONS[reason], REASONS[res["reason"][k]])
+        seen.add((reason, int(res["support_mode"][k])))
+    assert (ACCEPTED, STRIP) in seen and any(r != ACCEPTED for r, _ in seen)
+
+
+@pytest.fixture(scope="module")
+def half_seen_patch():
+    """One face of a 10 cm plate whose x > 0 part the camera did not see (a scan border at x=0)."""
+    pts, nrm = cloud_of(trimesh.creation.box((0.1, 0.1, 0.001)))
+    keep = (nrm[:, 2] > 0.9) & (pts[:, 0] <= 0.0)
+    pts, nrm = pts[keep], nrm[keep]
+    border = pts[:, 0] > -0.002  # the last observed points before the unseen part
+    return pts, nrm, border
+
+
+def test_scan_border_waives_support_only_on_its_side(half_seen_patch):
+    pts, nrm, border = half_seen_patch
+    plain = extract_units(pts, nrm, R, CFG, rng=np.random.default_rng(1))
+    seen = extract_units(pts, nrm, R, CFG, rng=np.random.default_rng(1), scan_border=border)
+    cand = pts[seen.candidates]
+    near_scan = (cand[:, 0] > -0.5 * R) & (np.abs(cand[:, 1]) < 0.05 - 1.5 * R)
+    near_true = cand[:, 0] < -0.05 + 0.4 * R  # the plate's real edge, far from the scan border
+    assert near_scan.sum() > 5 and near_true.sum() > 5
+    assert (plain.reason[near_scan] == SUPPORT).all()
+    assert (seen.reason[near_scan] == ACCEPTED).all()
+    assert (seen.support_mode[near_scan] == SCAN_BORDER).all()
+    # True borders still reject, as without scan borders (sparse right at the edge, else support).
+    assert np.array_equal(seen.reason[near_true], plain.reason[near_true])
+    assert (seen.reason[near_true] != ACCEPTED).all() and SUPPORT in seen.reason[near_true]
+    # The per-unit flag: every waived unit's disc holds a scan-border point.
+    waived = seen.support_mode[seen.unit_candidate] == SCAN_BORDER
+    assert seen.unit_scan_border[waived].all() and not seen.unit_scan_border.all()
+    assert seen.scan_border.sum() == border.sum() and not plain.scan_border.any()
+
+
+def test_grazing_and_depth_jump_rules():
+    pts = np.zeros((3, 3))
+    nrm = np.array([[0, 0, 1.0], [np.sin(np.radians(75)), 0, np.cos(np.radians(75))],
+                    [np.sin(np.radians(60)), 0, np.cos(np.radians(60))]])
+    eye = np.array([0, 0, 1.0])
+    assert grazing(pts, nrm, eye, 70.0).tolist() == [False, True, False]
+    # A step: the far half (1.0 m) next to a nearer half (0.9 m); no returns in one corner.
+    depth = np.full((6, 8), 1.0)
+    depth[:, :4] = 0.9
+    depth[0, 7] = np.nan
+    jump = depth_jumps(depth)
+    assert np.allclose(jump[:, 4:6], 0.1) and (jump[:, :4] == 0).all() and (jump[:, 6:] == 0).all()
+    flags = scan_border(np.zeros((2, 3)), np.array([[0, 0, 1.0]] * 2), eye,
+                        np.array([0.1, 0.0]), CFG)
+    assert flags.tolist() == [True, False]
