@@ -36,8 +36,6 @@ from scipy.spatial import cKDTree
 
 from fgs.errors import InputError
 from fgs.extract.config import ExtractConfig
-from fgs.geometry.neighbours import radius_neighbourhoods, segment_sum
-from fgs.geometry.sampling import poisson_disk_subsample
 from fgs.extract.support import (
     DISC,
     SCAN_BORDER,
@@ -45,9 +43,11 @@ from fgs.extract.support import (
     SUPPORT_MODES,
     border_on_gap_side,
     max_gaps,
-    strip_support,
     strip_reference,
+    strip_support,
 )
+from fgs.geometry.neighbours import radius_neighbourhoods, segment_sum
+from fgs.geometry.sampling import poisson_disk_subsample
 
 log = logging.getLogger(__name__)
 
@@ -197,7 +197,7 @@ def evaluate_candidates(
     reason[planarity > cfg.planarity_max] = PLANARITY
     reason[count < cfg.min_points_per_disc] = SPARSE
     if cfg.strip:
-        strip = strip_support(flat, dist, normals[j], q, m, unit_n, radius, cfg)["ok"]
+        strip = strip_support(flat, dist, q, m, unit_n, radius, cfg)["ok"]
         rescued = strip & (reason != ACCEPTED)
         reason[rescued] = ACCEPTED
         mode[rescued] = STRIP

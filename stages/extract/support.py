@@ -74,14 +74,14 @@ def strip_axes(flat: np.ndarray, query: np.ndarray, m: int, unit_n: np.ndarray
     return t, b / np.where(norm > 0, norm, 1.0)
 
 
-def strip_support(flat: np.ndarray, height: np.ndarray, normals_j: np.ndarray,
-                  query: np.ndarray, m: int, unit_n: np.ndarray, radius: float, cfg
-                  ) -> dict[str, np.ndarray]:
+def strip_support(flat: np.ndarray, height: np.ndarray, query: np.ndarray, m: int,
+                  unit_n: np.ndarray, radius: float, cfg) -> dict[str, np.ndarray]:
     """Strip support of every candidate: ``ok (m,) bool`` and the strip's statistics.
 
-    normals_j : (P, 3) the neighbours' unit normals; cfg : :class:`ExtractConfig`.
-    The resting set S_q is the part of N_q no lower than ``strip_band``·r below the disc
-    plane; planarity and normal spread are judged on S_q with the disc's own thresholds.
+    cfg : :class:`ExtractConfig`. The carrying set S_q is the part of N_q no lower than
+    ``strip_band``·r below the disc plane; its planarity is judged with the disc's threshold.
+    Normal spread is not: across a rod the normals turn by design (the pad touches along a
+    line), and the band already bounds how far the surface falls away under the pad.
     """
     t, b = strip_axes(flat, query, m, unit_n)
     across = np.einsum("ij,ij->i", flat, b[query])
@@ -95,8 +95,6 @@ def strip_support(flat: np.ndarray, height: np.ndarray, normals_j: np.ndarray,
     h = height[rest]
     mean_h = segment_sum(h, qs, m) / safe
     planarity = np.sqrt(np.maximum(segment_sum(h**2, qs, m) / safe - mean_h**2, 0.0)) / radius
-    cos = np.clip(np.einsum("ij,ij->i", normals_j[rest], unit_n[qs]), -1.0, 1.0)
-    spread = np.degrees(np.sqrt(segment_sum(np.arccos(cos) ** 2, qs, m) / safe))
     offset = np.linalg.norm(segment_sum(flat[rest], qs, m) / safe[:, None], axis=1) / radius
     along = np.einsum("ij,ij->i", flat[rest], t[qs])
     hi_a, lo_a = _segment_extremes(along, qs, m)
