@@ -111,7 +111,9 @@ def report_command(out_dir: Path, runtime_s: float | None) -> None:
 @command.command("scan")
 @click.argument("object_spec", metavar="OBJECT")
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
-              help="Cloud file (.npy (n,6) / .ply / .xyz with normals) or scan artifact (.h5).")
+              help="Cloud file (.npy (n,6) / .ply / .xyz with normals), scan artifact (.h5), or "
+                   "depth images (.png: 16-bit mm per view, with NAME.intrinsics.json and "
+                   "NAME[-i].pose.json for `fgs extract --intrinsics/--extrinsics`).")
 @click.option("--partial", is_flag=True, help="One view (sensor.partial_azimuth_deg) instead of "
                                                "the full multi-view circle.")
 @click.option("--seed-index", type=int, default=0, show_default=True,
@@ -126,6 +128,11 @@ def scan_command(object_spec: str, output: Path, partial: bool, seed_index: int,
         from fgs.artifacts import scan as artifact
 
         artifact.write(output, record, provenance)
+    elif output.suffix.lower() == ".png":
+        from fgs.sensor.depth import write_depth_images
+
+        written = write_depth_images(output, record)
+        output = ", ".join(str(p) for p in written)
     else:
         from fgs.sensor.export import write_cloud
 

@@ -76,3 +76,32 @@ def object_cloud(
     log.info("estimated normals for %d points (%s)", len(points), source)
     return points, normals, source
 
+
+
+def depth_cloud(depth: np.ndarray, intr, cam2obj: np.ndarray | None, cfg: ExtractConfig
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(points (n,3) m, normals (n,3) unit towards the camera, scan_border (n,) bool)``.
+
+    depth : (h, w) m, NaN = no return (:func:`fgs.sensor.depth.read_depth`); intr :
+    :class:`fgs.sensor.camera.Intrinsics` of the same size; cam2obj : (4, 4) or None (the
+    camera frame is then the object frame). Normals are k-NN PCA (``cfg.normals_k``) turned
+    towards the camera; the scan borders follow :mod:`fgs.extract.borders`.
+    """
+    from fgs.extract.borders import scan_border
+    from fgs.sensor.depth import back_project, depth_jumps
+    from fgs.sensor.normals import orient_towards, pca_normals
+
+    h, w = depth.shape
+    if (w, h) != (intr.width, intr.height):
+        raise InputError(f"the depth image is {w}x{h} pixels but the intrinsics say "
+                         f"{intr.width}x{intr.height}")
+    points, pixel = back_project(depth, intr, cam2obj)
+    if len(points) < cfg.normals_k:
+        raise InputError(f"the depth image has {len(points)} valid pixels; estimating normals "
+                         f"needs at least extract.normals_k = {cfg.normals_k}")
+    eye = (np.eye(4) if cam2obj is None else np.asarray(cam2obj, float))[:3, 3]
+    normals = orient_towards(pca_normals(points, cfg.normals_k), points, eye)
+    border = scan_border(points, normals, eye, depth_jumps(depth).ravel()[pixel], cfg)
+    log.info("depth image %dx%d: %d points, %d on scan borders", w, h, len(points),
+             int(border.sum()))
+    return points, normals, border

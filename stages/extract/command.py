@@ -18,11 +18,17 @@ from fgs.cliutil import config_options, echo_kv, output_option, record_option, r
 @click.option("--viewpoint", default=None, metavar="X,Y,Z",
               help="Sensor position (m, object frame) to orient the estimated normals of a "
                    "cloud without normals (default: consistent orientation, outward).")
+@click.option("--intrinsics", default=None, metavar="CAMERA.json",
+              help="OBJECT is a depth image (16-bit PNG in mm or float .npy in m) seen by this "
+                   "camera: width, height, fx, fy, cx, cy (open3d / ROS CameraInfo JSON too).")
+@click.option("--extrinsics", default=None, metavar="POSE.json",
+              help="The depth camera's pose, {\"cam2obj\": 4x4} (default: the camera frame).")
 @record_option
 @config_options
 def command(object_spec: str, output: Path, fingertip: str | None, viewpoint: str | None,
-            record: Path | None, cfg) -> None:
-    """Sample OBJECT (a catalogue name or a mesh/cloud file) and extract its fingertip units."""
+            intrinsics: str | None, extrinsics: str | None, record: Path | None, cfg) -> None:
+    """Sample OBJECT (a catalogue name, a mesh/cloud file or a depth image) and extract its
+    fingertip units."""
     from fgs.artifacts import fingertips as artifact
     from fgs.extract.pipeline import run_extract
 
@@ -35,7 +41,8 @@ def command(object_spec: str, output: Path, fingertip: str | None, viewpoint: st
             eye = []
         if len(eye) != 3:
             raise click.BadParameter(f"{viewpoint!r} is not X,Y,Z in metres", param_hint="--viewpoint")
-    space, provenance = run_extract(cfg, object_spec, radius, label, viewpoint=eye)
+    space, provenance = run_extract(cfg, object_spec, radius, label, viewpoint=eye,
+                                    intrinsics=intrinsics, extrinsics=extrinsics)
     artifact.write(output, space, provenance, fingertip=label)
     with recording(record, "fgs extract") as rec:
         if rec is not None:
@@ -49,6 +56,7 @@ def command(object_spec: str, output: Path, fingertip: str | None, viewpoint: st
         ("cloud", f"{len(space.points)} points, normals: {space.normals_source}"),
         ("candidates", len(space.candidates)),
         ("units", space.n_units),
+        ("support", ", ".join(f"{k} {v}" for k, v in space.support_counts().items())),
         ("rejected", ", ".join(f"{k} {v}" for k, v in counts.items() if k != "accepted")),
         ("written", output),
     ])

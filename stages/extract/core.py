@@ -97,6 +97,12 @@ class FingertipSpace:
     def n_units(self) -> int:
         return len(self.unit_positions)
 
+    def support_counts(self) -> dict[str, int]:
+        """Units per support mode (disc, strip, scan-border)."""
+        modes = self.support_mode[self.unit_candidate]
+        counts = np.bincount(modes, minlength=len(SUPPORT_MODES))
+        return {name: int(c) for name, c in zip(SUPPORT_MODES, counts, strict=True)}
+
     def reason_counts(self) -> dict[str, int]:
         counts = np.bincount(self.reason, minlength=len(REASONS))
         return {name: int(c) for name, c in zip(REASONS, counts, strict=True)}

@@ -49,7 +49,8 @@ def resolve_mesh(cfg: PipelineConfig, planned: dict, object_spec: str | None,
         src = ObjectSource(str(planned.get("name", Path(path).stem)), Path(path),
                            float(planned.get("scale", 1.0)))
     want = planned.get("sha256")
-    if want:
+    # A depth image is a view of the object, not its file: the mesh given is the truth.
+    if want and not (mesh is not None and planned.get("source") == "depth-image"):
         got = file_sha256(src.path)
         if got != want:
             raise InputError(

@@ -180,3 +180,23 @@ def write_json(path: str | Path, data: dict) -> Path:
 def intrinsics_json(intr: Intrinsics) -> dict:
     return {"width": intr.width, "height": intr.height, "fx": intr.fx, "fy": intr.fy,
             "cx": intr.cx, "cy": intr.cy}
+
+
+def write_depth_images(path: str | Path, record) -> list[Path]:
+    """Write a :class:`fgs.sensor.core.Scan` as depth images ``fgs extract`` reads.
+
+    One view: ``NAME.png``; several: ``NAME-0.png``, ``NAME-1.png``, ... Each with its pose
+    ``NAME[-i].pose.json`` (cam2obj), and the shared ``NAME.intrinsics.json``.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    stem = path.with_suffix("")
+    intr = write_json(stem.with_name(stem.name + ".intrinsics.json"),
+                      intrinsics_json(record.intrinsics))
+    out = [intr]
+    for v in range(record.n_views):
+        base = stem if record.n_views == 1 else stem.with_name(f"{stem.name}-{v}")
+        out.append(write_depth_png(base.with_suffix(".png"), record.depth_image(v)))
+        out.append(write_json(base.with_name(base.name + ".pose.json"),
+                              {"cam2obj": record.cam2obj[v].tolist()}))
+    return out
