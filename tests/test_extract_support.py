@@ -135,3 +135,21 @@ def test_grazing_and_depth_jump_rules():
     flags = scan_border(np.zeros((2, 3)), np.array([[0, 0, 1.0]] * 2), eye,
                         np.array([0.1, 0.0]), CFG)
     assert flags.tolist() == [True, False]
+
+
+def test_units_sit_on_the_fitted_surface_not_on_a_noisy_sample():
+    # A sphere: the fit is exact, units stay on it. A noisy plane: units land on the plane.
+    sphere = extract_units(*cloud_of(trimesh.creation.icosphere(5, 0.05)), R, CFG)
+    radius = np.linalg.norm(sphere.unit_positions, axis=1)
+    assert np.abs(radius - 0.05).max() < 2e-4
+    pts, nrm = cloud_of(trimesh.creation.box((0.1, 0.1, 0.001)))
+    top = nrm[:, 2] > 0.9
+    pts, nrm = pts[top].copy(), nrm[top]
+    pts[:, 2] += np.random.default_rng(2).normal(0, 0.0005, len(pts))
+    fit = extract_units(pts, nrm, R, CFG)
+    raw = extract_units(pts, nrm, R, dataclasses.replace(CFG, unit_on_fit=False))
+    assert fit.n_units == raw.n_units > 20
+    z_fit = np.abs(fit.unit_positions[:, 2] - 0.0005)
+    z_raw = np.abs(raw.unit_positions[:, 2] - 0.0005)
+    assert np.median(z_fit) < 0.3 * np.median(z_raw)
+    np.testing.assert_allclose(raw.unit_positions, pts[raw.candidates[raw.unit_candidate]])

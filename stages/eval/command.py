@@ -78,7 +78,23 @@ def command() -> None:
 
 
 for _name in NAMES:
-    command.add_command(_experiment_command(_name))
+    if _name != "partial":
+        command.add_command(_experiment_command(_name))
+
+
+@command.command("partial", help="Run the 'partial' experiment (Fig. 12); results into DIR.")
+@_runs_option
+@click.option("--views", type=click.IntRange(1, 12), default=None,
+              help="Views per run at most: a run without a grasp on its first k views plans "
+                   "again with view k+1 (default: eval.partial_views, 1).")
+@_dir_option
+@config_options
+def partial_command(runs: int | None, views: int | None, out_dir: Path, cfg) -> None:
+    if views is not None:
+        from fgs.config import replace_section
+
+        cfg = replace_section(cfg, "eval", partial_views=views)
+    _run_experiments(("partial",), runs, out_dir, cfg)
 
 
 @command.command("all")

@@ -19,6 +19,7 @@ class EvalConfig:
     tolerance_perturbations: int = param(20, "perturbed copies per synthesized grasp and error range", ge=1)
     tolerance_ranges: tuple[float, ...] = param((1.0, 2.0), "positioning-error ranges, in fingertip sizes r (paper: 1 and 2)", gt=0)
     fingertip: str = param("r1", "fingertip size of the tolerance, noisy, partial, curves and ablation experiments (paper: r1)")
+    partial_views: int = param(1, "partial experiment: views per run at most; a run that finds no grasp on its first k views plans again with view k+1 (`fgs eval partial --views N`)", ge=1, le=12)
     observed_distance: float = param(0.003, "a realized contact within this distance of an observed (scanned) point lies on the observed surface, m", gt=0)
     curves_object: str = param("bunny", "object of the curves experiment (paper: bunny)")
     ablation_objects: tuple[str, ...] = param(("bunny", "plane", "waschmittel"), "objects of the ablation")

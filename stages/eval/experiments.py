@@ -34,7 +34,7 @@ class Pipeline(Protocol):
     def space(self, name: str, size: str, source: str = "mesh") -> Space: ...
 
     def runs(self, space: Space, n: int, method: str, stream: str, realize: bool = True,
-             tick: Tick | None = None) -> list[RunOutcome]: ...
+             tick: Tick | None = None, ids: list[int] | None = None) -> list[RunOutcome]: ...
 
 
 def _noop(_: str) -> None:
@@ -262,6 +262,12 @@ def noisy(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
 
 
 def partial(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
+    if pipe.cfg.eval.partial_views > 1:
+        from fgs.eval.views import partial_views
+
+        return partial_views(pipe, runs, tick, {
+            "summary": _summary, "series": _series, "reasons": _reasons,
+            "space_or_none": _space_or_none, "share_pct": _share_pct})
     return _scanned(pipe, runs, tick, "partial")
 
 
@@ -366,7 +372,7 @@ def work_units(cfg: Any, experiment: str, runs: int) -> int:
         "table": len(e.objects) * len(e.sizes) * runs,
         "tolerance": len(e.tolerance_objects) * runs,
         "noisy": len(e.tolerance_objects) * runs,
-        "partial": len(e.tolerance_objects) * runs,
+        "partial": len(e.tolerance_objects) * runs * e.partial_views,
         "curves": max(1, min(runs, 10)),
         "ablation": len(e.ablation_objects) * len(e.ablation_methods) * runs,
     }[experiment]

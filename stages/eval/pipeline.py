@@ -51,7 +51,7 @@ class EvalPipeline:
         self.artifacts_dir = cfg.resolve("artifacts")
         self._objects: dict[str, Any] = {}
         self._spaces: dict[tuple, Space] = {}
-        self._plans: dict[tuple, list] = {}
+        self._plans: dict[tuple, dict[int, Any]] = {}
         self._real: dict[tuple, dict[int, Any]] = {}
         self._sims: dict[str, Any] = {}
         self._normals: dict[str, Any] = {}
@@ -114,7 +114,9 @@ class EvalPipeline:
 
                 space, _ = run_extract(self.cfg, name, radius, size)
             return space, np.zeros((0, 3))
-        record, _ = scan_object(self.cfg, name, partial=(source == "partial"))
+        views, of = partial_views(source)
+        record, _ = scan_object(self.cfg, name, partial=source.startswith("partial"),
+                                views=views, of=of)
         space = extract_units(record.points, record.normals, radius, self.cfg.extract,
                               normals_source="pca-towards-camera",
                               rng=run_rng(self.cfg.seed, "extract.candidates"),
@@ -260,17 +262,19 @@ class EvalPipeline:
         return None
 
     def runs(self, sp: Space, n: int, method: str, stream: str = "", realize: bool = True,
-             tick=None) -> list[RunOutcome]:
+             tick=None, ids: list[int] | None = None) -> list[RunOutcome]:
+        """Runs 0..n−1 (or just ``ids``) of ``sp``, planned in chunks, realized if asked."""
         key = (sp.name, sp.size, sp.source, method)
-        plans = self._plans.setdefault(key, [])
+        plans = self._plans.setdefault(key, {})
         real = self._real.setdefault(key, {})
+        wanted = list(range(n)) if ids is None else list(ids)
         out = []
-        for start in range(0, n, CHUNK):
-            ids = list(range(start, min(n, start + CHUNK)))
-            missing = [i for i in ids if i >= len(plans)]
+        for start in range(0, len(wanted), CHUNK):
+            chunk = wanted[start:start + CHUNK]
+            missing = [i for i in chunk if i not in plans]
             if missing:
-                plans.extend(self._plan(sp, method, missing))
-            for i in ids:
+                plans.update(zip(missing, self._plan(sp, method, missing), strict=True))
+            for i in chunk:
                 run = plans[i]
                 if realize and run.success and i not in real:
                     real[i] = self._realize(sp, run)
@@ -283,6 +287,14 @@ class EvalPipeline:
         for sim in self._sims.values():
             sim.close()
         self._sims.clear()
+
+
+def partial_views(source: str) -> tuple[int, int]:
+    """(views, of) of a space source: ``partial`` = (1, 1), ``partial:2/3`` = the first 2 of 3."""
+    if ":" not in source:
+        return 1, 1
+    k, n = source.split(":", 1)[1].split("/")
+    return int(k), int(n)
 
 
 def _outcome(run, rz) -> RunOutcome:

@@ -189,10 +189,19 @@ def _scanned_section(res: EvalResult, table_res: EvalResult | None) -> tuple[str
                           _f(r.get("stable_pct"), 0), _f(r.get("rounds_mean")),
                           _f(r.get("planned_observed_pct"), 0),
                           _f(r.get("realized_observed_pct"), 0)] for r in rows])
+        if "partial_views" in res.tables:
+            body += "\n\nStable % when the robot may take up to k views (a run adds a view only "
+            body += "when no grasp passed on the views it has):\n\n" + md_table(
+                ["object", "views k", "viewpoint azimuths (°)", "#units", "cloud points",
+                 "runs that needed k", "planned % within k", "stable % within k"],
+                [[v["object"], _f(v["views"], 0), v["azimuths_deg"], _f(v["units"], 0),
+                  _f(v["cloud_points"], 0), _f(v["runs_needing"], 0), _f(v["planned_pct"], 0),
+                  _f(v["stable_pct"], 0)] for v in table_rows(res.tables["partial_views"])])
     s = res.meta.get("sensor", {})
     notes = [f"Sensor: {s.get('width')}×{s.get('height')} px, {s.get('fov_deg')}° horizontal FOV, "
              f"{s.get('distance')} m, σ = {float(s.get('noise_sigma', 0)) * 1e3:.2f} mm along the ray, "
-             + (f"{s.get('views')} views" if name == "noisy" else "one view")
+             + (f"{s.get('views')} views" if name == "noisy" else
+                f"up to {res.meta['views']} views" if res.meta.get("views", 1) > 1 else "one view")
              + "; planned on the scan, executed on the true mesh."]
     if table_res is not None:
         ref = {(r["object"], r["size"]): r for r in table_rows(table_res.tables["table"])}

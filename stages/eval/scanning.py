@@ -16,18 +16,23 @@ def scan_stream(partial: bool) -> str:
 
 
 def scan_object(cfg: PipelineConfig, object_spec: str, partial: bool = False,
-                index: int = 0) -> tuple[Scan, Provenance]:
-    """Full (multi-view) or partial (one view) scan of a mesh object, noise from (seed, index)."""
+                index: int = 0, views: int = 1, of: int = 1) -> tuple[Scan, Provenance]:
+    """Full (multi-view) or partial scan of a mesh object, noise from (seed, index).
+
+    A partial scan has the first ``views`` of ``of`` partial viewpoints (default: one view).
+    """
     source = resolve_object(cfg, object_spec)
     geom = load_object(source.path, source.scale)
     if not geom.is_mesh:
         raise InputError(f"{source.path} is a point cloud; the virtual sensor scans triangle "
                          "meshes (obj/stl/ply with faces)")
     rng = run_rng(cfg.seed, f"{scan_stream(partial)}/{source.name}", index)
-    fn = partial_scan if partial else full_scan
-    record = fn(geom.vertices, geom.faces, cfg.sensor, rng)
+    if partial:
+        record = partial_scan(geom.vertices, geom.faces, cfg.sensor, rng, views, of)
+    else:
+        record = full_scan(geom.vertices, geom.faces, cfg.sensor, rng)
     provenance = Provenance(
         stage="sensor", config={"sensor": cfg.section("sensor"), "partial": partial,
-                                "index": index},
+                                "index": index, "views": views, "of": of},
         seed=cfg.seed, inputs=(InputRef.of("object", source.path),), object=source.provenance())
     return record, provenance

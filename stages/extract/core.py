@@ -62,7 +62,8 @@ class FingertipSpace:
     points (n, 3), normals (n, 3) unit outward — the object's cloud; normals_source : str
     radius : disc radius r, m ; spacing : candidate spacing s, m
     candidates (m,) int64 — indices into points ; reason (m,) int8 — codes into REASONS
-    unit_positions (u, 3) m ; unit_normals (u, 3) unit outward ; unit_candidate (u,) int64
+    unit_positions (u, 3) m — the candidate moved along n̄ onto the fitted surface
+    (:func:`surface_height`) ; unit_normals (u, 3) unit outward ; unit_candidate (u,) int64
     centroid (3,) m — cloud centroid c ; object_radius : L = max ‖p − c‖, m
     n_neighbours (m,) int64 — |N_i| ; planarity (m,) — std of signed distances / r ;
     normal_spread_deg (m,) — RMS angle to n̄_i ; centroid_offset (m,) — / r ;
@@ -137,6 +138,20 @@ def _tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, np.cross(n, e1)
 
 
+def surface_height(dist: np.ndarray, rho2: np.ndarray, query: np.ndarray, m: int) -> np.ndarray:
+    """(m,) m: the height of the surface under each candidate, along n̄, from a least-squares
+    fit h = a + b·ρ² over its neighbourhood (``dist (P,)`` heights, ``rho2 (P,)`` squared
+    in-plane distances). ``a`` is 0 on a noise-free cloud (sphere, plane, and on average any
+    quadric patch) and minus the candidate's own noise on a scan, so that a unit sits on the
+    surface and not on one noisy sample of it."""
+    s1 = np.bincount(query, minlength=m).astype(float)
+    sx, sxx = segment_sum(rho2, query, m), segment_sum(rho2**2, query, m)
+    sy, sxy = segment_sum(dist, query, m), segment_sum(rho2 * dist, query, m)
+    det = s1 * sxx - sx**2
+    ok = det > 1e-12 * np.maximum(s1 * sxx, 1e-300)
+    return np.where(ok, (sxx * sy - sx * sxy) / np.where(ok, det, 1.0), 0.0)
+
+
 def evaluate_candidates(
     points: np.ndarray,
     normals: np.ndarray,
@@ -183,6 +198,7 @@ def evaluate_candidates(
     ring = rho >= cfg.support_ring_inner * radius
     az = np.arctan2(np.einsum("ij,ij->i", flat[ring], e2[q[ring]]),
                     np.einsum("ij,ij->i", flat[ring], e1[q[ring]]))
+    height = surface_height(dist, rho**2, q, m) if cfg.unit_on_fit else np.zeros(m)
     gap, gap_mid = max_gaps(q[ring], az, m)
     gap_deg = np.degrees(gap)
 
@@ -209,7 +225,8 @@ def evaluate_candidates(
         mode[rescued] = STRIP
     return {"reason": reason, "unit_normal": unit_n, "n_neighbours": count.astype(np.int64),
             "planarity": planarity, "normal_spread_deg": spread, "centroid_offset": offset,
-            "max_gap_deg": gap_deg, "support_mode": mode, "scan_border": touches}
+            "max_gap_deg": gap_deg, "support_mode": mode, "scan_border": touches,
+            "surface_height": height}
 
 
 def extract_units(
@@ -252,7 +269,9 @@ def extract_units(
     return FingertipSpace(
         points=points, normals=normals, normals_source=normals_source, radius=float(radius),
         spacing=float(spacing), candidates=candidates.astype(np.int64), reason=res["reason"],
-        unit_positions=points[candidates[accepted]], unit_normals=res["unit_normal"][accepted],
+        unit_positions=points[candidates[accepted]]
+        + res["surface_height"][accepted, None] * res["unit_normal"][accepted],
+        unit_normals=res["unit_normal"][accepted],
         unit_candidate=accepted.astype(np.int64), centroid=centroid,
         object_radius=object_radius, n_neighbours=res["n_neighbours"],
         planarity=res["planarity"], normal_spread_deg=res["normal_spread_deg"],

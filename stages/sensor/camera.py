@@ -97,9 +97,22 @@ def full_scan_poses(centre: np.ndarray, cfg: SensorConfig) -> np.ndarray:
     return np.stack(poses)
 
 
-def partial_scan_poses(centre: np.ndarray, cfg: SensorConfig) -> np.ndarray:
-    """(1, 4, 4) cam2obj of the single view of a partial scan."""
-    return orbit_pose(centre, cfg, cfg.partial_azimuth_deg, cfg.elevation_deg)[None]
+def partial_scan_poses(centre: np.ndarray, cfg: SensorConfig, views: int = 1,
+                       of: int = 1) -> np.ndarray:
+    """(views, 4, 4) cam2obj of a partial scan: the first ``views`` of ``of`` viewpoints.
+
+    Viewpoint i sits at azimuth ``partial_azimuth_deg`` + 360°·i/``of`` and ``+elevation_deg``:
+    the robot moves round the object, each new view as far as possible from the ones it has.
+    """
+    return np.stack([orbit_pose(centre, cfg, partial_azimuths(cfg, views, of)[i],
+                                cfg.elevation_deg) for i in range(views)])
+
+
+def partial_azimuths(cfg: SensorConfig, views: int = 1, of: int = 1) -> list[float]:
+    """Azimuths (degrees) of the first ``views`` of ``of`` partial viewpoints."""
+    if not 1 <= views <= max(of, 1):
+        raise ValueError(f"partial scan: {views} views of {of}")
+    return [(cfg.partial_azimuth_deg + 360.0 * i / of) % 360.0 for i in range(views)]
 
 
 def pixel_window(intr: Intrinsics, cam2obj: np.ndarray, vertices: np.ndarray,

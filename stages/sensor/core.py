@@ -184,6 +184,9 @@ def full_scan(vertices: np.ndarray, faces: np.ndarray, cfg: SensorConfig,
 
 
 def partial_scan(vertices: np.ndarray, faces: np.ndarray, cfg: SensorConfig,
-                 rng: np.random.Generator) -> Scan:
-    """The single-view (partial) scan from ``cfg.partial_azimuth_deg``."""
-    return scan(vertices, faces, cfg, rng, partial_scan_poses(mesh_centre(vertices), cfg))
+                 rng: np.random.Generator, views: int = 1, of: int = 1) -> Scan:
+    """The partial scan from ``cfg.partial_azimuth_deg`` (one view), or its first ``views``
+    of ``of`` viewpoints (:func:`fgs.sensor.camera.partial_scan_poses`). The first view's
+    points do not change when views are added (its noise is drawn first)."""
+    return scan(vertices, faces, cfg, rng,
+                partial_scan_poses(mesh_centre(vertices), cfg, views, of))
