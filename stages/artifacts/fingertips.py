@@ -7,7 +7,8 @@ Written by ``fgs extract``, read by ``fgs hierarchy``. Root attributes: the prov
 ``radius``             float, fingertip disc radius r, m
 ``spacing``            float, candidate spacing s, m
 ``object_radius``      float, L = max ‖p − c‖ over the cloud, m
-``normals_source``     str: ``mesh``, ``file``, ``estimated-viewpoint``, ``estimated-consistent``
+``normals_source``     str: ``mesh``, ``file``, ``estimated-viewpoint``, ``estimated-consistent``,
+                       ``depth-image``, ``pca-towards-camera`` (virtual-sensor scans)
 ``fingertip``          str, the fingertip size's name (``r1``, ``r2`` or ``0.015m``)
 =====================  ======================================================================
 
