@@ -153,3 +153,10 @@ def test_units_sit_on_the_fitted_surface_not_on_a_noisy_sample():
     z_raw = np.abs(raw.unit_positions[:, 2] - 0.0005)
     assert np.median(z_fit) < 0.3 * np.median(z_raw)
     np.testing.assert_allclose(raw.unit_positions, pts[raw.candidates[raw.unit_candidate]])
+    # A rod (strip units, a neighbourhood curved across only): units stay on it too.
+    pts, nrm = cloud_of(trimesh.creation.cylinder(0.006, 0.15, sections=128))
+    side = np.abs(nrm[:, 2]) < 0.5
+    rod = extract_units(pts[side], nrm[side], R, CFG)
+    assert rod.n_units > 10
+    radial = np.linalg.norm(rod.unit_positions[:, :2], axis=1)
+    assert np.abs(radial - 0.006).max() < 1e-4

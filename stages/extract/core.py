@@ -62,7 +62,7 @@ class FingertipSpace:
     points (n, 3), normals (n, 3) unit outward — the object's cloud; normals_source : str
     radius : disc radius r, m ; spacing : candidate spacing s, m
     candidates (m,) int64 — indices into points ; reason (m,) int8 — codes into REASONS
-    unit_positions (u, 3) m — the candidate moved along n̄ onto the fitted surface
+    unit_positions (u, 3) m — the candidate moved along n̄ onto the fitted quadric
     (:func:`surface_height`) ; unit_normals (u, 3) unit outward ; unit_candidate (u,) int64
     centroid (3,) m — cloud centroid c ; object_radius : L = max ‖p − c‖, m
     n_neighbours (m,) int64 — |N_i| ; planarity (m,) — std of signed distances / r ;
@@ -138,18 +138,29 @@ def _tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, np.cross(n, e1)
 
 
-def surface_height(dist: np.ndarray, rho2: np.ndarray, query: np.ndarray, m: int) -> np.ndarray:
-    """(m,) m: the height of the surface under each candidate, along n̄, from a least-squares
-    fit h = a + b·ρ² over its neighbourhood (``dist (P,)`` heights, ``rho2 (P,)`` squared
-    in-plane distances). ``a`` is 0 on a noise-free cloud (sphere, plane, and on average any
-    quadric patch) and minus the candidate's own noise on a scan, so that a unit sits on the
-    surface and not on one noisy sample of it."""
-    s1 = np.bincount(query, minlength=m).astype(float)
-    sx, sxx = segment_sum(rho2, query, m), segment_sum(rho2**2, query, m)
-    sy, sxy = segment_sum(dist, query, m), segment_sum(rho2 * dist, query, m)
-    det = s1 * sxx - sx**2
-    ok = det > 1e-12 * np.maximum(s1 * sxx, 1e-300)
-    return np.where(ok, (sxx * sy - sx * sxy) / np.where(ok, det, 1.0), 0.0)
+def surface_height(dist: np.ndarray, u: np.ndarray, v: np.ndarray, query: np.ndarray,
+                   m: int) -> np.ndarray:
+    """(m,) m: the height of the surface under each candidate, along n̄.
+
+    The intercept a of the least-squares quadric h = a + b·u + c·v + d·u² + e·uv + f·v² over
+    the candidate's neighbourhood (``dist (P,)`` heights, ``u, v (P,)`` in-plane coordinates,
+    m). ``a`` is 0 on a noise-free cloud of any smooth patch (a sphere, a rod, a saddle) and
+    minus the candidate's own noise on a scan, so that a unit sits on the surface and not on
+    one noisy sample of it. A neighbourhood too thin for the fit keeps a = 0.
+    """
+    feats = (np.ones_like(u), u, v, u * u, u * v, v * v)
+    a = np.empty((m, 6, 6))
+    for r in range(6):
+        for c in range(r, 6):
+            a[:, r, c] = a[:, c, r] = np.bincount(query, feats[r] * feats[c], minlength=m)
+    b = np.stack([np.bincount(query, f * dist, minlength=m) for f in feats], 1)
+    # Scale-free conditioning test: the fit needs the neighbourhood to span both directions.
+    scale = np.maximum(np.abs(a).max(axis=(1, 2)), 1e-300)
+    ok = np.linalg.cond(a / scale[:, None, None]) < 1e10
+    out = np.zeros(m)
+    if ok.any():
+        out[ok] = np.linalg.solve(a[ok], b[ok][:, :, None])[:, 0, 0]
+    return out
 
 
 def evaluate_candidates(
@@ -198,8 +209,10 @@ def evaluate_candidates(
     ring = rho >= cfg.support_ring_inner * radius
     az = np.arctan2(np.einsum("ij,ij->i", flat[ring], e2[q[ring]]),
                     np.einsum("ij,ij->i", flat[ring], e1[q[ring]]))
-    height = surface_height(dist, rho**2, q, m) if cfg.unit_on_fit else np.zeros(m)
     gap, gap_mid = max_gaps(q[ring], az, m)
+    height = (surface_height(dist, np.einsum("ij,ij->i", flat, e1[q]),
+                             np.einsum("ij,ij->i", flat, e2[q]), q, m)
+              if cfg.unit_on_fit else np.zeros(m))
     gap_deg = np.degrees(gap)
 
     reason = np.full(m, ACCEPTED, np.int8)
