@@ -1,5 +1,6 @@
 """``fgs eval EXPERIMENT [--runs N] -o DIR``: the paper's experiments; ``fgs eval report DIR``;
-``fgs eval scan OBJECT -o FILE``: a virtual depth-sensor scan as a cloud file or scan artifact.
+``fgs eval scan OBJECT -o FILE``: a virtual depth-sensor scan as a cloud file, scan artifact
+or depth images; ``fgs eval partial --views N``: Fig. 12 with up to N views per run.
 
 Experiments: table (Fig. 6), tolerance (Fig. 9), noisy (Fig. 11), partial (Fig. 12), curves
 (Fig. 13), ablation, and all (every one, then REPORT.md). Each writes ``DIR/<experiment>.h5``

@@ -3,8 +3,9 @@
 :class:`EvalPipeline` implements the :class:`fgs.eval.experiments.Pipeline` protocol:
 
 - ``space(object, size, source)``: the object's cloud — sampled from the mesh (``mesh``), or a
-  virtual-sensor scan (``noisy``: the multi-view circle; ``partial``: one view) — its fingertip
-  units (``fgs.extract``) and hierarchy (``fgs.hierarchy``). For ``mesh`` a fresh
+  virtual-sensor scan (``noisy``: the multi-view circle; ``partial``: one view;
+  ``partial:k/N``: the first k of N partial viewpoints) — its fingertip units
+  (``fgs.extract``, with the scan's borders) and hierarchy (``fgs.hierarchy``). For ``mesh`` a fresh
   ``artifacts/<object>/<size>/fingertips.h5`` written with the same extract configuration is
   reused instead of extracting again.
 - ``runs(space, n, method, ...)``: ``fgs.plan`` runs 0..n−1 (batches of :data:`CHUNK` in
