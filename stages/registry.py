@@ -126,12 +126,14 @@ def stage_config(name: str, cfg: PipelineConfig, **options: Any) -> dict[str, An
 
 # --- run functions: inputs + config -> artifact --------------------------------------------
 def run_extract(cfg: PipelineConfig, object_spec: str, output: Path, fingertip: str | None = None,
-                viewpoint: list[float] | None = None, bar: Bar = no_bar) -> Ran:
+                viewpoint: list[float] | None = None, bar: Bar = no_bar,
+                intrinsics: str | Path | None = None, extrinsics: str | Path | None = None) -> Ran:
     from fgs.artifacts import fingertips as artifact
     from fgs.extract.pipeline import run_extract as extract
 
     label, radius = cfg.fingertip_radius(fingertip)
-    space, prov = extract(cfg, object_spec, radius, label, viewpoint=viewpoint)
+    space, prov = extract(cfg, object_spec, radius, label, viewpoint=viewpoint,
+                          intrinsics=intrinsics, extrinsics=extrinsics)
     path = artifact.write(output, space, prov, fingertip=label)
     return Ran(space, prov, path, {"label": label, "radius": radius})
 

@@ -1,5 +1,6 @@
 """``fgs eval EXPERIMENT [--runs N] -o DIR``: the paper's experiments; ``fgs eval report DIR``;
-``fgs eval scan OBJECT -o FILE``: a virtual depth-sensor scan as a cloud file or scan artifact.
+``fgs eval scan OBJECT -o FILE``: a virtual depth-sensor scan as a cloud file, scan artifact
+or depth images; ``fgs eval partial --views N``: Fig. 12 with up to N views per run.
 
 Experiments: table (Fig. 6), tolerance (Fig. 9), noisy (Fig. 11), partial (Fig. 12), curves
 (Fig. 13), ablation, and all (every one, then REPORT.md). Each writes ``DIR/<experiment>.h5``
@@ -75,7 +76,23 @@ def command() -> None:
 
 
 for _name in NAMES:
-    command.add_command(_experiment_command(_name))
+    if _name != "partial":
+        command.add_command(_experiment_command(_name))
+
+
+@command.command("partial", help="Run the 'partial' experiment (Fig. 12); results into DIR.")
+@_runs_option
+@click.option("--views", type=click.IntRange(1, 12), default=None,
+              help="Views per run at most: a run without a grasp on its first k views plans "
+                   "again with view k+1 (default: eval.partial_views, 1).")
+@_dir_option
+@config_options
+def partial_command(runs: int | None, views: int | None, out_dir: Path, cfg) -> None:
+    if views is not None:
+        from fgs.config import replace_section
+
+        cfg = replace_section(cfg, "eval", partial_views=views)
+    _run_experiments(("partial",), runs, out_dir, cfg)
 
 
 @command.command("all")
@@ -108,7 +125,9 @@ def report_command(out_dir: Path, runtime_s: float | None) -> None:
 @command.command("scan")
 @click.argument("object_spec", metavar="OBJECT")
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
-              help="Cloud file (.npy (n,6) / .ply / .xyz with normals) or scan artifact (.h5).")
+              help="Cloud file (.npy (n,6) / .ply / .xyz with normals), scan artifact (.h5), or "
+                   "depth images (.png: 16-bit mm per view, with NAME.intrinsics.json and "
+                   "NAME[-i].pose.json for `fgs extract --intrinsics/--extrinsics`).")
 @click.option("--partial", is_flag=True, help="One view (sensor.partial_azimuth_deg) instead of "
                                                "the full multi-view circle.")
 @click.option("--seed-index", type=int, default=0, show_default=True,
@@ -123,6 +142,11 @@ def scan_command(object_spec: str, output: Path, partial: bool, seed_index: int,
         from fgs.artifacts import scan as artifact
 
         artifact.write(output, record, provenance)
+    elif output.suffix.lower() == ".png":
+        from fgs.sensor.depth import write_depth_images
+
+        written = write_depth_images(output, record)
+        output = ", ".join(str(p) for p in written)
     else:
         from fgs.sensor.export import write_cloud
 

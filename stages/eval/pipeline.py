@@ -3,8 +3,9 @@
 :class:`EvalPipeline` implements the :class:`fgs.eval.experiments.Pipeline` protocol:
 
 - ``space(object, size, source)``: the object's cloud — sampled from the mesh (``mesh``), or a
-  virtual-sensor scan (``noisy``: the multi-view circle; ``partial``: one view) — its fingertip
-  units (``fgs.extract``) and hierarchy (``fgs.hierarchy``). For ``mesh`` a fresh
+  virtual-sensor scan (``noisy``: the multi-view circle; ``partial``: one view;
+  ``partial:k/N``: the first k of N partial viewpoints) — its fingertip units
+  (``fgs.extract``, with the scan's borders) and hierarchy (``fgs.hierarchy``). For ``mesh`` a fresh
   ``artifacts/<object>/<size>/fingertips.h5`` written with the same extract configuration is
   reused instead of extracting again.
 - ``runs(space, n, method, ...)``: ``fgs.plan`` runs 0..n−1 (batches of :data:`CHUNK` in
@@ -51,7 +52,7 @@ class EvalPipeline:
         self.artifacts_dir = cfg.resolve("artifacts")
         self._objects: dict[str, Any] = {}
         self._spaces: dict[tuple, Space] = {}
-        self._plans: dict[tuple, list] = {}
+        self._plans: dict[tuple, dict[int, Any]] = {}
         self._real: dict[tuple, dict[int, Any]] = {}
         self._sims: dict[str, Any] = {}
         self._normals: dict[str, Any] = {}
@@ -126,6 +127,7 @@ class EvalPipeline:
         return space if same else None
 
     def _fingertips(self, name: str, size: str, radius: float, source: str):
+        from fgs.extract.borders import scan_border
         from fgs.extract.core import REASONS, extract_units
 
         if source == "mesh":
@@ -135,10 +137,15 @@ class EvalPipeline:
 
                 space, _ = run_extract(self.cfg, name, radius, size)
             return space, np.zeros((0, 3))
-        record, _ = scan_object(self.cfg, name, partial=(source == "partial"))
+        views, of = partial_views(source)
+        record, _ = scan_object(self.cfg, name, partial=source.startswith("partial"),
+                                views=views, of=of)
         space = extract_units(record.points, record.normals, radius, self.cfg.extract,
                               normals_source="pca-towards-camera",
-                              rng=run_rng(self.cfg.seed, "extract.candidates"))
+                              rng=run_rng(self.cfg.seed, "extract.candidates"),
+                              scan_border=scan_border(record.points, record.normals,
+                                                      record.eyes(), record.depth_jump,
+                                                      self.cfg.extract))
         if space.n_units == 0:
             counts = space.reason_counts()
             raise NoResultError(
@@ -283,17 +290,19 @@ class EvalPipeline:
         return None
 
     def runs(self, sp: Space, n: int, method: str, stream: str = "", realize: bool = True,
-             tick=None) -> list[RunOutcome]:
+             tick=None, ids: list[int] | None = None) -> list[RunOutcome]:
+        """Runs 0..n−1 (or just ``ids``) of ``sp``, planned in chunks, realized if asked."""
         key = (sp.name, sp.size, sp.source, method)
-        plans = self._plans.setdefault(key, [])
+        plans = self._plans.setdefault(key, {})
         real = self._real.setdefault(key, {})
+        wanted = list(range(n)) if ids is None else list(ids)
         out = []
-        for start in range(0, n, CHUNK):
-            ids = list(range(start, min(n, start + CHUNK)))
-            missing = [i for i in ids if i >= len(plans)]
+        for start in range(0, len(wanted), CHUNK):
+            chunk = wanted[start:start + CHUNK]
+            missing = [i for i in chunk if i not in plans]
             if missing:
-                plans.extend(self._plan(sp, method, missing))
-            for i in ids:
+                plans.update(zip(missing, self._plan(sp, method, missing), strict=True))
+            for i in chunk:
                 run = plans[i]
                 if realize and run.success and i not in real:
                     real[i] = self._realize(sp, run)
@@ -306,6 +315,14 @@ class EvalPipeline:
         for sim in self._sims.values():
             sim.close()
         self._sims.clear()
+
+
+def partial_views(source: str) -> tuple[int, int]:
+    """(views, of) of a space source: ``partial`` = (1, 1), ``partial:2/3`` = the first 2 of 3."""
+    if ":" not in source:
+        return 1, 1
+    k, n = source.split(":", 1)[1].split("/")
+    return int(k), int(n)
 
 
 def _outcome(run, rz) -> RunOutcome:

@@ -18,11 +18,17 @@ from fgs.cliutil import config_options, echo_kv, output_option, record_option, r
 @click.option("--viewpoint", default=None, metavar="X,Y,Z",
               help="Sensor position (m, object frame) to orient the estimated normals of a "
                    "cloud without normals (default: consistent orientation, outward).")
+@click.option("--intrinsics", default=None, metavar="CAMERA.json",
+              help="OBJECT is a depth image (16-bit PNG in mm or float .npy in m) seen by this "
+                   "camera: width, height, fx, fy, cx, cy (open3d / ROS CameraInfo JSON too).")
+@click.option("--extrinsics", default=None, metavar="POSE.json",
+              help="The depth camera's pose, {\"cam2obj\": 4x4} (default: the camera frame).")
 @record_option
 @config_options
 def command(object_spec: str, output: Path, fingertip: str | None, viewpoint: str | None,
-            record: Path | None, cfg) -> None:
-    """Sample OBJECT (a catalogue name or a mesh/cloud file) and extract its fingertip units."""
+            intrinsics: str | None, extrinsics: str | None, record: Path | None, cfg) -> None:
+    """Sample OBJECT (a catalogue name, a mesh/cloud file or a depth image) and extract its
+    fingertip units."""
     from fgs.registry import run_extract
 
     eye = None
@@ -35,7 +41,8 @@ def command(object_spec: str, output: Path, fingertip: str | None, viewpoint: st
             raise click.BadParameter(f"{viewpoint!r} is not X,Y,Z in metres (finite, within 1 km)",
                                      param_hint="--viewpoint")
     with recording(record, "fgs extract") as rec:
-        ran = run_extract(cfg, object_spec, output, fingertip, viewpoint=eye)
+        ran = run_extract(cfg, object_spec, output, fingertip, viewpoint=eye,
+                          intrinsics=intrinsics, extrinsics=extrinsics)
         space, provenance = ran.record, ran.provenance
         label, radius = ran.info["label"], ran.info["radius"]
         if rec is not None:
@@ -49,6 +56,7 @@ def command(object_spec: str, output: Path, fingertip: str | None, viewpoint: st
         ("cloud", f"{len(space.points)} points, normals: {space.normals_source}"),
         ("candidates", len(space.candidates)),
         ("units", space.n_units),
+        ("support", ", ".join(f"{k} {v}" for k, v in space.support_counts().items())),
         ("rejected", ", ".join(f"{k} {v}" for k, v in counts.items() if k != "accepted")),
         ("written", output),
     ])
