@@ -89,7 +89,8 @@ plan:
   pad_penetration: 0.001         # m, distal links sink no deeper
   touch_distance: 0.0006         # m, where a distal link touches the cloud (standoff + 0.1 mm)
   touch_normal_max_deg: 30.0     # a distal link touches only surface facing like its contact
-  fit_seeds: 8
+  fit_seeds: 16
+  fit_pool: 4                    # seeds from the fit_pool x fit_seeds nearest, spread by approach
   fit_keep: 3                    # seeds iterated past the first quarter
   fit_iterations: 40
   fit_normal_weight: 0.0057      # m per rad: 10 deg of normal error ~ 1 mm

@@ -245,6 +245,9 @@ def _datasets(path: Path) -> list[str]:
     return names
 
 
+OPTIONAL_DATASETS = ("cloud/scan_border", "units/scan_border", "candidates/support_mode")
+
+
 def mutate(src: Path, dst: Path, how: str, target: str, attr: str, data) -> bool:
     """Write a damaged copy of ``src``; returns whether the damage must be refused."""
     shutil.copyfile(src, dst)
@@ -269,7 +272,8 @@ def mutate(src: Path, dst: Path, how: str, target: str, attr: str, data) -> bool
         shape, dtype = ds.shape, ds.dtype
         if how == "delete":
             del f[target]
-            return True
+            # datasets added after their schema version: an older file lacks them, validly
+            return target not in OPTIONAL_DATASETS
         if how in ("nan", "huge_index", "negative_index"):
             if ds.size == 0 or dtype.kind not in "fi":
                 return False
@@ -279,8 +283,10 @@ def mutate(src: Path, dst: Path, how: str, target: str, attr: str, data) -> bool
                     return False
                 arr.flat[data.draw(st.integers(0, arr.size - 1))] = np.nan
                 ds[...] = arr
+                # local_points / local_normals: NaN documents "unknown" (plans.py)
                 return target.endswith(("points", "normals", "positions", "palm2obj",
-                                        "contacts", "joints", "centroid"))
+                                        "contacts", "joints", "centroid")) and \
+                    "/local_" not in target
             big = min(10**9, np.iinfo(dtype).max) if dtype.kind == "i" else 1e9
             arr.flat[data.draw(st.integers(0, arr.size - 1))] = big if how == "huge_index" else -5
             ds[...] = arr

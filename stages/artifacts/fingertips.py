@@ -150,6 +150,9 @@ def _check_space(space: FingertipSpace, path: str) -> None:
     require(space.unit_normals, f"{path}: /units/normals", (u, 3), finite=True)
     require(space.unit_candidate, f"{path}: /units/candidate", (u,),
             index_range=(0, max(len(space.candidates), 1)))
+    require(space.support_mode, f"{path}: /candidates/support_mode", (m,))
+    require(space.scan_border, f"{path}: /cloud/scan_border", (n,))
+    require(space.unit_scan_border, f"{path}: /units/scan_border", (u,))
     require(space.centroid, f"{path}: /centroid", (3,), finite=True)
     for name, value in (("radius", space.radius), ("object_radius", space.object_radius),
                         ("spacing", space.spacing)):

@@ -34,6 +34,8 @@ finger order F1, F2, F3 (F3 the opposing thumb). R runs, N rounds in all, T trac
 ``rounds/fit_position_error`` (N, 3)      float64  per finger, posed surface point to contact, m
 ``rounds/fit_normal_error`` (N, 3)        float64  per finger, surface normal to inward normal, rad
 ``rounds/local_points``     (N, 3, 3)     float64  where each finger touches, distal link frame, m
+                                                   (NaN: unknown; realize then takes the reach
+                                                   sample's point)
 ``rounds/local_normals``    (N, 3, 3)     float64  the finger surface normal there, unit
 ``rounds/on_tip``           (N, 3)        bool     the touching point is on the tip round
 ``rounds/q_fit``            (N,)          float64  Q at the posed fingers' contacts

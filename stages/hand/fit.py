@@ -224,6 +224,7 @@ def fit_hand(
     across_max: float = 0.00575,
     iterations: int = 40,
     keep: int = 3,
+    prune_penalty=None,
     best: bool = True,
 ) -> FitResult:
     """Fit the hand to B contact sets from S seeds each; the best seed's fit is returned (with
@@ -235,7 +236,9 @@ def fit_hand(
     seed_joints   : (B, S, 8) float64 rad initial joints (made drive-reachable by projection)
     seed_surface  : (B, S, 3) float64 m initial ``s`` per finger (None: the pad centre)
     keep          : after a quarter of the iterations only the ``keep`` best seeds of each
-                    hypothesis are iterated further
+                    hypothesis are iterated further: lowest cost, after those that
+                    ``prune_penalty(palm2obj (n,4,4), joints (n,8)) -> (n,)`` (> 0: worse, e.g. a
+                    posture already deep in the object) ranks last
     """
     h = _Hand(hand, across_max)
     c = np.asarray(contacts, float)
@@ -262,7 +265,12 @@ def fit_hand(
         if it == prune:
             # By now the seeds' costs tell the basins apart: only the best ``keep`` seeds of
             # each hypothesis go on (the others keep their partial fits, ranked below).
-            rank = np.argsort(np.argsort(cost.reshape(b, s_n), axis=1), axis=1).reshape(-1)
+            score = cost.copy()
+            if prune_penalty is not None:
+                palm_now = np.zeros((n, 4, 4))
+                palm_now[:, :3, :3], palm_now[:, :3, 3], palm_now[:, 3, 3] = rot, trans, 1.0
+                score = score + 1e6 * np.asarray(prune_penalty(palm_now, h.joints(x)), float)
+            rank = np.argsort(np.argsort(score.reshape(b, s_n), axis=1), axis=1).reshape(-1)
             act = act[rank[act] < keep]
         if act.size == 0:
             break

@@ -60,6 +60,27 @@ class Alignment:
     q_fit: float
 
 
+def spread_by_approach(approach: np.ndarray, k: int) -> np.ndarray:
+    """``(B, k)`` indices into a pool of ``approach (B, P, 3)`` unit palm directions: the first
+    (the nearest sample) and then, greedily, the one whose direction is farthest from those
+    already chosen — seeds that come at the object from different sides, so that one of them
+    may miss what the others hit."""
+    b, p = approach.shape[:2]
+    k = min(k, p)
+    chosen = np.zeros((b, k), np.int64)
+    rows = np.arange(b)
+    # cosine to the nearest chosen direction so far; chosen entries are excluded
+    best = np.einsum("bpi,bi->bp", approach, approach[:, 0])
+    taken = np.zeros((b, p), bool)
+    taken[:, 0] = True
+    for j in range(1, k):
+        nxt = np.where(taken, np.inf, best).argmin(1)
+        chosen[:, j] = nxt
+        taken[rows, nxt] = True
+        best = np.maximum(best, np.einsum("bpi,bi->bp", approach, approach[rows, nxt]))
+    return chosen
+
+
 class FinalCheck:
     """Checks (a)–(c) against one reachability set, hand and cloud.
 
@@ -73,8 +94,8 @@ class FinalCheck:
 
     def __init__(self, reach_set, hand, cloud: np.ndarray, *, mode: str = "fit",
                  residual_max: float = 0.15, link_clearance: float = 0.001,
-                 pad_penetration: float = 0.001, links: str = "all", fit_seeds: int = 8,
-                 fit_iterations: int = 40, fit_keep: int = 3,
+                 pad_penetration: float = 0.001, links: str = "all", fit_seeds: int = 16,
+                 fit_iterations: int = 40, fit_keep: int = 3, fit_pool: int = 4,
                  fit_normal_weight: float = 0.001 / np.radians(10),
                  fit_standoff: float = 0.0005, fit_across_max: float = 0.00575,
                  fit_position_max: float = 0.002, fit_normal_max: float = np.radians(20.0),
@@ -91,7 +112,7 @@ class FinalCheck:
         self.link_clearance, self.pad_penetration = float(link_clearance), float(pad_penetration)
         self.fit_kw = dict(normal_weight=fit_normal_weight, standoff=fit_standoff,
                            across_max=fit_across_max, iterations=fit_iterations, keep=fit_keep)
-        self.fit_seeds = int(fit_seeds)
+        self.fit_seeds, self.fit_pool = int(fit_seeds), int(fit_pool)
         self.position_max, self.normal_max = float(fit_position_max), float(fit_normal_max)
         self.mu, self.k = float(friction), int(cone_edges)
         pads = set(hand.pad_links)
@@ -126,6 +147,7 @@ class FinalCheck:
                    link_clearance=cfg.link_clearance, pad_penetration=cfg.pad_penetration,
                    links=cfg.collision_links, fit_seeds=cfg.fit_seeds,
                    fit_iterations=cfg.fit_iterations, fit_keep=cfg.fit_keep,
+                   fit_pool=cfg.fit_pool,
                    fit_normal_weight=cfg.fit_normal_weight,
                    fit_standoff=cfg.fit_standoff, fit_across_max=cfg.fit_across_max,
                    fit_position_max=cfg.fit_position_max,
@@ -143,22 +165,50 @@ class FinalCheck:
         return epsilon(w.reshape(b, 3, self.k, 6))
 
     def fit(self, contacts: np.ndarray, normals_out: np.ndarray, best: bool = True):
-        """:class:`fgs.hand.fit.FitResult` of ``(B, 3, 3)`` contact sets from their
-        ``fit_seeds`` nearest reach samples (by code); ``best=False``: every seed's fit."""
+        """:class:`fgs.hand.fit.FitResult` of ``(B, 3, 3)`` contact sets from ``fit_seeds``
+        reach samples: of the ``fit_pool`` × ``fit_seeds`` nearest by code, the nearest and
+        then those that approach from the most different sides (:func:`spread_by_approach`);
+        ``best=False``: every seed's fit."""
         rs = self.reach_set
         k = min(self.fit_seeds, rs.n_samples)
-        idx = self.index.nearest(contacts, normals_out, k)  # (B, k)
-        src_p, src_n = rs.pad_centres[idx], rs.pad_normals[idx]
+        pool = min(self.fit_pool * k, rs.n_samples)
+        near = self.index.nearest(contacts, normals_out, pool)  # (B, pool), nearest first
+        src_p, src_n = rs.pad_centres[near], rs.pad_normals[near]
         palm = fit_rigid(src_p, contacts[:, None], src_n, -normals_out[:, None])
+        pick = spread_by_approach(palm[..., :3, 2], k)  # (B, k) into the pool
+        rows = np.arange(len(near))[:, None]
+        idx, palm = near[rows, pick], palm[rows, pick]
         surf = None if rs.local_points is None else surface_of(self.hand, rs.local_points[idx])
         return fit_hand(self.hand, contacts, normals_out, palm, rs.joints[idx], surf,
-                        best=best, **self.fit_kw)
+                        best=best, prune_penalty=self._deep_penalty, **self.fit_kw)
+
+    def _deep_penalty(self, palm2obj: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        """1 where the hand is already deep in the cloud (:meth:`CloudClearance.deep`), else 0:
+        the fit spends its iterations on seeds that may end collision-free."""
+        if len(self.checked) == 0:
+            return np.zeros(len(joints))
+        frames = palm2obj[:, None] @ self.hand.fk(joints).link_frames
+        depth = np.where(self.pad_mask, self.pad_penetration, 0.0)
+        return (self.clearance.deep(frames, self.checked, depth) >= 0).astype(float)
 
     def _violation(self, link2obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(worst violation (B,) m, its link (B,) or −1)`` of check (c)."""
+        """``(worst violation (B,) m, its link (B,) or −1)`` of check (c). Postures with a
+        cloud point deep inside a checked link are found first by counting
+        (:meth:`CloudClearance.deep`; their violation is recorded as NaN: not measured); the
+        others get the exact clearance."""
         b = len(link2obj)
         if len(self.checked) == 0:
             return np.zeros(b), np.full(b, -1)
+        depth = np.where(self.pad_mask, self.pad_penetration, 0.0)
+        deep = self.clearance.deep(link2obj, self.checked, depth)
+        pen, link = np.full(b, np.nan), deep.copy()
+        rest = np.flatnonzero(deep < 0)
+        if rest.size:
+            pen[rest], link[rest] = self._exact_violation(link2obj[rest])
+        return pen, link
+
+    def _exact_violation(self, link2obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        b = len(link2obj)
         clear = self.clearance(link2obj, self.checked)[:, self.checked]  # (B, c)
         limit = np.where(self.pad_mask, -self.pad_penetration, self.link_clearance)
         excess = limit - clear  # > 0: violated
@@ -189,8 +239,13 @@ class FinalCheck:
         pos = np.linalg.norm(placed - c, axis=-1)
         turned = np.einsum("bij,bfj->bfi", palm[:, :3, :3], rs.pad_normals[s])
         nrm = np.arccos(np.clip(-np.einsum("bfi,bfi->bf", turned, m), -1, 1))
-        lp = rs.local_points[s] if rs.local_points is not None else np.full((b, 3, 3), np.nan)
-        ln = rs.local_normals[s] if rs.local_normals is not None else np.full((b, 3, 3), np.nan)
+        if rs.local_points is not None and rs.local_normals is not None:
+            lp, ln = rs.local_points[s], rs.local_normals[s]
+        else:  # pad-centre samples: the pad centre and face normal of every finger
+            pad = self.hand.pad
+            r_face = pad.face2link[:3, :3]
+            lp = np.broadcast_to(r_face @ [pad.centre_u, pad.offset, 0.0], (b, 3, 3)).copy()
+            ln = np.broadcast_to(r_face[:, 1], (b, 3, 3)).copy()
         tip = np.zeros((b, 3), bool) if rs.local_points is None else \
             surface_of(self.hand, rs.local_points[s]) > self.hand.pad.length
         q_fit = q.astype(float)

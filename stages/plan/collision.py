@@ -19,6 +19,28 @@ from fgs.hand.model import HandModel
 from fgs.hand.shapes import sd_shape
 
 
+def core_spheres(shape, depth: float = 0.0) -> tuple[np.ndarray, float]:
+    """Spheres inside a shape, ``(centres (m, 3) in the shape frame, radius)``: every point
+    within one of them lies deeper than ``depth`` (m) inside the shape, so a cloud point there
+    is a collision without computing any distance. The centres run along the shape's long
+    axes, one radius apart (None-like ``(empty, 0)`` when the shape is thinner than ``depth``)."""
+    if shape.type == "sphere":
+        r = shape.radius - depth
+        return (np.zeros((1, 3)), r) if r > 0 else (np.zeros((0, 3)), 0.0)
+    half = (np.asarray(shape.size, float) / 2 if shape.type == "box"
+            else np.array([shape.radius, shape.radius, shape.length / 2]))
+    r = float(half.min()) - depth
+    if shape.type == "cylinder":
+        r = min(shape.radius / np.sqrt(2.0), shape.length / 2) - depth  # within the square
+        half = np.array([shape.radius / np.sqrt(2.0)] * 2 + [shape.length / 2])
+    if r <= 0:
+        return np.zeros((0, 3)), 0.0
+    axes = [np.linspace(-(h - depth - r), h - depth - r, max(1, int(np.ceil(
+        2 * (h - depth - r) / r)) + 1)) if h - depth - r > 0 else np.zeros(1) for h in half]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    return grid, r
+
+
 def _bounding_radius(shape) -> float:
     if shape.type == "box":
         return float(np.linalg.norm(shape.size) / 2)
@@ -44,6 +66,34 @@ class CloudClearance:
         self.reach = float(reach)
         self.shapes = [(li, s, _bounding_radius(s)) for li, link in enumerate(hand.links)
                        for s in link.shapes]
+        self._cores: dict[float, list] = {}
+
+    def deep(self, link2obj: np.ndarray, links, depth: np.ndarray) -> np.ndarray:
+        """``(B,)`` the first link of ``links`` with a cloud point deeper than its ``depth[i]``
+        (m) inside one of its shapes' :func:`core_spheres`, else −1: a collision found by
+        counting points alone (the common case of a hand deep in the object), with no lists."""
+        frames = np.asarray(link2obj, dtype=float)
+        b = len(frames)
+        out = np.full(b, -1, np.int64)
+        if self.tree is None or b == 0:
+            return out
+        for li, d in zip(links, depth, strict=True):
+            for shape_link, shape, _ in self.shapes:
+                if shape_link != li:
+                    continue
+                key = (id(shape), float(d))
+                if key not in self._cores:
+                    self._cores[key] = core_spheres(shape, float(d))
+                centres, r = self._cores[key]
+                todo = np.flatnonzero(out < 0)
+                if not len(centres) or not todo.size:
+                    continue
+                s2o = frames[todo, li] @ shape.shape2link
+                world = np.einsum("bij,mj->bmi", s2o[:, :3, :3], centres) + s2o[:, None, :3, 3]
+                counts = self.tree.query_ball_point(world.reshape(-1, 3), r, return_length=True)
+                hit = np.asarray(counts).reshape(len(todo), -1).any(1)
+                out[todo[hit]] = li
+        return out
 
     def _near(self, frames: np.ndarray, li: int, shape, radius: float):
         """Cloud points near one shape of link ``li`` in each of B postures: ``(owner (k,),
