@@ -65,8 +65,9 @@ reach:
   # pad_and_tip (our extension; docs/CONVENTIONS.md §4 says pad_centre): small objects are pinched on the
   # tilted pad or the tip round, not the pad centres (docs/hand.md)
   contact_region: pad_and_tip
-  # complete (our extension): 12 numbers, rigid-invariant, nothing lost (docs/hand.md); paper: 6
-  code: complete
+  # paper (6 numbers) or complete (12, rigid-invariant, our extension); with the fit the paper's
+  # searched better in the ablation (plane r1 53 vs 10 % stable, 30 runs; docs/fit.md)
+  code: paper
 
 quality:
   friction: 0.5
