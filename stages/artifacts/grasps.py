@@ -52,6 +52,16 @@ unit and **outward**; NaN where a pad does not touch. String datasets are UTF-8.
 ``attempts/error``              (E,)           float64  m, mean contact error per descent
                                                         iteration (paper Fig. 13 right)
 ==============================  =============  =======  ========================================
+
+Optional group ``hold/`` (written by ``fgs realize --hold``; H = runs tested), attribute
+``config`` (JSON of :class:`fgs.realize.hold.HoldConfig`), ``directions`` (JSON list):
+
+==============================  =============  =======  ========================================
+``hold/run``                    (H,)           int64    the tested run
+``hold/held``                   (H, 6)         bool     held with gravity along +x,-x,+y,-y,+z,-z
+``hold/shift``                  (H, 6)         float64  m, object displacement at the end
+``hold/turn``                   (H, 6)         float64  rad, object rotation at the end
+==============================  =============  =======  ========================================
 """
 
 from __future__ import annotations
@@ -85,6 +95,9 @@ class GraspSet:
     centroid: np.ndarray
     torque_scale: float
     contact_model: str = "touch"
+    #: dynamic hold tests of some runs (:class:`fgs.realize.hold.HoldResult`), and their config
+    holds: tuple = ()
+    hold_config: dict | None = None
 
     @property
     def stable(self) -> np.ndarray:
@@ -143,8 +156,41 @@ def write(path: str | Path, grasps: GraspSet, provenance: Provenance) -> Path:
         write_array(g, "error_indptr", np.cumsum([0] + lengths).astype(np.int64))
         write_array(g, "error", np.concatenate([a.error_trace for a in attempts] or [np.zeros(0)]),
                     unit="m")
+        if grasps.hold_config is not None:
+            _write_holds(f, grasps)
 
     return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
+
+
+def _write_holds(f: h5py.File, grasps: GraspSet) -> None:
+    from fgs.realize.hold import DIRECTIONS
+
+    h = f.create_group("hold")
+    h.attrs["config"] = json.dumps(grasps.hold_config, sort_keys=True)
+    h.attrs["directions"] = json.dumps(list(DIRECTIONS))
+    res = grasps.holds
+    write_array(h, "run", np.array([r.run for r in res], np.int64))
+    write_array(h, "held", np.array([r.held for r in res], bool).reshape(-1, 6))
+    write_array(h, "shift", np.array([r.shift for r in res], float).reshape(-1, 6), unit="m")
+    write_array(h, "turn", np.array([r.turn for r in res], float).reshape(-1, 6), unit="rad")
+
+
+def _read_holds(f: h5py.File) -> tuple[tuple, dict | None]:
+    from fgs.realize.hold import HoldResult
+
+    if "hold" not in f:
+        return (), None
+    h = f["hold"]
+    run, held = read_array(h, "run"), read_array(h, "held")
+    shift, turn = read_array(h, "shift"), read_array(h, "turn")
+    res = tuple(HoldResult(int(run[k]), held[k], shift[k], turn[k]) for k in range(len(run)))
+    return res, json.loads(attr_str(h.attrs, "config", "{}"))
+
+
+def holds_of(path: str | Path) -> dict[int, dict]:
+    """run index -> hold result dict (``HoldResult.to_dict`` plus the test's config)."""
+    grasps, _ = read(path, check_fresh=False)
+    return {r.run: {**r.to_dict(), "config": grasps.hold_config} for r in grasps.holds}
 
 
 def _strings(group: h5py.Group, name: str) -> list[str]:
@@ -189,8 +235,9 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
                 attempts=tuple(own), attempted_rounds=tuple(a.round for a in own),
                 chosen=int(chosen[i] - offsets[i]) if chosen[i] >= 0 else -1,
                 rounds=int(rounds[i]), time_s=float(times[i])))
+        holds, hold_config = _read_holds(f)
         grasps = GraspSet(
-            runs=tuple(runs), hand=attr_str(f.attrs, "hand"),
+            runs=tuple(runs), hand=attr_str(f.attrs, "hand"), holds=holds, hold_config=hold_config,
             link_names=tuple(json.loads(attr_str(f.attrs, "link_names", "[]"))),
             centroid=np.asarray(f.attrs.get("centroid", np.zeros(3)), dtype=float),
             torque_scale=float(f.attrs.get("torque_scale", 1.0)),

@@ -1,0 +1,1 @@
+"""``fgs export``: realized grasps as robot-usable poses, joints and contacts (JSON / npz)."""

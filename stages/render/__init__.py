@@ -1,0 +1,1 @@
+"""``fgs render``: PNG pictures of realized grasps (headless pybullet TinyRenderer)."""
