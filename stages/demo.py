@@ -19,6 +19,7 @@ ROWS = [
     ("plans.h5", "plan", [("runs", "runs"), ("success_rate", "hypothesis found"),
                           ("rounds_mean", "rounds (mean)"), ("time_per_round_s", "time/round s")]),
     ("grasps.h5", "realize", [("runs", "runs"), ("stable_rate", "stable"),
+                              ("distinct_stable", "distinct stable grasps"),
                               ("rounds_mean", "rounds (mean)"), ("time_per_round_s", "time/round s")]),
 ]
 

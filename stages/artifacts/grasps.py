@@ -247,7 +247,8 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
 
 
 def summary(path: str | Path) -> dict:
-    """``runs``, ``stable_rate``, ``realized_rate``, ``rounds_mean``, ``time_per_round_s``,
+    """``runs``, ``stable_rate``, ``distinct_stable`` (stable runs that end in the same grasp
+    counted once, :mod:`fgs.realize.distinct`), ``realized_rate``, ``rounds_mean``, ``time_per_round_s``,
     ``realize_time_per_attempt_s``, ``contact_error_m_median`` (final descent error of the
     realized runs) and ``failure_reasons`` (attempts per REASONS category)."""
     grasps, prov = read(path, check_fresh=False)
@@ -264,6 +265,11 @@ def summary(path: str | Path) -> dict:
                 reasons[key] = reasons.get(key, 0) + 1
     stable = grasps.stable
     realized = np.array([r.chosen >= 0 for r in runs], bool)
+    from fgs.realize.distinct import count_distinct
+
+    finals = [r.final for r in runs if r.stable]
+    distinct = count_distinct(np.array([a.palm2obj for a in finals]).reshape(-1, 4, 4),
+                              np.array([a.joints for a in finals]) if finals else np.zeros((0, 8)))
     final_err = [float(r.final.error_trace[-1]) for r in runs
                  if r.final is not None and len(r.final.error_trace)]
     return {
@@ -272,6 +278,7 @@ def summary(path: str | Path) -> dict:
         "contact_model": grasps.contact_model,
         "runs": n,
         "stable_rate": float(stable.mean()) if n else 0.0,
+        "distinct_stable": distinct,
         "realized_rate": float(realized.mean()) if n else 0.0,
         "rounds_mean": float(rounds.mean()) if n else 0.0,
         "time_per_round_s": float(grasps.times.sum() / max(rounds.sum(), 1)),

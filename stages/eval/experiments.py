@@ -54,6 +54,7 @@ def _summary(outcomes: list[RunOutcome]) -> dict[str, float]:
     return {
         "runs": n,
         "stable_pct": 100.0 * sum(o.stable for o in outcomes) / n,
+        "distinct_stable": _distinct(outcomes),
         "planned_pct": 100.0 * len(planned) / n,
         "rounds_mean": rm,
         "rounds_std": rs,
@@ -61,6 +62,15 @@ def _summary(outcomes: list[RunOutcome]) -> dict[str, float]:
         "realize_time_s": mean_std([o.realize_time_s for o in outcomes if o.realized])[0],
         "q_real_mean": mean_std([o.q_real for o in outcomes if o.stable])[0],
     }
+
+
+def _distinct(outcomes: list[RunOutcome]) -> int:
+    """Stable runs that end in the same grasp counted once (:mod:`fgs.realize.distinct`)."""
+    from fgs.realize.distinct import count_distinct
+
+    st = [o for o in outcomes if o.stable]
+    return count_distinct(np.array([o.palm2obj for o in st]).reshape(-1, 4, 4),
+                          np.array([o.joints for o in st]).reshape(len(st), 8) if st else np.zeros((0, 8)))
 
 
 def _reasons(outcomes: list[RunOutcome]) -> dict[str, Any]:
@@ -148,7 +158,7 @@ def table(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
             row.update(paper_units=p_units, paper_stable_pct=p_stable, paper_rounds=p_rounds,
                        paper_time_per_round_s=p_time)
             rows.append(row)
-    cols = ["object", "size", "units", "runs", "stable_pct", "planned_pct", "rounds_mean",
+    cols = ["object", "size", "units", "runs", "stable_pct", "distinct_stable", "planned_pct", "rounds_mean",
             "rounds_std", "time_per_round_s", "realize_time_s", "q_real_mean", "wall_s",
             "paper_units", "paper_stable_pct", "paper_rounds", "paper_time_per_round_s"]
     return EvalResult("table", {"table": make_table(rows, cols)}, series,

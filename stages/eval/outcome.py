@@ -50,7 +50,8 @@ class RunOutcome:
     realize_time_s; reason : '' or why the run did not end stable;
     trace : per-iteration arrays of the final round (theta, q, r, level);
     error_trace : contact error per descent iteration, m;
-    round_reasons : the final-check outcome of every round ('' = passed).
+    round_reasons : the final-check outcome of every round ('' = passed);
+    palm2obj (4,4) / joints (8,) rad : the realized grasp (NaN when not realized).
     """
 
     planned: bool
@@ -70,6 +71,8 @@ class RunOutcome:
     trace: dict[str, np.ndarray] = field(default_factory=dict)
     error_trace: np.ndarray = field(default_factory=lambda: np.zeros(0))
     round_reasons: tuple[str, ...] = ()
+    palm2obj: np.ndarray = field(default_factory=lambda: np.full((4, 4), np.nan))
+    joints: np.ndarray = field(default_factory=lambda: np.full(8, np.nan))
 
     @property
     def time_per_round_s(self) -> float:

@@ -303,5 +303,6 @@ def _outcome(run, rz) -> RunOutcome:
     base.update(realized=True, stable=bool(rz.stable), q_real=float(rz.q),
                 realized_contacts=np.asarray(rz.contacts, float),
                 realize_time_s=float(rz.time_s), reason=reason,
-                error_trace=np.asarray(rz.error_trace, float))
+                error_trace=np.asarray(rz.error_trace, float),
+                palm2obj=np.asarray(rz.palm2obj, float), joints=np.asarray(rz.joints, float))
     return RunOutcome(**base)

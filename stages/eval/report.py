@@ -89,9 +89,10 @@ def _table_section(res: EvalResult) -> tuple[str, list[str]]:
     rows = table_rows(res.tables["table"])
     body = md_table(
         ["object (size)", "#units fgs", "#units paper", "stable % fgs", "stable % paper",
-         "rounds fgs", "rounds paper", "s/round fgs", "s/round paper"],
+         "distinct stable grasps", "rounds fgs", "rounds paper", "s/round fgs", "s/round paper"],
         [[f"{r['object']} ({r['size']})", _f(r["units"], 0), _f(r["paper_units"], 0),
-          _f(r["stable_pct"], 0), _f(r["paper_stable_pct"], 0), _f(r["rounds_mean"]),
+          _f(r["stable_pct"], 0), _f(r["paper_stable_pct"], 0),
+          _f(r.get("distinct_stable"), 0), _f(r["rounds_mean"]),
           _f(r["paper_rounds"]), _f(r["time_per_round_s"]), _f(r["paper_time_per_round_s"])]
          for r in rows])
     notes = []

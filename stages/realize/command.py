@@ -50,6 +50,7 @@ def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | Non
         ("runs", s["runs"]),
         ("contacts", s["contact_model"]),
         ("stable", f"{100 * s['stable_rate']:.0f} %"),
+        ("distinct stable", s["distinct_stable"]),
         ("realized", f"{100 * s['realized_rate']:.0f} %"),
         ("rounds", f"{s['rounds_mean']:.2f} (plan + realize)"),
         ("time/round", f"{s['time_per_round_s']:.3f} s"),
