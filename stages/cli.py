@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "realize": ("fgs.realize.command", "command", "Plans -> grasps executed in pybullet (grasps.h5)."),
     "eval": ("fgs.eval.command", "command", "Reproduce the paper's experiments."),
     "export": ("fgs.export.command", "command", "Grasps -> robot poses + URDF joints (.json/.npz)."),
+    "render": ("fgs.render.command", "command", "Grasps -> PNG pictures of object and hand."),
     "inspect": ("fgs.artifacts.command", "command", "Summarise any fgs artifact."),
     "hand": ("fgs.hand.command", "command", "Hand descriptions: write the URDF, show FK."),
     "data": ("fgs.objects.command", "command", "Fetch and list the demo objects."),

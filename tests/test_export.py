@@ -8,49 +8,18 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-import trimesh
 
 from fgs.artifacts import grasps as artifact
-from fgs.artifacts.core import Provenance, file_sha256
+from fgs.artifacts.core import file_sha256
 from fgs.cli import main
 from fgs.export.core import export_grasps, pregrasp
 from fgs.export.io import load_schema
 from fgs.export.pipeline import export_file
 from fgs.geometry.transforms import quat_to_matrix, quat_xyzw_to_wxyz
-from fgs.hand import JOINT_NAMES, load_hand
-from fgs.hand.urdf import write_urdf
-from fgs.realize import synthetic
+from fgs.hand import JOINT_NAMES
 from fgs.realize.config import RealizeConfig
-from fgs.realize.core import realize_run
-from fgs.realize.handspec import from_hand_model
-from fgs.realize.sim import Simulator
-from fgs.realize.surface import SurfaceNormals, mass_properties, quality_function
 
 jsonschema = pytest.importorskip("jsonschema")
-
-
-@pytest.fixture(scope="module")
-def realized(tmp_path_factory):
-    """A grasps.h5 of the synthetic box case (one stable run, one run without a hypothesis),
-    the box mesh file and the hand URDF."""
-    d = tmp_path_factory.mktemp("export")
-    hand = load_hand("barrett_bh8_282")
-    urdf = write_urdf(hand, d / "hand.urdf")
-    case = synthetic.box_case(hand)
-    mesh = d / "box.stl"
-    trimesh.Trimesh(case.vertices, case.faces).export(mesh)
-    c, lam = mass_properties(case.vertices, case.faces)
-    q = quality_function(c, lam, 0.5, 8)
-    spec = from_hand_model(hand)
-    with Simulator(urdf, JOINT_NAMES, case.vertices, case.faces) as sim:
-        normals = SurfaceNormals(case.vertices, case.faces)
-        runs = (realize_run(sim, spec, [case.hypothesis], RealizeConfig(), q, normals),
-                realize_run(sim, spec, [], RealizeConfig(), q, normals, rounds_total=2))
-    gs = artifact.GraspSet(runs, hand.name, tuple(hand.link_names), c, lam)
-    path = artifact.write(d / "grasps.h5", gs, Provenance(
-        stage="realize", object={"name": "box", "sha256": file_sha256(mesh), "scale": 1.0}))
-    assert gs.runs[0].stable  # the known answer the export tests build on
-    return path, mesh, urdf, case
 
 
 def _validator():
@@ -59,8 +28,8 @@ def _validator():
     return jsonschema.Draft202012Validator(schema)
 
 
-def test_json_export_validates_and_names_the_urdf_joints(realized, tmp_path):
-    path, mesh, urdf, _ = realized
+def test_json_export_validates_and_names_the_urdf_joints(realized_box, tmp_path):
+    path, mesh, urdf, _ = realized_box
     out = tmp_path / "g.json"
     assert main([ "export", str(path), "-o", str(out)]) == 0
     doc = json.loads(out.read_text())
@@ -73,8 +42,8 @@ def test_json_export_validates_and_names_the_urdf_joints(realized, tmp_path):
     assert doc["provenance"]["hand"]["name"] == "barrett_bh8_282"
 
 
-def test_schema_rejects_a_broken_export(realized, tmp_path):
-    path, *_ = realized
+def test_schema_rejects_a_broken_export(realized_box, tmp_path):
+    path, *_ = realized_box
     out = export_file(path, tmp_path / "g.json")
     doc = json.loads((tmp_path / "g.json").read_text())
     assert out.grasps
@@ -87,8 +56,8 @@ def test_schema_rejects_a_broken_export(realized, tmp_path):
     assert not v.is_valid(bad)
 
 
-def test_pose_encodings_agree(realized, tmp_path):
-    path, *_ = realized
+def test_pose_encodings_agree(realized_box, tmp_path):
+    path, *_ = realized_box
     export_file(path, tmp_path / "g.json", backoff=0.04)
     g = json.loads((tmp_path / "g.json").read_text())["grasps"][0]
     m = np.array(g["palm"]["matrix"])
@@ -102,8 +71,8 @@ def test_pose_encodings_agree(realized, tmp_path):
     np.testing.assert_allclose(pregrasp(m, 0.0), m)
 
 
-def test_npz_matches_json(realized, tmp_path):
-    path, *_ = realized
+def test_npz_matches_json(realized_box, tmp_path):
+    path, *_ = realized_box
     export_file(path, tmp_path / "g.json")
     export_file(path, tmp_path / "g.npz")
     doc = json.loads((tmp_path / "g.json").read_text())
@@ -114,11 +83,11 @@ def test_npz_matches_json(realized, tmp_path):
         assert json.loads(str(z["provenance"]))["object"]["name"] == "box"
 
 
-def test_exported_pose_reproduces_the_contacts_in_pybullet(realized, tmp_path):
+def test_exported_pose_reproduces_the_contacts_in_pybullet(realized_box, tmp_path):
     """What a robot user does: load the URDF, set base pose + named joints, query contacts."""
     import pybullet as pb
 
-    path, _, urdf, case = realized
+    path, _, urdf, case = realized_box
     export_file(path, tmp_path / "g.json")
     g = json.loads((tmp_path / "g.json").read_text())["grasps"][0]
     cid = pb.connect(pb.DIRECT)
@@ -161,8 +130,8 @@ def test_exported_pose_reproduces_the_contacts_in_pybullet(realized, tmp_path):
         pb.disconnect(cid)
 
 
-def test_export_refuses_bad_suffix_and_negative_backoff(realized, tmp_path):
-    path, *_ = realized
+def test_export_refuses_bad_suffix_and_negative_backoff(realized_box, tmp_path):
+    path, *_ = realized_box
     assert main(["export", str(path), "-o", str(tmp_path / "g.txt")]) == 2
     assert not (tmp_path / "g.txt").exists()
     grasps, _ = artifact.read(path)
