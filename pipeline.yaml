@@ -99,6 +99,21 @@ realize:
   contact_point: touch
   sampled_weight: 1.0
 
+# The dynamic hold test (fgs realize --hold, fgs eval hold; docs/hold.md).
+hold:
+  mass: 0.2
+  friction: 0.0          # 0 = quality.friction (the planner's mu)
+  torque: 1.0
+  squeeze_deg: 10.0
+  preopen_deg: 5.0
+  gravity: 9.81
+  squeeze_s: 0.5
+  duration_s: 1.0
+  max_shift: 0.02
+  max_turn_deg: 15.0
+  control_backoff: 0.03
+  time_step: 0.004166666666666667
+
 sensor:
   width: 640
   height: 480

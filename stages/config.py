@@ -6,7 +6,7 @@ Layout of the file (every section optional; missing keys take the documented def
     fingertips: {r1: 0.0115, r2: 0.024}      # fingertip disc radii, m
     objects: {bunny: {path: data/objects/bunny.ply, ...}, ...}
     extract: {...}  hierarchy: {...}  reach: {...}  quality: {...}
-    plan: {...}  realize: {...}  sensor: {...}  eval: {...}
+    plan: {...}  realize: {...}  hold: {...}  sensor: {...}  eval: {...}
 
 Relative paths in the file are resolved against the file's directory. ``--set a.b=v`` overrides
 one value (``v`` parsed as YAML) before validation, so overrides are checked like the file.
@@ -29,6 +29,7 @@ from fgs.plan.config import PlanConfig
 from fgs.quality.config import QualityConfig
 from fgs.reach.config import ReachConfig
 from fgs.realize.config import RealizeConfig
+from fgs.realize.hold import HoldConfig
 from fgs.sensor.config import SensorConfig
 
 #: The project root when running from a clone (stages/ sits directly below it).
@@ -61,6 +62,7 @@ class PipelineConfig:
     quality: QualityConfig = param(default_factory=QualityConfig, doc="grasp quality Q")
     plan: PlanConfig = param(default_factory=PlanConfig, doc="fgs plan")
     realize: RealizeConfig = param(default_factory=RealizeConfig, doc="fgs realize")
+    hold: HoldConfig = param(default_factory=HoldConfig, doc="the dynamic hold test (fgs realize --hold, fgs eval hold)")
     sensor: SensorConfig = param(default_factory=SensorConfig, doc="virtual depth sensor")
     eval: EvalConfig = param(default_factory=EvalConfig, doc="fgs eval")
     #: Directory that relative paths are resolved against (not a file key).

@@ -20,6 +20,7 @@ ROWS = [
                           ("rounds_mean", "rounds (mean)"), ("time_per_round_s", "time/round s")]),
     ("grasps.h5", "realize", [("runs", "runs"), ("stable_rate", "stable"),
                               ("distinct_stable", "distinct stable grasps"),
+                              ("hold_rate", "hold (of the stable)"),
                               ("rounds_mean", "rounds (mean)"), ("time_per_round_s", "time/round s")]),
 ]
 

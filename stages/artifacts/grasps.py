@@ -286,4 +286,16 @@ def summary(path: str | Path) -> dict:
         if any(r.attempts for r in runs) else 0.0,
         "contact_error_m_median": float(np.median(final_err)) if final_err else float("nan"),
         "failure_reasons": reasons,
+        **_hold_summary(grasps),
     }
+
+
+def _hold_summary(grasps: GraspSet) -> dict:
+    """``hold_tested``, ``hold_rate`` and ``hold_directions`` when a hold test was run."""
+    if grasps.hold_config is None:
+        return {}
+    from fgs.realize.hold import DIRECTIONS, hold_rates
+
+    rates = hold_rates(list(grasps.holds))
+    return {"hold_tested": len(grasps.holds), "hold_rate": rates["hold"],
+            "hold_directions": {d: rates[d] for d in DIRECTIONS}}

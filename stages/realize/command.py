@@ -20,10 +20,12 @@ from fgs.cliutil import config_options, echo_kv, output_option, record_option, r
 @click.option("--hand", default=None, help="Hand name or .yaml (default: reach.hand).")
 @click.option("--runs", type=click.IntRange(min=1), default=None,
               help="Realize only the first N runs.")
+@click.option("--hold", is_flag=True,
+              help="Also run the dynamic hold test on every stable grasp (the hold section).")
 @record_option
 @config_options
 def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | None,
-            hand: str | None, runs: int | None, record: Path | None, cfg) -> None:
+            hand: str | None, runs: int | None, hold: bool, record: Path | None, cfg) -> None:
     """Realize every run of PLANS on the true object mesh (SPEC.md §7) and write grasps.h5."""
     from fgs.artifacts import grasps as artifact
     from fgs.realize.pipeline import prepare_realize, run_realize
@@ -38,6 +40,15 @@ def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | Non
             done[0] = k
 
         grasps, prov = run_realize(cfg, job, runs, progress)
+    if hold:
+        import dataclasses
+
+        from fgs.realize.pipeline import hold_friction, run_holds
+
+        holds = run_holds(cfg, job.hand, job.geometry, grasps)
+        grasps = dataclasses.replace(grasps, holds=tuple(holds), hold_config={
+            **cfg.hold.to_dict(), "friction": hold_friction(cfg)})
+        prov = dataclasses.replace(prov, config={**prov.config, "hold": cfg.section("hold")})
     artifact.write(output, grasps, prov)
     with recording(record, "fgs realize") as rec:
         if rec is not None:
@@ -51,6 +62,9 @@ def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | Non
         ("contacts", s["contact_model"]),
         ("stable", f"{100 * s['stable_rate']:.0f} %"),
         ("distinct stable", s["distinct_stable"]),
+        *([("hold", f"{100 * s['hold_rate']:.0f} % of {s['hold_tested']} stable ("
+                    + ", ".join(f"{d} {100 * v:.0f}" for d, v in s["hold_directions"].items())
+                    + ")")] if s.get("hold_tested") else []),
         ("realized", f"{100 * s['realized_rate']:.0f} %"),
         ("rounds", f"{s['rounds_mean']:.2f} (plan + realize)"),
         ("time/round", f"{s['time_per_round_s']:.3f} s"),

@@ -9,9 +9,13 @@ directions ``+x, -x, +y, -y, +z, -z`` (object frame), each tried from a fresh st
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
+
+from fgs.configtypes import param
+from fgs.geometry.transforms import make_transform
 
 #: the six gravity directions, in order (object frame)
 DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
@@ -21,31 +25,47 @@ DIRECTION_VECTORS = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 
 
 @dataclass(frozen=True)
 class HoldConfig:
-    """mass kg of the object; friction μ (the product of the two bodies' coefficients);
-    force N, the bound of each finger joint's motor; gravity m/s²; squeeze_s / duration s;
-    max_shift m and max_turn rad: the hold tolerance; control: ``''`` (the grasp as realized),
-    ``backoff`` (palm 3 cm back along its approach) or ``open`` (fingers open)."""
+    """The dynamic hold test (the ``hold`` section of pipeline.yaml)."""
 
-    mass: float = 0.2
-    friction: float = 0.5
-    force: float = 5.0
-    gravity: float = 9.81
-    squeeze_s: float = 0.5
-    duration: float = 1.0
-    max_shift: float = 0.02
-    max_turn: float = float(np.deg2rad(15.0))
-    control: str = ""
-    backoff: float = 0.03
+    mass: float = param(0.2, "mass of the object, kg", gt=0)
+    friction: float = param(
+        0.0, "friction coefficient between pads and object (the product of the two bodies' "
+        "pybullet coefficients); 0 = the planner's quality.friction", ge=0)
+    torque: float = param(1.0, "bound of each finger joint's motor while squeezing, N m", gt=0)
+    squeeze_deg: float = param(
+        10.0, "each flexion joint's motor target lies this far beyond its realized angle, deg "
+        "(the squeeze; the torque bound limits the force)", gt=0, le=90)
+    preopen_deg: float = param(
+        5.0, "the flexion joints start this far open of their realized angle and close onto "
+        "the object, deg (a pad starting inside the approximate hull would be pushed out)", ge=0,
+        le=45)
+    gravity: float = param(9.81, "gravity while the object is held, m/s^2", ge=0)
+    squeeze_s: float = param(0.5, "squeeze time without gravity, s", gt=0)
+    duration_s: float = param(1.0, "time gravity acts along each direction, s", gt=0)
+    max_shift: float = param(0.02, "the object holds when it moved at most this far (m) ...", gt=0)
+    max_turn_deg: float = param(15.0, "... and turned at most this much (deg) from its pose "
+                                "after the squeeze", gt=0)
+    control_backoff: float = param(0.03, "the backed-off control: palm this far (m) back "
+                                   "along its approach", gt=0)
+    time_step: float = param(1.0 / 240.0, "physics time step, s", gt=0, le=0.01)
+
+    @property
+    def max_turn(self) -> float:
+        return float(np.deg2rad(self.max_turn_deg))
 
     def to_dict(self) -> dict:
         return asdict(self)
 
 
+#: what is tested: the grasp as realized, or one of the two controls that must not hold
+CONTROLS = ("grasp", "backoff", "open")
+
+
 @dataclass(frozen=True)
 class HoldResult:
     """One grasp's test: ``run`` index; ``held`` (6,) bool per DIRECTIONS; ``shift`` (6,) m and
-    ``turn`` (6,) rad of the object from its post-squeeze pose at the end; ``dropped_in_squeeze``
-    (6,) bool: the object already moved beyond the tolerance while squeezing."""
+    ``turn`` (6,) rad of the object's centre of mass frame from its post-squeeze pose at the
+    end."""
 
     run: int
     held: np.ndarray
@@ -64,7 +84,7 @@ class HoldResult:
 
 
 def pose_change(start: np.ndarray, end: np.ndarray) -> tuple[float, float]:
-    """``(shift m, turn rad)`` between two 4x4 object poses."""
+    """``(shift m, turn rad)`` between two 4x4 object poses (shift of the frame origin)."""
     shift = float(np.linalg.norm(end[:3, 3] - start[:3, 3]))
     r = start[:3, :3].T @ end[:3, :3]
     turn = float(np.arccos(np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)))
@@ -83,3 +103,18 @@ def hold_rates(results: list[HoldResult]) -> dict[str, float]:
     held = np.array([r.held for r in results], bool)
     return {"hold": float(held.all(1).mean()),
             **{d: float(held[:, k].mean()) for k, d in enumerate(DIRECTIONS)}}
+
+
+def control_pose(control: str, palm2obj: np.ndarray, joints: np.ndarray, flexion: Sequence[int],
+                 backoff: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pose a control tests: ``grasp`` as realized, ``backoff`` (palm ``backoff`` m back
+    along -z, its approach), ``open`` (every flexion joint at 0, the spread kept)."""
+    palm = np.asarray(palm2obj, float)
+    q = np.asarray(joints, float).copy()
+    if control == "backoff":
+        palm = palm @ make_transform(np.eye(3), np.array([0.0, 0.0, -backoff]))
+    elif control == "open":
+        q[list(flexion)] = 0.0
+    elif control != "grasp":
+        raise ValueError(f"unknown hold control {control!r} (expected grasp, backoff or open)")
+    return palm, q

@@ -185,3 +185,28 @@ def run_realize(cfg: PipelineConfig, job: RealizeJob, runs: int | None = None,
         object=job.source.provenance(),
     )
     return grasps, prov
+
+
+def hold_friction(cfg: PipelineConfig) -> float:
+    """μ of the hold test: ``hold.friction``, or the planner's ``quality.friction`` when 0."""
+    return float(cfg.hold.friction or cfg.quality.friction)
+
+
+def convex_cache(cfg: PipelineConfig) -> Path:
+    """Where convex decompositions are cached (per mesh sha256)."""
+    return cfg.resolve("artifacts") / "cache" / "convex"
+
+
+def run_holds(cfg: PipelineConfig, hand: Any, geometry: ObjectGeometry, grasps: Any,
+              control: str = "grasp") -> list:
+    """Hold-test the chosen grasp of every stable run of ``grasps`` (a GraspSet)."""
+    from fgs.hand.urdf import write_urdf
+    from fgs.realize.holdsim import hold_tests
+
+    todo = [(i, r.final.palm2obj, r.final.joints) for i, r in enumerate(grasps.runs) if r.stable]
+    if not todo:
+        return []
+    with tempfile.TemporaryDirectory(prefix="fgs-hold-") as tmp:
+        urdf = write_urdf(hand, Path(tmp) / f"{hand.name}.urdf")
+        return hold_tests(urdf, hand, geometry.vertices, geometry.faces, grasps.centroid, todo,
+                          cfg.hold, hold_friction(cfg), convex_cache(cfg), control)

@@ -1,0 +1,124 @@
+"""The dynamic hold test: a known good grasp holds, the two controls do not, the criterion and
+the decomposition cache behave, and hold results round-trip through grasps.h5 and the export."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from fgs.artifacts import grasps as artifact
+from fgs.geometry.transforms import make_transform, rot_axis_angle
+from fgs.hand import load_hand
+from fgs.realize import synthetic
+from fgs.realize.hold import DIRECTIONS, HoldConfig, HoldResult, control_pose, hold_rates, pose_change, within
+from fgs.realize.holdsim import convex_parts, hold_tests
+
+
+#: a coarser decomposition than the default keeps the tests fast (boxes and spheres are convex)
+RES = 100000
+
+
+@pytest.fixture(scope="module")
+def box_holds(realized_box, tmp_path_factory):
+    """The realized box grasp tested as realized and as both controls, and the sphere grasp
+    (contacts near the fingertips) with the palm backed off."""
+    path, _, urdf, case = realized_box
+    grasps, _ = artifact.read(path)
+    rz = grasps.runs[0].final
+    hand = load_hand(grasps.hand)
+    cache = tmp_path_factory.mktemp("convex")
+    out = {c: hold_tests(urdf, hand, case.vertices, case.faces, grasps.centroid,
+                         [(0, rz.palm2obj, rz.joints)], HoldConfig(), 0.5, cache, c, RES)[0]
+           for c in ("grasp", "backoff", "open")}
+    sphere = synthetic.sphere_case(hand, subdivisions=3)
+    out["sphere backoff"] = hold_tests(urdf, hand, sphere.vertices, sphere.faces, np.zeros(3),
+                                       [(0, sphere.palm2obj, sphere.joints)], HoldConfig(), 0.5,
+                                       cache, "backoff", RES)[0]
+    return out, cache, case
+
+
+def test_a_stable_box_grasp_holds_in_every_direction(box_holds):
+    res, *_ = box_holds
+    assert res["grasp"].holds, (res["grasp"].shift, res["grasp"].turn)
+
+
+def test_the_controls_drop_the_object(box_holds):
+    res, *_ = box_holds
+    for control in ("open", "sphere backoff"):
+        r = res[control]
+        assert not r.holds
+        assert (~r.held).sum() >= 4, (control, r.held)  # dropped in most directions, not a fluke
+        assert r.shift.max() > 0.5  # it fell, it did not just tilt past the tolerance
+
+
+def test_backoff_keeps_long_pads_on_a_box(box_holds):
+    """Known answer for the backed-off control on the box: the 48 mm pads lie along the box's
+    faces, so 3 cm back they still touch them and the grasp still holds (docs/hold.md)."""
+    res, *_ = box_holds
+    assert res["backoff"].holds
+
+
+def test_decomposition_is_cached_per_mesh(box_holds):
+    _, cache, case = box_holds
+    files = sorted(cache.glob("*.obj"))
+    assert len(files) == 2  # the box and the sphere
+    first = convex_parts(case.vertices, case.faces, cache, RES)
+    assert first in files and len(first.stem) == 64 + 1 + len(str(RES))
+    before = first.stat().st_mtime_ns
+    assert convex_parts(case.vertices, case.faces, cache, RES) == first
+    assert first.stat().st_mtime_ns == before
+
+
+def test_criterion_and_rates():
+    cfg = HoldConfig()
+    a = np.eye(4)
+    b = make_transform(rot_axis_angle(np.array([0.0, 0, 1]), np.asarray(np.deg2rad(10.0))),
+                       np.array([0.01, 0.0, 0.0]))
+    shift, turn = pose_change(a, b)
+    assert shift == pytest.approx(0.01) and turn == pytest.approx(np.deg2rad(10.0))
+    assert within(cfg, shift, turn)
+    assert not within(cfg, 0.021, 0.0) and not within(cfg, 0.0, np.deg2rad(16.0))
+    held = [HoldResult(0, np.ones(6, bool), np.zeros(6), np.zeros(6)),
+            HoldResult(1, np.array([1, 0, 1, 1, 1, 1], bool), np.zeros(6), np.zeros(6))]
+    rates = hold_rates(held)
+    assert rates["hold"] == 0.5 and rates["-x"] == 0.5 and rates["+x"] == 1.0
+    assert np.isnan(hold_rates([])["hold"])
+
+
+def test_controls_move_the_palm_back_or_open_the_fingers():
+    palm = make_transform(np.eye(3), np.array([0.0, 0.0, 0.1]))
+    q = np.full(8, 0.5)
+    p, j = control_pose("backoff", palm, q, [1, 2], 0.03)
+    np.testing.assert_allclose(p[:3, 3], [0, 0, 0.07])
+    np.testing.assert_array_equal(j, q)
+    p, j = control_pose("open", palm, q, [1, 2], 0.03)
+    np.testing.assert_array_equal(j[[1, 2]], 0.0)
+    assert j[0] == 0.5
+    with pytest.raises(ValueError, match="unknown hold control"):
+        control_pose("shake", palm, q, [1], 0.03)
+
+
+def test_holds_round_trip_and_reach_the_export(realized_box, box_holds, tmp_path):
+    import dataclasses
+
+    jsonschema = pytest.importorskip("jsonschema")
+    from fgs.export.io import load_schema
+    from fgs.export.pipeline import export_file
+
+    path, *_ = realized_box
+    res, *_ = box_holds
+    grasps, prov = artifact.read(path)
+    with_holds = dataclasses.replace(grasps, holds=(res["grasp"],), hold_config=HoldConfig().to_dict())
+    out = artifact.write(tmp_path / "held.h5", with_holds, prov)
+    back, _ = artifact.read(out)
+    np.testing.assert_array_equal(back.holds[0].held, res["grasp"].held)
+    assert back.hold_config["mass"] == 0.2
+    s = artifact.summary(out)
+    assert s["hold_tested"] == 1 and set(s["hold_directions"]) == set(DIRECTIONS)
+    export_file(out, tmp_path / "g.json")
+    doc = json.loads((tmp_path / "g.json").read_text())
+    jsonschema.Draft202012Validator(load_schema()).validate(doc)
+    assert doc["grasps"][0]["hold"]["held"] == res["grasp"].holds
+    assert artifact.summary(path).get("hold_tested") is None  # no test, no hold figures
