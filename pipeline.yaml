@@ -113,6 +113,7 @@ hold:
   max_turn_deg: 15.0
   control_backoff: 0.03
   time_step: 0.004166666666666667
+  vhacd_resolution: 1000000
 
 sensor:
   width: 640

@@ -62,7 +62,8 @@ class PipelineConfig:
     quality: QualityConfig = param(default_factory=QualityConfig, doc="grasp quality Q")
     plan: PlanConfig = param(default_factory=PlanConfig, doc="fgs plan")
     realize: RealizeConfig = param(default_factory=RealizeConfig, doc="fgs realize")
-    hold: HoldConfig = param(default_factory=HoldConfig, doc="the dynamic hold test (fgs realize --hold, fgs eval hold)")
+    hold: HoldConfig = param(default_factory=HoldConfig,
+                             doc="the dynamic hold test (fgs realize --hold, fgs eval hold)")
     sensor: SensorConfig = param(default_factory=SensorConfig, doc="virtual depth sensor")
     eval: EvalConfig = param(default_factory=EvalConfig, doc="fgs eval")
     #: Directory that relative paths are resolved against (not a file key).

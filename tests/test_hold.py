@@ -15,9 +15,9 @@ from fgs.realize import synthetic
 from fgs.realize.hold import DIRECTIONS, HoldConfig, HoldResult, control_pose, hold_rates, pose_change, within
 from fgs.realize.holdsim import convex_parts, hold_tests
 
-
 #: a coarser decomposition than the default keeps the tests fast (boxes and spheres are convex)
 RES = 100000
+CFG = HoldConfig(vhacd_resolution=RES)
 
 
 @pytest.fixture(scope="module")
@@ -30,12 +30,12 @@ def box_holds(realized_box, tmp_path_factory):
     hand = load_hand(grasps.hand)
     cache = tmp_path_factory.mktemp("convex")
     out = {c: hold_tests(urdf, hand, case.vertices, case.faces, grasps.centroid,
-                         [(0, rz.palm2obj, rz.joints)], HoldConfig(), 0.5, cache, c, RES)[0]
+                         [(0, rz.palm2obj, rz.joints)], CFG, 0.5, cache, c)[0]
            for c in ("grasp", "backoff", "open")}
     sphere = synthetic.sphere_case(hand, subdivisions=3)
     out["sphere backoff"] = hold_tests(urdf, hand, sphere.vertices, sphere.faces, np.zeros(3),
-                                       [(0, sphere.palm2obj, sphere.joints)], HoldConfig(), 0.5,
-                                       cache, "backoff", RES)[0]
+                                       [(0, sphere.palm2obj, sphere.joints)], CFG, 0.5,
+                                       cache, "backoff")[0]
     return out, cache, case
 
 
@@ -110,7 +110,7 @@ def test_holds_round_trip_and_reach_the_export(realized_box, box_holds, tmp_path
     path, *_ = realized_box
     res, *_ = box_holds
     grasps, prov = artifact.read(path)
-    with_holds = dataclasses.replace(grasps, holds=(res["grasp"],), hold_config=HoldConfig().to_dict())
+    with_holds = dataclasses.replace(grasps, holds=(res["grasp"],), hold_config=CFG.to_dict())
     out = artifact.write(tmp_path / "held.h5", with_holds, prov)
     back, _ = artifact.read(out)
     np.testing.assert_array_equal(back.holds[0].held, res["grasp"].held)
@@ -122,3 +122,20 @@ def test_holds_round_trip_and_reach_the_export(realized_box, box_holds, tmp_path
     jsonschema.Draft202012Validator(load_schema()).validate(doc)
     assert doc["grasps"][0]["hold"]["held"] == res["grasp"].holds
     assert artifact.summary(path).get("hold_tested") is None  # no test, no hold figures
+
+
+def test_eval_hold_cli(realized_box, tmp_path):
+    import csv
+
+    from fgs.cli import main
+
+    path, *_ = realized_box
+    # a config of its own, so the decomposition cache lands in tmp_path/artifacts
+    (tmp_path / "pipeline.yaml").write_text("seed: 7\n")
+    assert main(["eval", "hold", str(path), "-o", str(tmp_path / "out"),
+                 "--config", str(tmp_path / "pipeline.yaml"), "--set", f"hold.vhacd_resolution={RES}", "--set", "hold.duration_s=0.5"]) == 0
+    with (tmp_path / "out" / "hold.csv").open() as fh:
+        (row,) = list(csv.DictReader(fh))
+    assert float(row["stable_pct"]) == 50.0 and float(row["tested"]) == 1
+    assert float(row["hold_pct"]) == 100.0 and float(row["open_hold_pct"]) == 0.0
+    assert len(list((tmp_path / "artifacts" / "cache" / "convex").glob("*.obj"))) == 1

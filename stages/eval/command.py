@@ -97,6 +97,35 @@ def all_command(runs: int | None, out_dir: Path, cfg) -> None:
     click.echo(f"fgs eval all: {elapsed / 60:.1f} min")
 
 
+@command.command("hold")
+@click.argument("grasps", nargs=-1, type=click.Path(dir_okay=False, path_type=Path))
+@_dir_option
+@click.option("--sweep", is_flag=True, help="Also vary friction, finger torque and mass, one at a time.")
+@config_options
+def hold_command(grasps: tuple[Path, ...], out_dir: Path, sweep: bool, cfg) -> None:
+    """The dynamic hold test of every stable grasp in GRASPS (default: the eval objects'
+    artifacts/<object>/<size>/grasps.h5), beside the stable share, and the two controls."""
+    from fgs.artifacts.core import InputRef, Provenance
+    from fgs.eval.hold import default_files, hold
+    from fgs.eval.results import table_rows
+    from fgs.eval.store import save_result
+
+    files = list(grasps) or default_files(cfg)
+    for f in files:
+        if not Path(f).is_file():
+            raise click.BadParameter(f"{f} does not exist", param_hint="GRASPS")
+    result = hold(cfg, files, sweep)
+    prov = Provenance(stage="eval", config={"experiment": "hold", "hold": cfg.section("hold"),
+                                            "quality": cfg.section("quality")},
+                      seed=cfg.seed, inputs=tuple(InputRef.of("grasps", f) for f in files))
+    paths = save_result(out_dir, result, prov)
+    for r in table_rows(result.tables["hold"]):
+        click.echo(f"{r['object']} {r['size']}: stable {r['stable_pct']:.0f} % of {r['runs']:.0f}, "
+                   f"hold {r['hold_pct']:.0f} % of {r['tested']:.0f} stable; controls: backed off "
+                   f"{r['backoff_hold_pct']:.0f} %, open {r['open_hold_pct']:.0f} %")
+    click.echo(f"hold: {result.seconds:.1f} s -> {', '.join(str(p) for p in paths)}")
+
+
 @command.command("report")
 @click.argument("out_dir", type=click.Path(file_okay=False, path_type=Path))
 @click.option("--runtime", "runtime_s", type=float, default=None,

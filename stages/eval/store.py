@@ -28,7 +28,7 @@ def save_result(out_dir: Path, result: EvalResult, provenance: Provenance) -> li
         fname = f"{name}.csv" if len(result.tables) == 1 else f"{name}_{tname}.csv"
         paths.append(write_csv(out_dir / fname, table))
     try:
-        paths += PLOTS[name](result, out_dir)
+        paths += PLOTS[name](result, out_dir) if name in PLOTS else []
     except (ValueError, KeyError, IndexError) as exc:  # a figure must not lose the results
         log.warning("%s: figure not drawn (%s)", name, exc)
     return paths

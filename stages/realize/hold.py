@@ -48,6 +48,10 @@ class HoldConfig:
     control_backoff: float = param(0.03, "the backed-off control: palm this far (m) back "
                                    "along its approach", gt=0)
     time_step: float = param(1.0 / 240.0, "physics time step, s", gt=0, le=0.01)
+    vhacd_resolution: int = param(
+        1000000, "voxels of the V-HACD convex decomposition of the object (pybullet.vhacd; "
+        "1e6: hull surface within 0.5 mm of the bunny's contacts, 1e5: 1.7 mm)", ge=10000,
+        le=16000000)
 
     @property
     def max_turn(self) -> float:

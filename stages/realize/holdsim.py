@@ -198,14 +198,14 @@ class HoldWorld:
 def hold_tests(urdf: str | Path, hand, vertices: np.ndarray, faces: np.ndarray,
                centroid: np.ndarray, grasps: Sequence[tuple[int, np.ndarray, np.ndarray]],
                cfg: HoldConfig, friction: float, cache_dir: str | Path,
-               control: str = "grasp", resolution: int = VHACD["resolution"]) -> list[HoldResult]:
+               control: str = "grasp") -> list[HoldResult]:
     """Hold-test ``grasps`` — ``(run, palm2obj (4,4), joints (8,))`` triples — on the object
     (mesh ``vertices``/``faces`` m, centre of mass ``centroid``), as realized or as one of the
     controls of :func:`fgs.realize.hold.control_pose`."""
     from fgs.realize.hold import control_pose
 
     flexion = [j for f in hand.fingers for j in (f.proximal, f.distal)]
-    parts = convex_parts(vertices, faces, cache_dir, resolution)
+    parts = convex_parts(vertices, faces, cache_dir, cfg.vhacd_resolution)
     out = []
     with HoldWorld(urdf, hand.joint_names, parts, centroid, flexion, cfg, friction) as world:
         for run, palm, q in grasps:

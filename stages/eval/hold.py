@@ -1,0 +1,114 @@
+"""``fgs eval hold``: the dynamic hold test over realized grasps, beside their stable share.
+
+For every ``grasps.h5`` given (default: ``artifacts/<object>/<size>/grasps.h5`` of the eval
+objects and sizes that exist) the chosen grasp of every stable run is tested as realized and
+as the two controls (palm backed off along its approach; fingers open), with the ``hold``
+section's settings (:mod:`fgs.realize.hold`). With ``sweep``, the hold share is measured again
+with one of friction, finger torque and object mass changed at a time.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from fgs.config import PipelineConfig
+from fgs.errors import InputError
+from fgs.eval.results import EvalResult, make_table
+from fgs.realize.hold import DIRECTIONS, hold_rates
+
+log = logging.getLogger(__name__)
+
+#: the sensitivity sweep: (hold config key, values); each varied alone around the defaults
+SWEEP = (("friction", (0.3, 0.5, 0.8)), ("torque", (0.5, 1.0, 2.0)), ("mass", (0.1, 0.2, 0.5)))
+
+
+def default_files(cfg: PipelineConfig) -> list[Path]:
+    """The eval objects' and sizes' ``grasps.h5`` under the artifacts directory that exist."""
+    root = cfg.resolve("artifacts")
+    files = [root / o / s / "grasps.h5" for o in cfg.eval.objects for s in cfg.eval.sizes]
+    return [f for f in files if f.is_file()]
+
+
+def _pct(v: float) -> float:
+    return 100.0 * v
+
+
+def _load(path: Path):
+    from fgs.artifacts import grasps as artifact
+    from fgs.hand import load_hand
+    from fgs.objects.load import load_object
+
+    grasps, prov = artifact.read(path, check_fresh=False)
+    obj = dict(prov.object)
+    mesh = Path(str(obj.get("path", "")))
+    if not mesh.is_file():
+        raise InputError(f"{path}: its object mesh {mesh} is missing")
+    return grasps, load_hand(grasps.hand), load_object(mesh, float(obj.get("scale", 1.0))), obj
+
+
+def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
+         tick: Callable[[str], None] = lambda _: None) -> EvalResult:
+    """The hold experiment over ``files`` (grasps.h5); one row per file."""
+    from fgs.realize.distinct import count_distinct
+    from fgs.realize.pipeline import hold_friction, run_holds
+
+    if not files:
+        raise InputError("no grasps.h5 to test (give files, or build artifacts/<object>/<size>/"
+                         "grasps.h5 first, e.g. `make artifacts/bunny/r1/grasps.h5`)")
+    t0 = time.perf_counter()
+    rows, sens = [], []
+    mu = hold_friction(cfg)
+    for path in files:
+        grasps, hand, geom, obj = _load(Path(path))
+        label = f"{obj.get('name', Path(path).parent.parent.name)}"
+        size = Path(path).parent.name
+        stable = [r for r in grasps.runs if r.stable]
+        row: dict[str, Any] = {
+            "object": label, "size": size, "runs": len(grasps.runs),
+            "stable_pct": _pct(len(stable) / max(len(grasps.runs), 1)),
+            "distinct_stable": count_distinct(*_finals(stable)) if stable else 0,
+            "tested": len(stable)}
+        t_obj = time.perf_counter()
+        res = run_holds(cfg, hand, geom, grasps)
+        rates = hold_rates(res)
+        row["hold_pct"] = _pct(rates["hold"])
+        for d in DIRECTIONS:
+            row[f"hold_{d}_pct"] = _pct(rates[d])
+        for control in ("backoff", "open"):
+            row[f"{control}_hold_pct"] = _pct(hold_rates(run_holds(cfg, hand, geom, grasps,
+                                                                   control))["hold"])
+        row["seconds"] = time.perf_counter() - t_obj
+        rows.append(row)
+        tick(label)
+        if sweep and stable:
+            for key, values in SWEEP:
+                for v in values:
+                    c = dataclasses.replace(cfg, hold=dataclasses.replace(cfg.hold, **{key: v}))
+                    r = hold_rates(run_holds(c, hand, geom, grasps))
+                    sens.append({"object": label, "size": size, "parameter": key, "value": v,
+                                 "friction": hold_friction(c), "torque": c.hold.torque,
+                                 "mass": c.hold.mass, "tested": len(stable),
+                                 "hold_pct": _pct(r["hold"])})
+                    tick(f"{label} {key}={v}")
+    cols = (["object", "size", "runs", "stable_pct", "distinct_stable", "tested", "hold_pct"]
+            + [f"hold_{d}_pct" for d in DIRECTIONS]
+            + ["backoff_hold_pct", "open_hold_pct", "seconds"])
+    tables = {"hold": make_table(rows, cols)}
+    if sens:
+        tables["sensitivity"] = make_table(sens, ["object", "size", "parameter", "value",
+                                                  "friction", "torque", "mass", "tested",
+                                                  "hold_pct"])
+    return EvalResult("hold", tables, {}, {"files": [str(f) for f in files], "friction": mu,
+                                           "hold": cfg.section("hold")},
+                      time.perf_counter() - t0)
+
+
+def _finals(runs):
+    import numpy as np
+
+    return (np.array([r.final.palm2obj for r in runs]), np.array([r.final.joints for r in runs]))
