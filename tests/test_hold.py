@@ -133,7 +133,8 @@ def test_eval_hold_cli(realized_box, tmp_path):
     # a config of its own, so the decomposition cache lands in tmp_path/artifacts
     (tmp_path / "pipeline.yaml").write_text("seed: 7\n")
     assert main(["eval", "hold", str(path), "-o", str(tmp_path / "out"),
-                 "--config", str(tmp_path / "pipeline.yaml"), "--set", f"hold.vhacd_resolution={RES}", "--set", "hold.duration_s=0.5"]) == 0
+                 "--config", str(tmp_path / "pipeline.yaml"),
+                 "--set", f"hold.vhacd_resolution={RES}", "--set", "hold.duration_s=0.5"]) == 0
     with (tmp_path / "out" / "hold.csv").open() as fh:
         (row,) = list(csv.DictReader(fh))
     assert float(row["stable_pct"]) == 50.0 and float(row["tested"]) == 1
