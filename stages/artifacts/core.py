@@ -127,16 +127,27 @@ def write_artifact(
     path = Path(path)
     if path.exists() and path.is_dir():
         raise InputError(f"output {path} is a directory (expected a file path ending in .h5)")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+
+    def write(tmp: str) -> None:
         with h5py.File(tmp, "w", track_order=True) as f:
             f.attrs["fgs_kind"] = kind
             f.attrs["schema_version"] = int(schema_version)
             for k, v in provenance.to_attrs().items():
                 f.attrs[k] = v
             fill(f)
+
+    return write_atomic(path, write)
+
+
+def write_atomic(path: str | Path, write: Callable[[str], None]) -> Path:
+    """Create ``path`` atomically: ``write(tmp)`` fills a temporary file next to it, which is
+    renamed into place once complete; on any exception nothing is left behind."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        write(tmp)
         # mkstemp creates 0600; an artifact is an ordinary file, readable as the umask allows.
         umask = os.umask(0)
         os.umask(umask)

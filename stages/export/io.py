@@ -6,36 +6,17 @@ The JSON layout is :func:`fgs.export.core.to_json_dict` and is described by the 
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from fgs.artifacts.core import write_atomic
 from fgs.errors import InputError
 from fgs.export.core import SCHEMA_PATH, GraspExport, to_arrays, to_json_dict
 
 FORMATS = (".json", ".npz")
-
-
-def _atomic(path: Path, write) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        write(tmp)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return path
 
 
 def write_export(path: str | Path, export: GraspExport) -> Path:
@@ -45,13 +26,13 @@ def write_export(path: str | Path, export: GraspExport) -> Path:
         raise InputError(f"export file {path} must end in .json or .npz")
     if path.suffix == ".json":
         text = json.dumps(to_json_dict(export), indent=1, allow_nan=False)
-        return _atomic(path, lambda tmp: Path(tmp).write_text(text + "\n"))
+        return write_atomic(path, lambda tmp: Path(tmp).write_text(text + "\n"))
 
     def save(tmp: str) -> None:
         with open(tmp, "wb") as fh:
             np.savez_compressed(fh, **to_arrays(export))
 
-    return _atomic(path, save)
+    return write_atomic(path, save)
 
 
 def load_schema() -> dict[str, Any]:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fgs.artifacts.core import write_atomic
 from fgs.errors import InputError
 
 log = logging.getLogger(__name__)
@@ -19,10 +20,7 @@ def _write_png(path: Path, rgb: np.ndarray) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    plt.imsave(tmp, rgb)
-    tmp.replace(path)
-    return path
+    return write_atomic(path, lambda tmp: plt.imsave(tmp, rgb, format="png"))
 
 
 def render_file(grasps_path: str | Path, out_dir: str | Path, *, stable_only: bool = True,
@@ -92,10 +90,7 @@ def panel(pngs: list[Path], out: str | Path, title: str = "", cols: int = 4) -> 
     if title:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp.png")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(out)
-    return out
+    try:
+        return write_atomic(out, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
+    finally:
+        plt.close(fig)
