@@ -140,3 +140,24 @@ def test_eval_hold_cli(realized_box, tmp_path):
     assert float(row["stable_pct"]) == 50.0 and float(row["tested"]) == 1
     assert float(row["hold_pct"]) == 100.0 and float(row["open_hold_pct"]) == 0.0
     assert len(list((tmp_path / "artifacts" / "cache" / "convex").glob("*.obj"))) == 1
+
+
+def test_realize_hold_cli_stores_the_test(tmp_path, capsys):
+    import trimesh
+    from test_realize_cli import _plans_file
+
+    from fgs.cli import main
+
+    hand = load_hand("barrett_bh8_282")
+    case = synthetic.box_case(hand)
+    mesh = tmp_path / "box.stl"
+    trimesh.Trimesh(case.vertices, case.faces).export(mesh)
+    plans = _plans_file(tmp_path, mesh, [case.hypothesis])
+    (tmp_path / "pipeline.yaml").write_text("seed: 7\n")
+    out = tmp_path / "grasps.h5"
+    assert main(["realize", str(plans), "-o", str(out), "--hold", "--config",
+                 str(tmp_path / "pipeline.yaml"), "--set", f"hold.vhacd_resolution={RES}"]) == 0
+    assert "hold             100 % of 1 stable" in capsys.readouterr().out
+    g, prov = artifact.read(out)
+    assert len(g.holds) == 1 and g.holds[0].run == 0 and g.holds[0].holds
+    assert g.hold_config["friction"] == 0.5 and prov.config["hold"]["vhacd_resolution"] == RES
