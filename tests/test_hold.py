@@ -143,15 +143,11 @@ def test_eval_hold_cli(realized_box, tmp_path):
 
 
 def test_realize_hold_cli_stores_the_test(tmp_path, capsys):
-    import trimesh
-    from test_realize_cli import _plans_file
+    from test_realize_cli import _box, _plans_file
 
     from fgs.cli import main
 
-    hand = load_hand("barrett_bh8_282")
-    case = synthetic.box_case(hand)
-    mesh = tmp_path / "box.stl"
-    trimesh.Trimesh(case.vertices, case.faces).export(mesh)
+    _, case, mesh = _box(tmp_path)
     plans = _plans_file(tmp_path, mesh, [case.hypothesis])
     (tmp_path / "pipeline.yaml").write_text("seed: 7\n")
     out = tmp_path / "grasps.h5"
