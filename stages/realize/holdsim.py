@@ -162,8 +162,9 @@ class HoldWorld:
         pb.setGravity(0, 0, 0, physicsClientId=c)
         pos, orn = _pose_to_pb(np.asarray(palm2obj, float) @ self._inertial2palm)
         pb.resetBasePositionAndOrientation(self.hand, pos, orn, physicsClientId=c)
-        # the object's base frame is its file's frame; the inertial offset is applied by pybullet
-        pb.resetBasePositionAndOrientation(self.obj, (self.com).tolist(), [0, 0, 0, 1],
+        # pybullet's base pose is the inertial frame (centre of mass, axes of the object frame):
+        # the object's own frame then sits at the world origin
+        pb.resetBasePositionAndOrientation(self.obj, self.com.tolist(), [0, 0, 0, 1],
                                            physicsClientId=c)
         pb.resetBaseVelocity(self.obj, [0, 0, 0], [0, 0, 0], physicsClientId=c)
         squeeze, preopen = np.deg2rad(cfg.squeeze_deg), np.deg2rad(cfg.preopen_deg)
@@ -192,7 +193,6 @@ class HoldWorld:
         finally:
             pb.removeState(state, physicsClientId=c)
         return HoldResult(run, held, shift, turn)
-
 
 
 def hold_tests(urdf: str | Path, hand, vertices: np.ndarray, faces: np.ndarray,
