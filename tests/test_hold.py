@@ -157,3 +157,19 @@ def test_realize_hold_cli_stores_the_test(tmp_path, capsys):
     g, prov = artifact.read(out)
     assert len(g.holds) == 1 and g.holds[0].run == 0 and g.holds[0].holds
     assert g.hold_config["friction"] == 0.5 and prov.config["hold"]["vhacd_resolution"] == RES
+
+
+def test_results_do_not_depend_on_the_other_grasps(realized_box, tmp_path):
+    """Each grasp gets a fresh world: a grasp tested after another gives the same numbers."""
+    path, _, urdf, case = realized_box
+    grasps, _ = artifact.read(path)
+    rz = grasps.runs[0].final
+    hand = load_hand(grasps.hand)
+    cfg = HoldConfig(vhacd_resolution=RES, duration_s=0.3)
+    moved = rz.palm2obj @ make_transform(np.eye(3), np.array([0.0, 0.002, 0.0]))
+    both = hold_tests(urdf, hand, case.vertices, case.faces, grasps.centroid,
+                      [(0, moved, rz.joints), (1, rz.palm2obj, rz.joints)], cfg, 0.5, tmp_path)
+    alone = hold_tests(urdf, hand, case.vertices, case.faces, grasps.centroid,
+                       [(1, rz.palm2obj, rz.joints)], cfg, 0.5, tmp_path)
+    np.testing.assert_array_equal(both[1].shift, alone[0].shift)
+    np.testing.assert_array_equal(both[1].turn, alone[0].turn)

@@ -207,8 +207,10 @@ def hold_tests(urdf: str | Path, hand, vertices: np.ndarray, faces: np.ndarray,
     flexion = [j for f in hand.fingers for j in (f.proximal, f.distal)]
     parts = convex_parts(vertices, faces, cache_dir, cfg.vhacd_resolution)
     out = []
-    with HoldWorld(urdf, hand.joint_names, parts, centroid, flexion, cfg, friction) as world:
-        for run, palm, q in grasps:
-            p, j = control_pose(control, palm, q, flexion, cfg.control_backoff)
+    for run, palm, q in grasps:
+        p, j = control_pose(control, palm, q, flexion, cfg.control_backoff)
+        # a world per grasp: a reused one carries contact caches from the previous test, which
+        # made results depend on the order of the grasps
+        with HoldWorld(urdf, hand.joint_names, parts, centroid, flexion, cfg, friction) as world:
             out.append(world.test(p, j, run))
     return out
