@@ -166,9 +166,12 @@ def test_results_do_not_depend_on_the_other_grasps(realized_box, tmp_path):
     rz = grasps.runs[0].final
     hand = load_hand(grasps.hand)
     cfg = HoldConfig(vhacd_resolution=RES, duration_s=0.3)
-    moved = rz.palm2obj @ make_transform(np.eye(3), np.array([0.0, 0.002, 0.0]))
+    # first a grasp that drops the object (fingers open): in a reused world its contact
+    # caches changed the next grasp's numbers
+    opened = rz.joints.copy()
+    opened[[j for f in hand.fingers for j in (f.proximal, f.distal)]] = 0.0
     both = hold_tests(urdf, hand, case.vertices, case.faces, grasps.centroid,
-                      [(0, moved, rz.joints), (1, rz.palm2obj, rz.joints)], cfg, 0.5, tmp_path)
+                      [(0, rz.palm2obj, opened), (1, rz.palm2obj, rz.joints)], cfg, 0.5, tmp_path)
     alone = hold_tests(urdf, hand, case.vertices, case.faces, grasps.centroid,
                        [(1, rz.palm2obj, rz.joints)], cfg, 0.5, tmp_path)
     np.testing.assert_array_equal(both[1].shift, alone[0].shift)
