@@ -13,7 +13,7 @@ DEMO_SIZE ?= r1
 DEMO_RUNS ?= 20
 HAND := barrett_bh8_282
 
-.PHONY: venv data demo test test-fast bench lint clean reproduce extract hierarchy reach plan realize eval urdf
+.PHONY: venv data demo test test-fast fuzz bench lint clean reproduce extract hierarchy reach plan realize eval urdf batch
 .DEFAULT_GOAL := demo
 
 # --- set-up -------------------------------------------------------------------------------
@@ -71,11 +71,23 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow"
 
+# The catalogue (or BATCH_OBJECTS: names, files, directories, globs) through the pipeline on a
+# LocalCluster of BATCH_WORKERS processes; reruns skip fresh artifacts (docs/batch.md).
+BATCH_OBJECTS ?= $(OBJECTS)
+BATCH_WORKERS ?= 2
+BATCH_RUNS ?= $(DEMO_RUNS)
+batch: data | $(STAMP)
+	OMP_NUM_THREADS=1 $(FGS) batch $(BATCH_OBJECTS) -o $(ART)/batch --runs $(BATCH_RUNS) --workers $(BATCH_WORKERS)
+
+# The long fuzz profile (tests/test_fuzz.py; `make test` runs the quick one): 300 cases per target.
+fuzz: $(STAMP)
+	OMP_NUM_THREADS=1 $(BIN)/python -m pytest tests/test_fuzz.py --hypothesis-profile=fuzz
+
 # --- benchmarks, reproduction, hygiene -----------------------------------------------------
 bench: data | $(STAMP)
 	$(BIN)/python -m fgs.bench --out $(ART)/bench/bench.json
 
-# Every experiment of the paper (SPEC.md §8), JOBS at a time, then REPORT.md with the runtime.
+# Every experiment of the paper (docs/CONVENTIONS.md §8), JOBS at a time, then REPORT.md with the runtime.
 # The shared upstream artifacts (reach set, hand URDF) are built once before the experiments
 # start, which reuse them. EVAL_RUNS runs per object, size and method (the paper: 100; the
 # default, 50, took 14.4 min on the shared 2-core machine; EVAL_RUNS=100 is estimated at ~30 min;

@@ -1,6 +1,6 @@
 # fgs pipeline configuration. Every key is validated at load (unknown keys and out-of-range
 # values are errors naming the key). Override one value with --set section.key=value.
-# Units: SI (m, rad unless a key says _deg). Paper defaults from SPEC.md.
+# Units: SI (m, rad unless a key says _deg). Paper defaults from docs/CONVENTIONS.md.
 
 seed: 7
 
@@ -61,10 +61,12 @@ reach:
   min_pad_distance: 0.023
   facing_min_cos: 0.0
   max_draws: 50000000
-  # pad_centre (SPEC §4) | pad | pad_and_tip: where a finger may touch (docs/hand.md, small objects)
-  # pad_and_tip (our extension; SPEC §4 says pad_centre): small objects are pinched on the
+  # pad_centre (docs/CONVENTIONS.md §4) | pad | pad_and_tip: where a finger may touch (docs/hand.md, small objects)
+  # pad_and_tip (our extension; docs/CONVENTIONS.md §4 says pad_centre): small objects are pinched on the
   # tilted pad or the tip round, not the pad centres (docs/hand.md)
   contact_region: pad_and_tip
+  # complete (our extension): 12 numbers, rigid-invariant, nothing lost (docs/hand.md); paper: 6
+  code: complete
 
 quality:
   friction: 0.5
@@ -77,12 +79,25 @@ plan:
   beta: 0.4
   q_signed: true
   temperature: 0.01
-  residual_max: 0.15
+  # final check on the kinematic fit of the hand (docs/plan.md, "final checks")
+  final_check: fit
+  residual_max: 0.15             # final check (b) with final_check: code only
+  round_candidates: 1            # hypotheses per round for the final check (1: the paper)
   max_rounds: 30
-  collision_margin: 0.002
-  collision_links: non_fingertip
-  contact_clearance: 0.02
-  collision_points: 6000
+  collision_links: all
+  link_clearance: 0.001          # m, non-distal links keep this clear of every cloud point
+  pad_penetration: 0.001         # m, distal links sink no deeper
+  touch_distance: 0.0006         # m, where a distal link touches the cloud (standoff + 0.1 mm)
+  touch_normal_max_deg: 30.0     # a distal link touches only surface facing like its contact
+  fit_seeds: 16
+  fit_pool: 4                    # seeds from the fit_pool x fit_seeds nearest, spread by approach
+  fit_keep: 3                    # seeds iterated past the first quarter
+  fit_iterations: 40
+  fit_normal_weight: 0.0057      # m per rad: 10 deg of normal error ~ 1 mm
+  fit_standoff: 0.0005
+  fit_across_max: 0.00575
+  fit_position_max: 0.002        # final check (b): fit errors
+  fit_normal_max_deg: 20.0
   min_contact_distance: 0.023
   children_cap: 512
 
@@ -96,7 +111,7 @@ realize:
   contact_distance: 0.001
   max_penetration: 0.001
   align_backoff: 0.02
-  contact_point: touch
+  contact_point: sampled        # the fitted finger points stay on the contacts (docs/fit.md)
   sampled_weight: 1.0
 
 # The dynamic hold test (fgs realize --hold, fgs eval hold; docs/hold.md).
@@ -143,3 +158,11 @@ eval:
   ablation_methods: [multilevel, flat, random]
   ablation_runs: 30
   cache: true                    # reuse fresh artifacts/<object>/<size>/ and reach artifacts
+
+batch:
+  sizes: [r1]                    # fingertip sizes of every object (--sizes r1,r2)
+  workers: 2                     # LocalCluster worker processes, one thread each (--workers)
+  memory_limit_gb: 2.0           # per worker; measured peak task RSS in docs/batch.md
+  retries: 2                     # Dask reruns of a task whose worker died
+  connect_timeout_s: 10.0        # --scheduler: how long to wait for the scheduler
+  rss_interval_s: 0.05           # sampling interval of the per-task peak RSS

@@ -6,7 +6,7 @@ Layout of the file (every section optional; missing keys take the documented def
     fingertips: {r1: 0.0115, r2: 0.024}      # fingertip disc radii, m
     objects: {bunny: {path: data/objects/bunny.ply, ...}, ...}
     extract: {...}  hierarchy: {...}  reach: {...}  quality: {...}
-    plan: {...}  realize: {...}  hold: {...}  sensor: {...}  eval: {...}
+    plan: {...}  realize: {...}  hold: {...}  sensor: {...}  eval: {...}  batch: {...}
 
 Relative paths in the file are resolved against the file's directory. ``--set a.b=v`` overrides
 one value (``v`` parsed as YAML) before validation, so overrides are checked like the file.
@@ -14,12 +14,14 @@ one value (``v`` parsed as YAML) before validation, so overrides are checked lik
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from fgs.batch.config import BatchConfig
 from fgs.configtypes import build, param, to_dict
 from fgs.errors import ConfigError
 from fgs.eval.config import EvalConfig
@@ -35,6 +37,23 @@ from fgs.sensor.config import SensorConfig
 #: The project root when running from a clone (stages/ sits directly below it).
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONFIG_NAME = "pipeline.yaml"
+#: The default configuration shipped inside the package (a link to ./pipeline.yaml in a clone).
+PACKAGE_CONFIG = Path(__file__).parent / DEFAULT_CONFIG_NAME
+
+
+def data_home() -> Path:
+    """Where the package's own configuration keeps its data (``data/objects/`` below it).
+
+    ``$FGS_HOME`` when set; else the clone's root when fgs runs from a source tree; else
+    ``$XDG_DATA_HOME/fgs`` (``~/.local/share/fgs``) for an installed package.
+    """
+    env = os.environ.get("FGS_HOME")
+    if env:
+        return Path(env).expanduser().resolve()
+    if (PROJECT_ROOT / "pyproject.toml").is_file() and (PROJECT_ROOT / "stages").is_dir():
+        return PROJECT_ROOT
+    xdg = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(xdg).expanduser() / "fgs"
 
 
 @dataclass(frozen=True)
@@ -43,14 +62,14 @@ class ObjectEntry:
 
     path: str = param(doc="mesh or cloud file, relative to the config file's directory")
     description: str = param("", "what the object is and where it comes from")
-    scale: float = param(1.0, "factor applied to the file's coordinates to get metres", gt=0)
+    scale: float = param(1.0, "factor applied to the file's coordinates to get metres", gt=0, le=1e3)
 
 
 @dataclass(frozen=True)
 class PipelineConfig:
     """Everything a run of fgs depends on."""
 
-    seed: int = param(7, "root seed of every stage's random generators", ge=0)
+    seed: int = param(7, "root seed of every stage's random generators", ge=0, le=2**63 - 1)
     fingertips: dict[str, float] = param(
         default_factory=lambda: {"r1": 0.0115, "r2": 0.024},
         doc="named fingertip disc radii, m (r1: pad centre to long edge, r2: to short edge)",
@@ -66,6 +85,7 @@ class PipelineConfig:
                              doc="the dynamic hold test (fgs realize --hold, fgs eval hold)")
     sensor: SensorConfig = param(default_factory=SensorConfig, doc="virtual depth sensor")
     eval: EvalConfig = param(default_factory=EvalConfig, doc="fgs eval")
+    batch: BatchConfig = param(default_factory=BatchConfig, doc="fgs batch")
     #: Directory that relative paths are resolved against (not a file key).
     base_dir: str = param(".", "directory relative paths are resolved against (set by the loader)")
 
@@ -104,7 +124,14 @@ class PipelineConfig:
         return to_dict(getattr(self, name))
 
 
+#: Limits on what the loader reads: the file's size, one --set value's length.
+MAX_CONFIG_BYTES = 1 << 20
+MAX_OVERRIDE_CHARS = 1000
+
+
 def _parse_override(item: str) -> tuple[list[str], Any]:
+    if len(item) > MAX_OVERRIDE_CHARS:
+        raise ConfigError(f"--set {item[:40]!r}...: longer than {MAX_OVERRIDE_CHARS} characters")
     if "=" not in item:
         raise ConfigError(f"--set {item!r}: expected section.key=value")
     key, raw = item.split("=", 1)
@@ -113,19 +140,21 @@ def _parse_override(item: str) -> tuple[list[str], Any]:
         raise ConfigError(f"--set {item!r}: empty key")
     try:
         value = yaml.safe_load(raw)
-    except yaml.YAMLError:
+    except (yaml.YAMLError, ValueError, RecursionError):
         value = raw
     return parts, value
 
 
 def find_config(path: str | Path | None = None) -> Path | None:
-    """The config file to use: ``path``, else ./pipeline.yaml, else the project's own."""
+    """The config file to use: ``path``, else ./pipeline.yaml, else the package's own."""
     if path is not None:
         p = Path(path)
+        if p.exists() and not p.is_file():
+            raise ConfigError(f"config file {p} is not a regular file (expected a pipeline.yaml)")
         if not p.is_file():
             raise ConfigError(f"config file {p} does not exist (expected a pipeline.yaml)")
         return p
-    for candidate in (Path.cwd() / DEFAULT_CONFIG_NAME, PROJECT_ROOT / DEFAULT_CONFIG_NAME):
+    for candidate in (Path.cwd() / DEFAULT_CONFIG_NAME, PACKAGE_CONFIG):
         if candidate.is_file():
             return candidate
     return None
@@ -140,12 +169,23 @@ def load_config(
     source = "defaults"
     if cfg_path is not None:
         source = cfg_path.name
+        if cfg_path.stat().st_size > MAX_CONFIG_BYTES:
+            raise ConfigError(f"{cfg_path}: larger than {MAX_CONFIG_BYTES >> 20} MiB "
+                              "(expected a pipeline.yaml)")
         try:
-            loaded = yaml.safe_load(cfg_path.read_text())
+            loaded = yaml.safe_load(cfg_path.read_bytes().decode("utf-8"))
+        except OSError as exc:
+            raise ConfigError(f"{cfg_path}: cannot be read ({exc.strerror})") from None
+        except UnicodeDecodeError:
+            raise ConfigError(f"{cfg_path}: not UTF-8 text (expected a pipeline.yaml)") from None
         except yaml.YAMLError as exc:
             line = getattr(getattr(exc, "problem_mark", None), "line", None)
             where = f" at line {line + 1}" if line is not None else ""
             raise ConfigError(f"{cfg_path}: not valid YAML{where}") from None
+        except (RecursionError, ValueError) as exc:
+            raise ConfigError(f"{cfg_path}: not a usable YAML document "
+                              f"({exc.__class__.__name__}: nested too deep or a value too long)"
+                              ) from None
         if loaded is not None and not isinstance(loaded, dict):
             raise ConfigError(f"{cfg_path}: expected a mapping of sections at the top level")
         data = loaded or {}
@@ -164,7 +204,10 @@ def load_config(
         node[parts[-1]] = value
     if "base_dir" in data:
         raise ConfigError(f"{source}: unknown key base_dir")
-    data["base_dir"] = str(cfg_path.parent.resolve()) if cfg_path else str(PROJECT_ROOT)
+    # Relative paths of a user's file are relative to that file; those of the package's own
+    # configuration to the data home (the clone, or ~/.local/share/fgs when installed).
+    own = cfg_path is None or cfg_path == PACKAGE_CONFIG
+    data["base_dir"] = str(data_home() if own else cfg_path.parent.resolve())
     return build(PipelineConfig, data, "", source)
 
 
@@ -189,4 +232,6 @@ __all__ = [
     "find_config",
     "replace_section",
     "PROJECT_ROOT",
+    "PACKAGE_CONFIG",
+    "data_home",
 ]

@@ -124,6 +124,29 @@ def test_holds_round_trip_and_reach_the_export(realized_box, box_holds, tmp_path
     assert artifact.summary(path).get("hold_tested") is None  # no test, no hold figures
 
 
+@pytest.mark.parametrize("damage, needle", [
+    ("run", "/hold/run holds indices"), ("held", "/hold/held has shape"),
+    ("shift", "/hold/shift has shape")])
+def test_a_damaged_hold_group_is_refused(realized_box, tmp_path, damage, needle):
+    import dataclasses
+
+    import h5py
+
+    from fgs.errors import ArtifactError
+
+    path, *_ = realized_box
+    grasps, prov = artifact.read(path)
+    res = HoldResult(0, np.ones(6, bool), np.zeros(6), np.zeros(6))
+    out = artifact.write(tmp_path / "held.h5", dataclasses.replace(
+        grasps, holds=(res,), hold_config=CFG.to_dict()), prov)
+    with h5py.File(out, "a") as f:
+        del f["hold"][damage]
+        f["hold"][damage] = {"run": np.array([len(grasps.runs)]), "held": np.ones((1, 5), bool),
+                             "shift": np.zeros((2, 6))}[damage]
+    with pytest.raises(ArtifactError, match=needle):
+        artifact.read(out)
+
+
 def test_eval_hold_cli(realized_box, tmp_path):
     import csv
 
@@ -157,6 +180,17 @@ def test_realize_hold_cli_stores_the_test(tmp_path, capsys):
     g, prov = artifact.read(out)
     assert len(g.holds) == 1 and g.holds[0].run == 0 and g.holds[0].holds
     assert g.hold_config["friction"] == 0.5 and prov.config["hold"]["vhacd_resolution"] == RES
+    # the registry's skip rule knows the hold section: a rerun with --hold skips this file, a
+    # rerun without it (or with another hold setting) does not
+    from fgs.config import load_config
+    from fgs.registry import is_fresh
+
+    cfg = load_config(tmp_path / "pipeline.yaml", [f"hold.vhacd_resolution={RES}"])
+    assert is_fresh("realize", cfg, out, {"plans": plans}, hold=True)
+    assert not is_fresh("realize", cfg, out, {"plans": plans})
+    other = load_config(tmp_path / "pipeline.yaml", ["hold.mass=0.3",
+                                                     f"hold.vhacd_resolution={RES}"])
+    assert not is_fresh("realize", other, out, {"plans": plans}, hold=True)
 
 
 def test_results_do_not_depend_on_the_other_grasps(realized_box, tmp_path):

@@ -73,7 +73,16 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from fgs.artifacts.core import Provenance, attr_str, open_artifact, read_array, write_array, write_artifact
+from fgs.artifacts.core import (
+    Provenance,
+    attr_str,
+    open_artifact,
+    read_array,
+    read_strings,
+    require,
+    write_array,
+    write_artifact,
+)
 from fgs.realize.core import Realization, RunResult
 
 KIND = "grasps"
@@ -175,14 +184,16 @@ def _write_holds(f: h5py.File, grasps: GraspSet) -> None:
     write_array(h, "turn", np.array([r.turn for r in res], float).reshape(-1, 6), unit="rad")
 
 
-def _read_holds(f: h5py.File) -> tuple[tuple, dict | None]:
+def _read_holds(f: h5py.File, n_runs: int) -> tuple[tuple, dict | None]:
     from fgs.realize.hold import HoldResult
 
     if "hold" not in f:
         return (), None
-    h = f["hold"]
-    run, held = read_array(h, "run"), read_array(h, "held")
-    shift, turn = read_array(h, "shift"), read_array(h, "turn")
+    h, where = f["hold"], f"{f.filename}: /hold"
+    run = require(read_array(h, "run", np.int64), f"{where}/run", (None,), index_range=(0, n_runs))
+    held = require(read_array(h, "held", bool), f"{where}/held", (len(run), 6))
+    shift = require(read_array(h, "shift", float), f"{where}/shift", (len(run), 6))
+    turn = require(read_array(h, "turn", float), f"{where}/turn", (len(run), 6))
     res = tuple(HoldResult(int(run[k]), held[k], shift[k], turn[k]) for k in range(len(run)))
     return res, json.loads(attr_str(h.attrs, "config", "{}"))
 
@@ -191,10 +202,6 @@ def holds_of(path: str | Path) -> dict[int, dict]:
     """run index -> hold result dict (``HoldResult.to_dict`` plus the test's config)."""
     grasps, _ = read(path, check_fresh=False)
     return {r.run: {**r.to_dict(), "config": grasps.hold_config} for r in grasps.holds}
-
-
-def _strings(group: h5py.Group, name: str) -> list[str]:
-    return [s.decode() if isinstance(s, bytes) else str(s) for s in read_array(group, name)]
 
 
 def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Provenance]:
@@ -208,7 +215,7 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
         cols = {name: read_array(g, name) for name in _FLOAT + _ARRAYS}
         ok, stable = read_array(g, "ok"), read_array(g, "stable")
         locked, rnd = read_array(g, "locked"), read_array(g, "round")
-        reason, touching = _strings(g, "reason"), _strings(g, "touching")
+        reason, touching = read_strings(g, "reason"), read_strings(g, "touching")
         indptr, error = read_array(g, "error_indptr"), read_array(g, "error")
         local = (read_array(g, "local_points", float) if "local_points" in g
                  else np.full((len(ok), 3, 3), np.nan))
@@ -235,7 +242,7 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
                 attempts=tuple(own), attempted_rounds=tuple(a.round for a in own),
                 chosen=int(chosen[i] - offsets[i]) if chosen[i] >= 0 else -1,
                 rounds=int(rounds[i]), time_s=float(times[i])))
-        holds, hold_config = _read_holds(f)
+        holds, hold_config = _read_holds(f, len(chosen))
         grasps = GraspSet(
             runs=tuple(runs), hand=attr_str(f.attrs, "hand"), holds=holds, hold_config=hold_config,
             link_names=tuple(json.loads(attr_str(f.attrs, "link_names", "[]"))),

@@ -26,11 +26,19 @@ finger order F1, F2, F3 (F3 the opposing thumb). R runs, N rounds in all, T trac
 ``rounds/contact_normals``  (N, 3, 3)     float64  object normals there, unit, **outward**
 ``rounds/theta|q|r``        (N,)          float64  Θ = Q − βR, Q = ε, R (reachability residual)
 ``rounds/sample``           (N,)          int64    nearest reachability sample (−1: none)
-``rounds/palm2obj``         (N, 4, 4)     float64  the sample's hand aligned to the contacts
-``rounds/joints``           (N, 8)        float64  the sample's joints, rad (fgs.hand.JOINT_NAMES)
-``rounds/penetration``      (N,)          float64  deepest non-fingertip cloud penetration, m
+``rounds/palm2obj``         (N, 4, 4)     float64  the final check's palm pose (the fit's)
+``rounds/joints``           (N, 8)        float64  its joints, rad (fgs.hand.JOINT_NAMES)
+``rounds/penetration``      (N,)          float64  deepest cloud point inside a checked link, m
 ``rounds/reason``           (N,)          str      '' passed, else ``no_force_closure``,
-                                                   ``residual`` or ``collision``
+                                                   ``residual``, ``fit`` or ``collision``
+``rounds/fit_position_error`` (N, 3)      float64  per finger, posed surface point to contact, m
+``rounds/fit_normal_error`` (N, 3)        float64  per finger, surface normal to inward normal, rad
+``rounds/local_points``     (N, 3, 3)     float64  where each finger touches, distal link frame, m
+                                                   (NaN: unknown; realize then takes the reach
+                                                   sample's point)
+``rounds/local_normals``    (N, 3, 3)     float64  the finger surface normal there, unit
+``rounds/on_tip``           (N, 3)        bool     the touching point is on the tip round
+``rounds/q_fit``            (N,)          float64  Q at the posed fingers' contacts
 ``rounds/time_s``           (N,)          float64  the round's share of wall time, s
 ``trace/theta|q|r``         (T,)          float64  Θ, Q, R of the current grasp per iteration
                                                    (−inf / 0 / inf for an inadmissible grasp)
@@ -52,6 +60,9 @@ from fgs.artifacts.core import (
     attr_str,
     open_artifact,
     read_array,
+    read_strings,
+    require,
+    require_attrs,
     write_array,
     write_artifact,
 )
@@ -59,20 +70,17 @@ from fgs.errors import ArtifactError
 from fgs.plan.core import Hypothesis, PlanResult, RunResult
 
 KIND = "plans"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
-_ROUND_FLOATS = ("theta", "q", "r", "penetration", "time_s")
+_ROUND_FLOATS = ("theta", "q", "r", "penetration", "time_s", "q_fit")
+#: per-round arrays of the fit: name -> per-round shape
+_ROUND_FIT = {"fit_position_error": (3,), "fit_normal_error": (3,), "local_points": (3, 3),
+              "local_normals": (3, 3)}
 _TRACE = ("theta", "q", "r")
 
 
 def _strings(group: h5py.Group, name: str, values: list[str]) -> None:
     group.create_dataset(name, data=np.array(values, dtype=object), dtype=h5py.string_dtype())
-
-
-def _read_strings(group: h5py.Group, name: str) -> list[str]:
-    if name not in group:
-        raise ArtifactError(f"{group.file.filename}: dataset {group.name}/{name} is missing")
-    return [v.decode() if isinstance(v, bytes) else str(v) for v in group[name][()]]
 
 
 def write(path: str | Path, result: PlanResult, provenance: Provenance) -> Path:
@@ -109,6 +117,10 @@ def write(path: str | Path, result: PlanResult, provenance: Provenance) -> Path:
                     doc="palm frame -> object frame")
         write_array(h, "joints", np.array([x.joints for x in rounds]).reshape(n, 8), unit="rad")
         _strings(h, "reason", [x.reason for x in rounds])
+        for name, shape in _ROUND_FIT.items():
+            write_array(h, name, np.array([getattr(x, name) for x in rounds], dtype=float)
+                        .reshape((n, *shape)))
+        write_array(h, "on_tip", np.array([x.on_tip for x in rounds], dtype=bool).reshape(n, 3))
         t = f.create_group("trace")
         for name in _TRACE:
             write_array(t, name, np.concatenate([getattr(r, f"trace_{name}") for r in runs])
@@ -124,9 +136,34 @@ def write(path: str | Path, result: PlanResult, provenance: Provenance) -> Path:
     return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
 
 
+def _check_rounds(rd: dict, reasons: list, rounds_ptr: np.ndarray, trace_ptr: np.ndarray,
+                  n_units: int, path: str) -> None:
+    """Shapes, finite poses and unit ids in range: realize executes what it reads here."""
+    n = len(rd["units"])
+    where = f"{path}: /rounds"
+    require(rd["units"], f"{where}/units", (n, 3), index_range=(0, max(n_units, 1)))
+    require(rd["contacts"], f"{where}/contacts", (n, 3, 3), finite=True)
+    require(rd["contact_normals"], f"{where}/contact_normals", (n, 3, 3), finite=True)
+    require(rd["palm2obj"], f"{where}/palm2obj", (n, 4, 4), finite=True)
+    require(rd["joints"], f"{where}/joints", (n, None), finite=True)
+    for name in ("sample", *_ROUND_FLOATS):
+        require(rd[name], f"{where}/{name}", (n,))
+    for name, shape in _ROUND_FIT.items():
+        require(rd[name], f"{where}/{name}", (n, *shape))
+    require(rd["on_tip"], f"{where}/on_tip", (n, 3))
+    if len(reasons) != n:
+        raise ArtifactError(f"{where}/reason has {len(reasons)} entries, expected {n}")
+    for name, ptr in (("rounds_indptr", rounds_ptr), ("trace_indptr", trace_ptr)):
+        if len(ptr) == 0 or ptr[0] != 0 or (np.diff(ptr) < 0).any():
+            raise ArtifactError(f"{path}: /runs/{name} is not a row-pointer array")
+    if rounds_ptr[-1] != n:
+        raise ArtifactError(f"{path}: /runs/rounds_indptr ends at {rounds_ptr[-1]}, expected {n}")
+
+
 def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Provenance]:
     """The plan result and provenance stored in ``path`` (kind/version/freshness checked)."""
     with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
+        require_attrs(f, path, ("levels", "units", "method"))
         for group in ("runs", "rounds", "trace"):
             if group not in f:
                 raise ArtifactError(f"{path}: group /{group} is missing")
@@ -135,14 +172,25 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Pro
         trace_ptr = read_array(g, "trace_indptr", np.int64)
         rd = {name: read_array(h, name) for name in
               ("units", "contacts", "contact_normals", "sample", "palm2obj", "joints",
-               *_ROUND_FLOATS)}
-        rd_reason = _read_strings(h, "reason")
+               *_ROUND_FLOATS, *_ROUND_FIT, "on_tip")}
+        rd_reason = read_strings(h, "reason")
+        _check_rounds(rd, rd_reason, rounds_ptr, trace_ptr, int(f.attrs["units"]), str(path))
         tr = {name: read_array(t, name) for name in (*_TRACE, "level", "round", "contacts")}
         run_ids = read_array(g, "run", np.int64)
         success = read_array(g, "success", bool)
-        reasons = _read_strings(g, "reason")
+        reasons = read_strings(g, "reason")
         times = read_array(g, "time_s", np.float64)
         evals = read_array(g, "evaluations", np.int64)
+        n_runs = len(run_ids)
+        for name, arr in (("success", success), ("reason", reasons), ("time_s", times),
+                          ("evaluations", evals), ("rounds_indptr", rounds_ptr[1:]),
+                          ("trace_indptr", trace_ptr[1:])):
+            if np.ndim(arr) != 1 or len(arr) != n_runs:
+                raise ArtifactError(f"{path}: /runs/{name} does not hold one entry per run")
+        for name in tr:
+            if len(tr[name]) != trace_ptr[-1]:
+                raise ArtifactError(f"{path}: /trace/{name} has {len(tr[name])} rows, expected "
+                                    f"{trace_ptr[-1]}")
         runs = []
         for i in range(len(run_ids)):
             hyps = tuple(
@@ -151,7 +199,9 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Pro
                            q=float(rd["q"][j]), r=float(rd["r"][j]), sample=int(rd["sample"][j]),
                            palm2obj=rd["palm2obj"][j], joints=rd["joints"][j],
                            penetration=float(rd["penetration"][j]), reason=rd_reason[j],
-                           time_s=float(rd["time_s"][j]))
+                           time_s=float(rd["time_s"][j]), q_fit=float(rd["q_fit"][j]),
+                           on_tip=rd["on_tip"][j].astype(bool),
+                           **{name: rd[name][j] for name in _ROUND_FIT})
                 for j in range(rounds_ptr[i], rounds_ptr[i + 1]))
             s = slice(trace_ptr[i], trace_ptr[i + 1])
             runs.append(RunResult(
@@ -187,7 +237,7 @@ def summary(path: str | Path) -> dict:
             "rounds_total": int(n_rounds.sum()),
             "q_mean_chosen": float(q[chosen].mean()) if len(chosen) else float("nan"),
             "round_failures": {name: reasons.count(name) for name in
-                               ("no_force_closure", "residual", "collision")},
+                               ("no_force_closure", "residual", "fit", "collision")},
         }
     return out
 

@@ -51,6 +51,8 @@ class RunOutcome:
     trace : per-iteration arrays of the final round (theta, q, r, level);
     error_trace : contact error per descent iteration, m;
     round_reasons : the final-check outcome of every round ('' = passed);
+    fit_position_error (3,) m, fit_normal_error (3,) rad, on_tip (3,) bool: how the final
+    check posed the fingers on the final hypothesis (NaN / False when none);
     palm2obj (4,4) / joints (8,) rad : the realized grasp (NaN when not realized).
     """
 
@@ -71,6 +73,9 @@ class RunOutcome:
     trace: dict[str, np.ndarray] = field(default_factory=dict)
     error_trace: np.ndarray = field(default_factory=lambda: np.zeros(0))
     round_reasons: tuple[str, ...] = ()
+    fit_position_error: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    fit_normal_error: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    on_tip: np.ndarray = field(default_factory=lambda: np.zeros(3, bool))
     palm2obj: np.ndarray = field(default_factory=lambda: np.full((4, 4), np.nan))
     joints: np.ndarray = field(default_factory=lambda: np.full(8, np.nan))
 

@@ -3,8 +3,9 @@
 :class:`EvalPipeline` implements the :class:`fgs.eval.experiments.Pipeline` protocol:
 
 - ``space(object, size, source)``: the object's cloud — sampled from the mesh (``mesh``), or a
-  virtual-sensor scan (``noisy``: the multi-view circle; ``partial``: one view) — its fingertip
-  units (``fgs.extract``) and hierarchy (``fgs.hierarchy``). For ``mesh`` a fresh
+  virtual-sensor scan (``noisy``: the multi-view circle; ``partial``: one view;
+  ``partial:k/N``: the first k of N partial viewpoints) — its fingertip units
+  (``fgs.extract``, with the scan's borders) and hierarchy (``fgs.hierarchy``). For ``mesh`` a fresh
   ``artifacts/<object>/<size>/fingertips.h5`` written with the same extract configuration is
   reused instead of extracting again.
 - ``runs(space, n, method, ...)``: ``fgs.plan`` runs 0..n−1 (batches of :data:`CHUNK` in
@@ -51,13 +52,35 @@ class EvalPipeline:
         self.artifacts_dir = cfg.resolve("artifacts")
         self._objects: dict[str, Any] = {}
         self._spaces: dict[tuple, Space] = {}
-        self._plans: dict[tuple, list] = {}
+        self._plans: dict[tuple, dict[int, Any]] = {}
         self._real: dict[tuple, dict[int, Any]] = {}
         self._sims: dict[str, Any] = {}
         self._normals: dict[str, Any] = {}
         self._hand = None
+        self._hand_file: Path | None = None
         self._reach = None
         self._inputs: dict[str, InputRef] = {}
+        self._parent: EvalPipeline | None = None
+
+    def variant(self, **sections: dict[str, Any]) -> EvalPipeline:
+        """This pipeline with some config values replaced (``plan={"final_check": "code"}``):
+        it shares the objects and, while extract and hierarchy are unchanged, the fingertip
+        spaces; its own reach set, plans and simulators (caches under ``DIR/cache/variant-*``)."""
+        from fgs.config import replace_section
+
+        cfg = self.cfg
+        for name, changes in sections.items():
+            cfg = replace_section(cfg, name, **changes)
+        if cfg == self.cfg:
+            return self
+        tag = "-".join(f"{k}={v}" for n in sorted(sections) for k, v in sorted(sections[n].items()))
+        out = EvalPipeline(cfg, self.out_dir)
+        out.cache_dir = self.cache_dir / f"variant-{tag}"
+        out._objects = self._objects
+        if all(cfg.section(s) == self.cfg.section(s) for s in ("fingertips", "extract",
+                                                                "hierarchy")):
+            out._parent = self
+        return out
 
     # --- provenance -----------------------------------------------------------------------
     def provenance(self, experiment: str) -> Provenance:
@@ -104,6 +127,7 @@ class EvalPipeline:
         return space if same else None
 
     def _fingertips(self, name: str, size: str, radius: float, source: str):
+        from fgs.extract.borders import scan_border
         from fgs.extract.core import REASONS, extract_units
 
         if source == "mesh":
@@ -113,10 +137,15 @@ class EvalPipeline:
 
                 space, _ = run_extract(self.cfg, name, radius, size)
             return space, np.zeros((0, 3))
-        record, _ = scan_object(self.cfg, name, partial=(source == "partial"))
+        views, of = partial_views(source)
+        record, _ = scan_object(self.cfg, name, partial=source.startswith("partial"),
+                                views=views, of=of)
         space = extract_units(record.points, record.normals, radius, self.cfg.extract,
                               normals_source="pca-towards-camera",
-                              rng=run_rng(self.cfg.seed, "extract.candidates"))
+                              rng=run_rng(self.cfg.seed, "extract.candidates"),
+                              scan_border=scan_border(record.points, record.normals,
+                                                      record.eyes(), record.depth_jump,
+                                                      self.cfg.extract))
         if space.n_units == 0:
             counts = space.reason_counts()
             raise NoResultError(
@@ -127,6 +156,13 @@ class EvalPipeline:
     def space(self, name: str, size: str, source: str = "mesh") -> Space:
         key = (name, size, source)
         if key in self._spaces:
+            return self._spaces[key]
+        if self._parent is not None:
+            import dataclasses
+
+            sp = self._parent.space(name, size, source)
+            keep = {k: sp.handles[k] for k in ("fingertips", "hierarchy")}
+            self._spaces[key] = dataclasses.replace(sp, handles=keep)
             return self._spaces[key]
         from fgs.hierarchy.core import build_hierarchy
 
@@ -146,10 +182,9 @@ class EvalPipeline:
     # --- hand and reach -------------------------------------------------------------------
     def hand(self):
         if self._hand is None:
-            from fgs.hand import load_hand
-            from fgs.hand.model import hand_path
+            from fgs.registry import resolve_hand
 
-            self._hand = load_hand(hand_path(self.cfg.reach.hand))
+            self._hand, self._hand_file = resolve_hand(self.cfg)
         return self._hand
 
     def reach(self):
@@ -189,15 +224,11 @@ class EvalPipeline:
         return None
 
     def _build_reach(self):
-        from fgs.hand.model import hand_path
-        from fgs.reach.core import build_reach_set
+        from fgs.registry import build_reach
 
-        # The same recipe as `fgs reach`, so the cached file equals the CLI's artifact.
-        path = hand_path(self.cfg.reach.hand)
+        # The registry's recipe, as `fgs reach`, so the cached file equals the CLI's artifact.
         log.info("building the reach set (%d samples)", self.cfg.reach.samples)
-        reach_set = build_reach_set(self.hand(), self.cfg.reach, run_rng(self.cfg.seed, "reach", 0))
-        prov = Provenance(stage="reach", config={"reach": self.cfg.section("reach")},
-                          seed=self.cfg.seed, inputs=(InputRef.of("hand", path),))
+        reach_set, prov = build_reach(self.cfg, self.hand(), self._hand_file)
         if self.cfg.eval.cache:
             from fgs.artifacts import reach as artifact
 
@@ -207,17 +238,20 @@ class EvalPipeline:
 
     # --- planning and realization ---------------------------------------------------------
     def _plan(self, sp: Space, method: str, run_ids: list[int]) -> list:
-        from fgs.plan.checks import FinalCheck
-        from fgs.plan.core import make_space, plan
+        from fgs.plan.core import plan
+        from fgs.registry import plan_check, plan_search
 
         reach_set, index = self.reach()
-        p = self.cfg.plan
         search = sp.handles.get("search")
         if search is None:
-            search = make_space(sp.handles["hierarchy"], index, p, self.cfg.quality)
+            search = plan_search(self.cfg, sp.handles["hierarchy"], index)
             sp.handles["search"] = search
-        check = FinalCheck.from_config(reach_set, self.hand(), sp.points, p)
-        return list(plan(search, check, p, self.cfg.seed, runs=run_ids, method=method).runs)
+        check = sp.handles.get("check")
+        if check is None:
+            check = plan_check(self.cfg, reach_set, self.hand(), sp.points, sp.normals, index)
+            sp.handles["check"] = check
+        return list(plan(search, check, self.cfg.plan, self.cfg.seed, runs=run_ids,
+                         method=method).runs)
 
     def _world(self, name: str):
         if name not in self._sims:
@@ -256,17 +290,19 @@ class EvalPipeline:
         return None
 
     def runs(self, sp: Space, n: int, method: str, stream: str = "", realize: bool = True,
-             tick=None) -> list[RunOutcome]:
+             tick=None, ids: list[int] | None = None) -> list[RunOutcome]:
+        """Runs 0..n−1 (or just ``ids``) of ``sp``, planned in chunks, realized if asked."""
         key = (sp.name, sp.size, sp.source, method)
-        plans = self._plans.setdefault(key, [])
+        plans = self._plans.setdefault(key, {})
         real = self._real.setdefault(key, {})
+        wanted = list(range(n)) if ids is None else list(ids)
         out = []
-        for start in range(0, n, CHUNK):
-            ids = list(range(start, min(n, start + CHUNK)))
-            missing = [i for i in ids if i >= len(plans)]
+        for start in range(0, len(wanted), CHUNK):
+            chunk = wanted[start:start + CHUNK]
+            missing = [i for i in chunk if i not in plans]
             if missing:
-                plans.extend(self._plan(sp, method, missing))
-            for i in ids:
+                plans.update(zip(missing, self._plan(sp, method, missing), strict=True))
+            for i in chunk:
                 run = plans[i]
                 if realize and run.success and i not in real:
                     real[i] = self._realize(sp, run)
@@ -279,6 +315,14 @@ class EvalPipeline:
         for sim in self._sims.values():
             sim.close()
         self._sims.clear()
+
+
+def partial_views(source: str) -> tuple[int, int]:
+    """(views, of) of a space source: ``partial`` = (1, 1), ``partial:2/3`` = the first 2 of 3."""
+    if ":" not in source:
+        return 1, 1
+    k, n = source.split(":", 1)[1].split("/")
+    return int(k), int(n)
 
 
 def _outcome(run, rz) -> RunOutcome:
@@ -297,6 +341,10 @@ def _outcome(run, rz) -> RunOutcome:
         theta_plan=hyp.theta if hyp is not None else float("nan"),
         reason=run.reason, trace=trace,
         round_reasons=tuple(h.reason for h in run.rounds))
+    if hyp is not None:
+        base.update(fit_position_error=np.asarray(hyp.fit_position_error, float),
+                    fit_normal_error=np.asarray(hyp.fit_normal_error, float),
+                    on_tip=np.asarray(hyp.on_tip, bool))
     if rz is None:
         return RunOutcome(**base)
     reason = rz.reason or ("" if rz.stable else "realized contacts are not force closure (Q = 0)")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from fgs.cliutil import echo_kv
+from fgs.cliutil import check_output_path, echo_kv
 
 
 @click.command("export")
@@ -23,6 +23,7 @@ def command(grasps: Path, output: Path, backoff: float, stable_only: bool, verbo
     from fgs.logsetup import configure
 
     configure(verbose)
+    check_output_path(output)  # before any work, like the stages' -o
     export = export_file(grasps, output, backoff=backoff, stable_only=stable_only)
     echo_kv([
         ("grasps", len(export.grasps)),

@@ -1,5 +1,5 @@
 """The planner's pure core: runs of rounds of the multilevel search, each round ending with the
-final checks (SPEC.md §6). No files, no CLI: arrays and records in, a :class:`PlanResult` out.
+final checks (docs/CONVENTIONS.md §6). No files, no CLI: arrays and records in, a :class:`PlanResult` out.
 
 A run repeats rounds — each from a new random start — until a hypothesis passes the checks or
 ``max_rounds`` is exhausted; the latter is a failed run with its reason, not an error. Run i draws
@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fgs.errors import InputError
+from fgs.errors import NoResultError
 from fgs.plan.checks import FinalCheck
 from fgs.plan.config import PlanConfig
 from fgs.plan.search import draw_round, run_round
@@ -36,9 +36,14 @@ class Hypothesis:
 
     units (3,) int64 unit ids; contacts (3, 3) m; contact_normals (3, 3) unit, outward;
     theta, q, r: Θ, Q = ε, R; sample: nearest reachability sample (−1 if none);
-    palm2obj (4, 4) aligned palm pose; joints (8,) rad (the sample's); penetration: m, deepest
-    non-pad cloud point inside the hand (0 when not checked); reason: '' = passed, else one of
-    ``fgs.plan.checks.REASONS``; time_s: the round's share of wall time, s.
+    palm2obj (4, 4) the final check's palm pose; joints (8,) rad (the fitted posture, or the
+    sample's with ``plan.final_check: code``); penetration: m, the deepest cloud point inside a
+    checked link (0 when not checked); reason: '' = passed, else one of
+    ``fgs.plan.checks.REASONS``; time_s: the round's share of wall time, s;
+    fit_position_error (3,) m, fit_normal_error (3,) rad: per finger, how far the posed finger
+    surface is from its contact; local_points, local_normals (3, 3): where each finger touches,
+    in its distal link's frame (m, unit; NaN when unknown); on_tip (3,) bool: on the tip round;
+    q_fit: Q at the posed fingers' contacts.
     """
 
     units: np.ndarray
@@ -53,6 +58,12 @@ class Hypothesis:
     penetration: float
     reason: str
     time_s: float
+    fit_position_error: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    fit_normal_error: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    local_points: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))
+    local_normals: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))
+    on_tip: np.ndarray = field(default_factory=lambda: np.zeros(3, bool))
+    q_fit: float = 0.0
 
     @property
     def passed(self) -> bool:
@@ -110,11 +121,37 @@ class PlanResult:
         return sum(r.time_s for r in self.runs) / n if n else float("nan")
 
 
+def round_candidates(space: SearchSpace, batch, k: int):
+    """The hypotheses a round offers the final check: ``(units (B, k, 3) int64, their
+    Evaluation over the B·k rows)``. Candidate 0 is the round's level-0 result (the paper's
+    hypothesis); with ``k`` > 1 the next are the best other distinct grasps the level-0 climb
+    visited (by Θ, force closure first); a run with fewer repeats its result."""
+    final = batch.units
+    b_n = len(final)
+    out = np.repeat(final[:, None], k, axis=1)
+    if k > 1:
+        lvl0 = np.asarray(batch.trace_level) == 0
+        for b in range(b_n):
+            nodes = batch.trace_nodes[b][lvl0]
+            if not len(nodes):
+                continue
+            uniq, first = np.unique(nodes, axis=0, return_index=True)
+            theta = batch.trace_theta[b][lvl0][first]
+            q = batch.trace_q[b][lvl0][first]
+            order = np.lexsort((-theta, ~(q > 0)))
+            others = [g for g in uniq[order] if not np.array_equal(g, final[b])
+                      and np.isfinite(theta[order][0])][: k - 1]
+            for j, g in enumerate(others):
+                out[b, j + 1] = g
+    return out, space.evaluate(0, out.reshape(-1, 3))
+
+
 def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig) -> SearchSpace:
     """The hierarchy prepared for the search; one-line error when it has fewer than 3 units."""
     n_units = len(hierarchy.levels[0].positions) if hierarchy.levels else 0
     if n_units < 3:
-        raise InputError(
+        # A valid hierarchy that supports no 3-finger grasp: no result, not bad input.
+        raise NoResultError(
             f"the hierarchy has {n_units} fingertip unit(s); a 3-finger grasp needs at least 3 "
             "(re-run `fgs extract` with a smaller fingertip or a denser cloud)"
         )
@@ -152,26 +189,33 @@ def plan(
         draws = [draw_round(rngs[i], space, method, cfg.maxiter, cfg.children_cap)
                  for i in active]
         batch = run_round(space, method, draws, cfg.temperature)
+        cands, ev = round_candidates(space, batch, cfg.round_candidates)  # (B, k, 3), (B*k,)
+        b_n, k = cands.shape[:2]
+        flat = cands.reshape(-1, 3)
+        checked = check.batch(level0.positions[flat], level0.normals[flat], ev.q, ev.r,
+                              ev.sample)
+        passed = np.array([reason == "" for reason, _ in checked]).reshape(b_n, k)
+        # The first passing candidate, in order of Θ (the level-0 result first), else that one.
+        pick = np.where(passed.any(1), passed.argmax(1), 0)
         outcomes = []
-        for b, _ in enumerate(active):
-            u = batch.units[b]
-            contacts, normals = level0.positions[u], level0.normals[u]
-            reason, al = check(contacts, normals, float(batch.final.q[b]),
-                               float(batch.final.r[b]), int(batch.final.sample[b]))
-            outcomes.append((u, contacts, normals, reason, al))
+        for b in range(b_n):
+            j = b * k + pick[b]
+            u = flat[j]
+            outcomes.append((u, level0.positions[u], level0.normals[u], *checked[j],
+                             (float(ev.theta[j]), float(ev.q[j]), float(ev.r[j]),
+                              int(ev.sample[j]))))
         share = (time.perf_counter() - t0) / len(active)
         per_run_evals = batch.evaluations / len(active)
         still = []
         for b, i in enumerate(active):
-            u, contacts, normals, reason, al = outcomes[b]
+            u, contacts, normals, reason, al, (theta, q, r, sample) = outcomes[b]
             rounds[i].append(Hypothesis(
                 units=u.copy(), contacts=contacts, contact_normals=normals,
-                theta=float(batch.final.theta[b]), q=float(batch.final.q[b]),
-                r=float(batch.final.r[b]), sample=int(batch.final.sample[b]),
-                palm2obj=al.palm2obj if al is not None else np.full((4, 4), np.nan),
-                joints=al.joints if al is not None else np.full(8, np.nan),
-                penetration=al.penetration if al is not None else 0.0,
-                reason=reason, time_s=share,
+                theta=theta, q=q, r=r, sample=sample,
+                palm2obj=al.palm2obj, joints=al.joints, penetration=al.penetration,
+                reason=reason, time_s=share, fit_position_error=al.position_error,
+                fit_normal_error=al.normal_error, local_points=al.local_points,
+                local_normals=al.local_normals, on_tip=al.on_tip, q_fit=al.q_fit,
             ))
             lv_pos = [space.levels[lv].positions for lv in range(space.n_levels)]
             contacts_trace = np.stack([lv_pos[lv][nodes] for lv, nodes in

@@ -1,4 +1,4 @@
-"""The sampled reachability manifold of a hand (SPEC.md §4, paper §IV-B), pure numpy.
+"""The sampled reachability manifold of a hand (docs/CONVENTIONS.md §4, paper §IV-B), pure numpy.
 
 Rejection sampling of the postures the real hand can take: the spread uniform in its range
 (one motor for F1 and F2), every proximal uniform in its range and every distal uniform between
@@ -13,7 +13,7 @@ breakaway). A drawn posture is kept when, tested in this order:
 The first failed test is the posture's rejection reason. A kept posture is stored with its pad
 centres, pad normals (palm frame) and its 6-number code (:func:`contact_code`).
 
-``reach.contact_region`` chooses where a finger touches. ``pad_centre`` (default, SPEC §4): the
+``reach.contact_region`` chooses where a finger touches. ``pad_centre`` (default, docs/CONVENTIONS.md §4): the
 centre of the distal link's inner face. ``pad`` / ``pad_and_tip`` (our extension) also draw,
 per finger, a contact point along the face (and round the fingertip), so the tests and the code
 use that point and its surface normal: the Barrett's pads are parallel to each other only when
@@ -33,7 +33,7 @@ from fgs.hand.coupling import joints_from_parts
 from fgs.hand.kinematics import chain, pads_from_chain
 from fgs.hand.model import HandModel
 from fgs.hand.shapes import self_collision_margin_chain
-from fgs.reach.code import contact_code
+from fgs.reach.code import code_of
 from fgs.reach.config import ReachConfig
 
 log = logging.getLogger(__name__)
@@ -59,6 +59,8 @@ class ReachSet:
         and ``pad_normals`` hold the sampled contact points and normals on the distal links
     local_points, local_normals : (K, 3, 3) float64 or None, the same contacts in each distal
         link's frame (m, unit), so a simulator knows which point of the finger should touch
+    code        : ``paper`` (the 6 numbers, ``codes (K, 6)``) or ``complete`` (``(K, 12)``),
+        :mod:`fgs.reach.code`
     """
 
     joints: np.ndarray
@@ -72,6 +74,7 @@ class ReachSet:
     contact_region: str = "pad_centre"
     local_points: np.ndarray | None = None
     local_normals: np.ndarray | None = None
+    code: str = "paper"
 
     @property
     def n_samples(self) -> int:
@@ -116,7 +119,7 @@ def draw_contacts(hand: HandModel, rng: np.random.Generator, n: int,
                   region: str) -> tuple[np.ndarray, np.ndarray] | None:
     """Contact points and normals on the distal links, distal-link frame, ``(n, 3, 3)`` each.
 
-    ``pad_centre``: ``None`` (the pad centre and face normal, SPEC §4). ``pad``: a point
+    ``pad_centre``: ``None`` (the pad centre and face normal, docs/CONVENTIONS.md §4). ``pad``: a point
     uniform along the face's centre line (u in [0, pad length]), face normal. ``pad_and_tip``:
     the same face line continued round the tip (the arc of radius ``pad.offset`` about
     (u = length, v = 0), normal turning from the face normal to the finger's direction), a
@@ -221,7 +224,7 @@ def build_reach_set(
         joints=np.concatenate(kept_j),
         pad_centres=centres,
         pad_normals=normals,
-        codes=contact_code(centres, normals, cfg.length_scale),
+        codes=code_of(cfg.code, centres, normals, cfg.length_scale),
         drawn=int(drawn),
         rejected={r: int(n) for r, n in zip(REASONS[1:], counts[1:], strict=True)},
         length_scale=cfg.length_scale,
@@ -229,4 +232,5 @@ def build_reach_set(
         contact_region=cfg.contact_region,
         local_points=np.concatenate(kept_lp) if kept_lp else None,
         local_normals=np.concatenate(kept_ln) if kept_ln else None,
+        code=cfg.code,
     )

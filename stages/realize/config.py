@@ -9,15 +9,15 @@ from fgs.configtypes import param
 
 @dataclass(frozen=True)
 class RealizeConfig:
-    """Realization of planned grasps in pybullet (SPEC.md §7)."""
+    """Realization of planned grasps in pybullet (docs/CONVENTIONS.md §7)."""
 
-    open_steps: int = param(10, "proportional steps used to open colliding fingers", ge=1)
+    open_steps: int = param(10, "proportional steps used to open colliding fingers", ge=1, le=10_000)
     open_mode: str = param(
         "joint", "how a colliding finger opens: drive = the motor runs back (distal follows at the "
         "coupling ratio, closing retraces the plan's posture); joint = both joints scale to 0",
         choices=("drive", "joint"))
-    close_step_deg: float = param(1.0, "proximal increment per closing step, degrees", gt=0)
-    descent_iters: int = param(50, "gradient-descent iterations on palm pose and joints", ge=0)
+    close_step_deg: float = param(1.0, "proximal increment per closing step, degrees (>= 0.01: a closing sweep stays under ~20 000 steps)", ge=0.01, le=45)
+    descent_iters: int = param(50, "gradient-descent iterations on palm pose and joints", ge=0, le=100_000)
     descent_step: float = param(0.5, "initial gradient-descent step size (x -= step * grad, unitless)", gt=0)
     descent_tolerance: float = param(
         0.0005, "descent stops once the mean contact error is below this (m) and nothing penetrates", gt=0
@@ -29,10 +29,13 @@ class RealizeConfig:
         0.02, "when the aligned palm or a knuckle is inside the object, withdraw the palm along its "
         "approach axis in 2 mm steps up to this far (m) before giving the round up; 0 = the "
         "paper's procedure", ge=0, le=0.1)
+    # sampled by default since the plan's final check fits the hand: the descent keeps the
+    # fitted finger points on the contacts instead of moving a flush pad's patch centre there
+    # (milk box r2, 20 runs: 75 -> 100 % stable; docs/fit.md).
     contact_point: str = param(
-        "touch", "what the descent brings onto each synthesized contact: touch = wherever the "
-        "distal link touches the object; sampled = also the reach sample's finger contact point "
-        "(reach.contact_region pad / pad_and_tip), weighted by sampled_weight",
+        "sampled", "what the descent brings onto each synthesized contact: touch = wherever the "
+        "distal link touches the object; sampled = also the finger point the plan's final "
+        "check put there (the fit's, else the reach sample's), weighted by sampled_weight",
         choices=("touch", "sampled"))
     sampled_weight: float = param(
         1.0, "contact_point sampled: weight of the sampled finger point's (tangential) distance "

@@ -40,14 +40,16 @@ class HoldConfig:
         "the object, deg (a pad starting inside the approximate hull would be pushed out)", ge=0,
         le=45)
     gravity: float = param(9.81, "gravity while the object is held, m/s^2", ge=0)
-    squeeze_s: float = param(0.5, "squeeze time without gravity, s", gt=0)
-    duration_s: float = param(1.0, "time gravity acts along each direction, s", gt=0)
+    # squeeze_s, duration_s and time_step bound the physics steps of one grasp test (squeeze +
+    # six directions: at most 7 x 1e5)
+    squeeze_s: float = param(0.5, "squeeze time without gravity, s", gt=0, le=10)
+    duration_s: float = param(1.0, "time gravity acts along each direction, s", gt=0, le=10)
     max_shift: float = param(0.02, "the object holds when it moved at most this far (m) ...", gt=0)
     max_turn_deg: float = param(15.0, "... and turned at most this much (deg) from its pose "
                                 "after the squeeze", gt=0)
     control_backoff: float = param(0.03, "the backed-off control: palm this far (m) back "
                                    "along its approach", gt=0)
-    time_step: float = param(1.0 / 240.0, "physics time step, s", gt=0, le=0.01)
+    time_step: float = param(1.0 / 240.0, "physics time step, s", ge=1e-4, le=0.01)
     vhacd_resolution: int = param(
         1000000, "voxels of the V-HACD convex decomposition of the object (pybullet.vhacd; "
         "1e6: hull surface within 0.5 mm of the bunny's contacts, 1e5: 1.7 mm)", ge=10000,

@@ -49,7 +49,8 @@ def resolve_mesh(cfg: PipelineConfig, planned: dict, object_spec: str | None,
         src = ObjectSource(str(planned.get("name", Path(path).stem)), Path(path),
                            float(planned.get("scale", 1.0)))
     want = planned.get("sha256")
-    if want:
+    # A depth image is a view of the object, not its file: the mesh given is the truth.
+    if want and not (mesh is not None and planned.get("source") == "depth-image"):
         got = file_sha256(src.path)
         if got != want:
             raise InputError(
@@ -195,6 +196,18 @@ def hold_friction(cfg: PipelineConfig) -> float:
 def convex_cache(cfg: PipelineConfig) -> Path:
     """Where convex decompositions are cached (per mesh sha256)."""
     return cfg.resolve("artifacts") / "cache" / "convex"
+
+
+def with_holds(cfg: PipelineConfig, job: RealizeJob, grasps: Any, prov: Provenance):
+    """``(GraspSet, Provenance)`` with the hold test of every stable run attached (the
+    artifact's ``hold/`` group) and the ``hold`` section recorded in the provenance."""
+    import dataclasses
+
+    holds = run_holds(cfg, job.hand, job.geometry, grasps)
+    grasps = dataclasses.replace(grasps, holds=tuple(holds), hold_config={
+        **cfg.hold.to_dict(), "friction": hold_friction(cfg)})
+    prov = dataclasses.replace(prov, config={**prov.config, "hold": cfg.section("hold")})
+    return grasps, prov
 
 
 def run_holds(cfg: PipelineConfig, hand: Any, geometry: ObjectGeometry, grasps: Any,

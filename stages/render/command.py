@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from fgs.cliutil import echo_kv
+from fgs.cliutil import check_output_path, echo_kv
 
 
 @click.command("render")
@@ -29,6 +29,8 @@ def command(grasps: Path, output: Path, all_runs: bool, distinct: bool, limit: i
     from fgs.render import pipeline
 
     configure(verbose)
+    if panel is not None:
+        check_output_path(panel, "panel")  # before any rendering
     paths = pipeline.render_file(grasps, output, stable_only=not all_runs, limit=limit, mesh=mesh,
                                    distinct=distinct)
     rows = [("pictures", len(paths)), ("written", output)]

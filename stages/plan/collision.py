@@ -1,0 +1,174 @@
+"""The hand against the whole object cloud: per-link clearance of B postures, with a kd-tree.
+
+Final check (c) (docs/plan.md) asks whether the hand, posed where the fit puts it, keeps clear of
+the object. The planner only has the cloud, so the clearance of a link is the smallest signed
+distance (m, negative inside) of any cloud point to the link's collision shapes. Every cloud
+point counts (no thinning: a thinned cloud lets a palm slip into concave parts between points);
+a kd-tree gathers, per collision shape, only the points within the shape's bounding sphere plus
+the distance that matters (``reach``), so the cost follows the hand's neighbourhood, not the
+cloud's size. Points farther than that leave the clearance at ``+inf`` ("clear by more than
+``reach``").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from fgs.hand.model import HandModel
+from fgs.hand.shapes import sd_shape
+
+
+def core_spheres(shape, depth: float = 0.0) -> tuple[np.ndarray, float]:
+    """Spheres inside a shape, ``(centres (m, 3) in the shape frame, radius)``: every point
+    within one of them lies deeper than ``depth`` (m) inside the shape, so a cloud point there
+    is a collision without computing any distance. The centres run along the shape's long
+    axes, one radius apart (None-like ``(empty, 0)`` when the shape is thinner than ``depth``)."""
+    if shape.type == "sphere":
+        r = shape.radius - depth
+        return (np.zeros((1, 3)), r) if r > 0 else (np.zeros((0, 3)), 0.0)
+    half = (np.asarray(shape.size, float) / 2 if shape.type == "box"
+            else np.array([shape.radius, shape.radius, shape.length / 2]))
+    r = float(half.min()) - depth
+    if shape.type == "cylinder":
+        r = min(shape.radius / np.sqrt(2.0), shape.length / 2) - depth  # within the square
+        half = np.array([shape.radius / np.sqrt(2.0)] * 2 + [shape.length / 2])
+    if r <= 0:
+        return np.zeros((0, 3)), 0.0
+    axes = [np.linspace(-(h - depth - r), h - depth - r, max(1, int(np.ceil(
+        2 * (h - depth - r) / r)) + 1)) if h - depth - r > 0 else np.zeros(1) for h in half]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    return grid, r
+
+
+def _bounding_radius(shape) -> float:
+    if shape.type == "box":
+        return float(np.linalg.norm(shape.size) / 2)
+    if shape.type == "cylinder":
+        return float(np.hypot(shape.radius, shape.length / 2))
+    return float(shape.radius)
+
+
+class CloudClearance:
+    """Per-link clearance of hand postures against a fixed cloud.
+
+    hand  : the :class:`fgs.hand.HandModel` whose collision shapes are tested
+    cloud : (n, 3) float64, m, object frame
+    reach : m, clearances larger than this are reported as ``+inf``
+    """
+
+    def __init__(self, hand: HandModel, cloud: np.ndarray, reach: float = 0.005,
+                 normals: np.ndarray | None = None) -> None:
+        self.hand = hand
+        self.cloud = np.asarray(cloud, dtype=float).reshape(-1, 3)
+        self.normals = None if normals is None else np.asarray(normals, float).reshape(-1, 3)
+        self.tree = cKDTree(self.cloud) if len(self.cloud) else None
+        self.reach = float(reach)
+        self.shapes = [(li, s, _bounding_radius(s)) for li, link in enumerate(hand.links)
+                       for s in link.shapes]
+        self._cores: dict[float, list] = {}
+
+    def deep(self, link2obj: np.ndarray, links, depth: np.ndarray) -> np.ndarray:
+        """``(B,)`` the first link of ``links`` with a cloud point deeper than its ``depth[i]``
+        (m) inside one of its shapes' :func:`core_spheres`, else −1: a collision found by
+        counting points alone (the common case of a hand deep in the object), with no lists."""
+        frames = np.asarray(link2obj, dtype=float)
+        b = len(frames)
+        out = np.full(b, -1, np.int64)
+        if self.tree is None or b == 0:
+            return out
+        for li, d in zip(links, depth, strict=True):
+            for shape_link, shape, _ in self.shapes:
+                if shape_link != li:
+                    continue
+                key = (id(shape), float(d))
+                if key not in self._cores:
+                    self._cores[key] = core_spheres(shape, float(d))
+                centres, r = self._cores[key]
+                todo = np.flatnonzero(out < 0)
+                if not len(centres) or not todo.size:
+                    continue
+                s2o = frames[todo, li] @ shape.shape2link
+                world = np.einsum("bij,mj->bmi", s2o[:, :3, :3], centres) + s2o[:, None, :3, 3]
+                counts = self.tree.query_ball_point(world.reshape(-1, 3), r, return_length=True)
+                hit = np.asarray(counts).reshape(len(todo), -1).any(1)
+                out[todo[hit]] = li
+        return out
+
+    def _near(self, frames: np.ndarray, li: int, shape, radius: float):
+        """Cloud points near one shape of link ``li`` in each of B postures: ``(owner (k,),
+        point index (k,), signed distance (k,))``, or None."""
+        b = len(frames)
+        shape2obj = frames[:, li] @ shape.shape2link  # (B, 4, 4)
+        lists = self.tree.query_ball_point(shape2obj[:, :3, 3], radius + self.reach)
+        counts = np.fromiter((len(x) for x in lists), dtype=np.int64, count=b)
+        if not counts.any():
+            return None
+        idx = np.fromiter((i for x in lists for i in x), dtype=np.int64, count=int(counts.sum()))
+        owner = np.repeat(np.arange(b), counts)
+        r = shape2obj[owner, :3, :3]
+        local = np.einsum("kji,kj->ki", r, self.cloud[idx] - shape2obj[owner, :3, 3])
+        return owner, idx, sd_shape(shape, local)
+
+    def __call__(self, link2obj: np.ndarray, links: np.ndarray | None = None) -> np.ndarray:
+        """``(B, n_links)`` clearance, m, of postures ``link2obj (B, n_links, 4, 4)``; links not
+        in ``links`` (indices; None = all) and links without shapes get ``+inf``."""
+        frames = np.asarray(link2obj, dtype=float)
+        b = len(frames)
+        out = np.full((b, self.hand.n_links), np.inf)
+        if self.tree is None or b == 0:
+            return out
+        wanted = set(range(self.hand.n_links)) if links is None else {int(i) for i in links}
+        for li, shape, radius in self.shapes:
+            if li not in wanted:
+                continue
+            near = self._near(frames, li, shape, radius)
+            if near is None:
+                continue
+            owner, _, d = near
+            best = np.full(b, np.inf)
+            np.minimum.at(best, owner, d)
+            best[best > self.reach] = np.inf
+            out[:, li] = np.minimum(out[:, li], best)
+        return out
+
+    def touch_angle(self, link2obj: np.ndarray, links, normals_out: np.ndarray,
+                    touch: float) -> np.ndarray:
+        """``(B, len(links))`` rad: the largest angle between the cloud normal of any point
+        within ``touch`` (m, signed distance) of link ``links[f]`` and ``normals_out[:, f]``
+        (B, F, 3) — how differently from its planned contact a finger touches the object
+        (0 when it touches nothing; needs the cloud's normals)."""
+        frames = np.asarray(link2obj, dtype=float)
+        b = len(frames)
+        out = np.zeros((b, len(links)))
+        if self.tree is None or self.normals is None or b == 0:
+            return out
+        for f, li in enumerate(links):
+            for shape_link, shape, radius in self.shapes:
+                if shape_link != li:
+                    continue
+                near = self._near(frames, li, shape, radius)
+                if near is None:
+                    continue
+                owner, idx, d = near
+                hit = d <= touch
+                cos = np.einsum("ki,ki->k", self.normals[idx[hit]], normals_out[owner[hit], f])
+                worst = np.full(b, 1.0)
+                np.minimum.at(worst, owner[hit], cos)
+                out[:, f] = np.maximum(out[:, f], np.arccos(np.clip(worst, -1.0, 1.0)))
+        return out
+
+
+def clearance_reference(hand: HandModel, cloud: np.ndarray, link2obj: np.ndarray) -> np.ndarray:
+    """Scalar reference of :class:`CloudClearance` for ONE posture ``(n_links, 4, 4)``: the
+    signed distance of every cloud point to every link, minimised (no tree, no cut-off)."""
+    out = np.full(hand.n_links, np.inf)
+    for li, link in enumerate(hand.links):
+        for shape in link.shapes:
+            s2o = link2obj[li] @ shape.shape2link
+            local = (np.asarray(cloud, float) - s2o[:3, 3]) @ s2o[:3, :3]
+            out[li] = min(out[li], float(sd_shape(shape, local).min()))
+    return out
+
+
+__all__ = ["CloudClearance", "clearance_reference"]
