@@ -121,7 +121,10 @@ def stage_config(name: str, cfg: PipelineConfig, **options: Any) -> dict[str, An
 
         label, radius = cfg.fingertip_radius(options.get("fingertip"))
         return extract_config(cfg, label, radius, options.get("viewpoint"))
-    return {s: cfg.section(s) for s in get(name).sections}
+    sections = get(name).sections
+    if name == "realize" and options.get("hold"):
+        sections += ("hold",)  # fgs realize --hold also records the hold test's section
+    return {s: cfg.section(s) for s in sections}
 
 
 # --- run functions: inputs + config -> artifact --------------------------------------------
@@ -194,9 +197,11 @@ def run_plan(cfg: PipelineConfig, hierarchy: Path, reach: Path, output: Path,
 
 def run_realize(cfg: PipelineConfig, plans: Path, output: Path, object_spec: str | None = None,
                 mesh: Path | None = None, hand: str | None = None, runs: int | None = None,
-                bar: Bar = no_bar) -> Ran:
+                bar: Bar = no_bar, hold: bool = False) -> Ran:
+    """``hold``: also run the dynamic hold test on every stable grasp (the ``hold`` section);
+    its results go into the same grasps.h5 (optional ``hold/`` group)."""
     from fgs.artifacts import grasps as artifact
-    from fgs.realize.pipeline import prepare_realize
+    from fgs.realize.pipeline import prepare_realize, with_holds
     from fgs.realize.pipeline import run_realize as realize
 
     job = prepare_realize(cfg, plans, object_spec, mesh, hand)
@@ -209,6 +214,8 @@ def run_realize(cfg: PipelineConfig, plans: Path, output: Path, object_spec: str
             done[0] = k
 
         grasps, prov = realize(cfg, job, runs, progress)
+    if hold:
+        grasps, prov = with_holds(cfg, job, grasps, prov)
     path = artifact.write(output, grasps, prov)
     return Ran(grasps, prov, path, {"job": job})
 

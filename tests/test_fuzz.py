@@ -161,7 +161,8 @@ def test_a_fifo_is_refused_without_blocking(tmp_path):
 SECTIONS = {f.name: f.type for f in dataclasses.fields(PipelineConfig)}
 SECTION_KEYS = {
     name: [f.name for f in dataclasses.fields(getattr(PipelineConfig(), name))]
-    for name in ("extract", "hierarchy", "reach", "quality", "plan", "realize", "sensor", "eval")
+    for name in ("extract", "hierarchy", "reach", "quality", "plan", "realize", "hold", "sensor",
+                 "eval", "batch")
 }
 VALUES = st.one_of(
     FLOATS, st.integers(), st.integers(-(10**25), 10**25), st.booleans(), st.none(),

@@ -28,7 +28,8 @@ CORES = [
     "fgs.reach.core", "fgs.reach.code", "fgs.reach.query",
     "fgs.quality.core", "fgs.quality.facets",
     "fgs.plan.core", "fgs.plan.search", "fgs.plan.space", "fgs.plan.checks",
-    "fgs.realize.core", "fgs.realize.descent",
+    "fgs.realize.core", "fgs.realize.descent", "fgs.realize.hold", "fgs.realize.distinct",
+    "fgs.export.core", "fgs.render.camera", "fgs.render.core",
     "fgs.sensor.core",
 ]
 

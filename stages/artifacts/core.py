@@ -37,11 +37,9 @@ from fgs.errors import INTERRUPTED, ArtifactError, FgsError, InputError
 from fgs.provenance import InputRef, Provenance, file_sha256
 
 # Re-exported: provenance lives in the h5py-free fgs.provenance; artifacts store it.
-__all__ = ["InputRef", "Provenance", "file_sha256", "write_artifact", "open_artifact",
-           "peek_kind", "read_array", "read_strings", "write_array", "attr_str", "require",
-           "require_attrs",
-           "corrupt_guard",
-           "stale_inputs"]
+__all__ = ["InputRef", "Provenance", "file_sha256", "write_artifact", "write_atomic",
+           "open_artifact", "peek_kind", "read_array", "read_strings", "write_array", "attr_str",
+           "require", "require_attrs", "corrupt_guard", "stale_inputs"]
 
 HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
@@ -60,6 +58,22 @@ def write_artifact(
     path = Path(path)
     if path.exists() and path.is_dir():
         raise InputError(f"output {path} is a directory (expected a file path ending in .h5)")
+
+    def write(tmp: str) -> None:
+        with h5py.File(tmp, "w", track_order=True) as f:
+            f.attrs["fgs_kind"] = kind
+            f.attrs["schema_version"] = int(schema_version)
+            for k, v in provenance.to_attrs().items():
+                f.attrs[k] = v
+            fill(f)
+
+    return write_atomic(path, write)
+
+
+def write_atomic(path: str | Path, write: Callable[[str], None]) -> Path:
+    """Create ``path`` atomically: ``write(tmp)`` fills a temporary file next to it, which is
+    renamed into place once complete; on any exception nothing is left behind."""
+    path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
@@ -67,12 +81,7 @@ def write_artifact(
         raise InputError(f"output {path} cannot be written ({exc.strerror})") from None
     os.close(fd)
     try:
-        with h5py.File(tmp, "w", track_order=True) as f:
-            f.attrs["fgs_kind"] = kind
-            f.attrs["schema_version"] = int(schema_version)
-            for k, v in provenance.to_attrs().items():
-                f.attrs[k] = v
-            fill(f)
+        write(tmp)
         # mkstemp creates 0600; an artifact is an ordinary file, readable as the umask allows.
         umask = os.umask(0)
         os.umask(umask)

@@ -52,6 +52,16 @@ unit and **outward**; NaN where a pad does not touch. String datasets are UTF-8.
 ``attempts/error``              (E,)           float64  m, mean contact error per descent
                                                         iteration (paper Fig. 13 right)
 ==============================  =============  =======  ========================================
+
+Optional group ``hold/`` (written by ``fgs realize --hold``; H = runs tested), attribute
+``config`` (JSON of :class:`fgs.realize.hold.HoldConfig`), ``directions`` (JSON list):
+
+==============================  =============  =======  ========================================
+``hold/run``                    (H,)           int64    the tested run
+``hold/held``                   (H, 6)         bool     held with gravity along +x,-x,+y,-y,+z,-z
+``hold/shift``                  (H, 6)         float64  m, object displacement at the end
+``hold/turn``                   (H, 6)         float64  rad, object rotation at the end
+==============================  =============  =======  ========================================
 """
 
 from __future__ import annotations
@@ -69,6 +79,7 @@ from fgs.artifacts.core import (
     open_artifact,
     read_array,
     read_strings,
+    require,
     write_array,
     write_artifact,
 )
@@ -93,6 +104,9 @@ class GraspSet:
     centroid: np.ndarray
     torque_scale: float
     contact_model: str = "touch"
+    #: dynamic hold tests of some runs (:class:`fgs.realize.hold.HoldResult`), and their config
+    holds: tuple = ()
+    hold_config: dict | None = None
 
     @property
     def stable(self) -> np.ndarray:
@@ -151,8 +165,43 @@ def write(path: str | Path, grasps: GraspSet, provenance: Provenance) -> Path:
         write_array(g, "error_indptr", np.cumsum([0] + lengths).astype(np.int64))
         write_array(g, "error", np.concatenate([a.error_trace for a in attempts] or [np.zeros(0)]),
                     unit="m")
+        if grasps.hold_config is not None:
+            _write_holds(f, grasps)
 
     return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
+
+
+def _write_holds(f: h5py.File, grasps: GraspSet) -> None:
+    from fgs.realize.hold import DIRECTIONS
+
+    h = f.create_group("hold")
+    h.attrs["config"] = json.dumps(grasps.hold_config, sort_keys=True)
+    h.attrs["directions"] = json.dumps(list(DIRECTIONS))
+    res = grasps.holds
+    write_array(h, "run", np.array([r.run for r in res], np.int64))
+    write_array(h, "held", np.array([r.held for r in res], bool).reshape(-1, 6))
+    write_array(h, "shift", np.array([r.shift for r in res], float).reshape(-1, 6), unit="m")
+    write_array(h, "turn", np.array([r.turn for r in res], float).reshape(-1, 6), unit="rad")
+
+
+def _read_holds(f: h5py.File, n_runs: int) -> tuple[tuple, dict | None]:
+    from fgs.realize.hold import HoldResult
+
+    if "hold" not in f:
+        return (), None
+    h, where = f["hold"], f"{f.filename}: /hold"
+    run = require(read_array(h, "run", np.int64), f"{where}/run", (None,), index_range=(0, n_runs))
+    held = require(read_array(h, "held", bool), f"{where}/held", (len(run), 6))
+    shift = require(read_array(h, "shift", float), f"{where}/shift", (len(run), 6))
+    turn = require(read_array(h, "turn", float), f"{where}/turn", (len(run), 6))
+    res = tuple(HoldResult(int(run[k]), held[k], shift[k], turn[k]) for k in range(len(run)))
+    return res, json.loads(attr_str(h.attrs, "config", "{}"))
+
+
+def holds_of(path: str | Path) -> dict[int, dict]:
+    """run index -> hold result dict (``HoldResult.to_dict`` plus the test's config)."""
+    grasps, _ = read(path, check_fresh=False)
+    return {r.run: {**r.to_dict(), "config": grasps.hold_config} for r in grasps.holds}
 
 
 def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Provenance]:
@@ -193,8 +242,9 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
                 attempts=tuple(own), attempted_rounds=tuple(a.round for a in own),
                 chosen=int(chosen[i] - offsets[i]) if chosen[i] >= 0 else -1,
                 rounds=int(rounds[i]), time_s=float(times[i])))
+        holds, hold_config = _read_holds(f, len(chosen))
         grasps = GraspSet(
-            runs=tuple(runs), hand=attr_str(f.attrs, "hand"),
+            runs=tuple(runs), hand=attr_str(f.attrs, "hand"), holds=holds, hold_config=hold_config,
             link_names=tuple(json.loads(attr_str(f.attrs, "link_names", "[]"))),
             centroid=np.asarray(f.attrs.get("centroid", np.zeros(3)), dtype=float),
             torque_scale=float(f.attrs.get("torque_scale", 1.0)),
@@ -204,7 +254,8 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
 
 
 def summary(path: str | Path) -> dict:
-    """``runs``, ``stable_rate``, ``realized_rate``, ``rounds_mean``, ``time_per_round_s``,
+    """``runs``, ``stable_rate``, ``distinct_stable`` (stable runs that end in the same grasp
+    counted once, :mod:`fgs.realize.distinct`), ``realized_rate``, ``rounds_mean``, ``time_per_round_s``,
     ``realize_time_per_attempt_s``, ``contact_error_m_median`` (final descent error of the
     realized runs) and ``failure_reasons`` (attempts per REASONS category)."""
     grasps, prov = read(path, check_fresh=False)
@@ -221,6 +272,11 @@ def summary(path: str | Path) -> dict:
                 reasons[key] = reasons.get(key, 0) + 1
     stable = grasps.stable
     realized = np.array([r.chosen >= 0 for r in runs], bool)
+    from fgs.realize.distinct import count_distinct
+
+    finals = [r.final for r in runs if r.stable]
+    distinct = count_distinct(np.array([a.palm2obj for a in finals]).reshape(-1, 4, 4),
+                              np.array([a.joints for a in finals]) if finals else np.zeros((0, 8)))
     final_err = [float(r.final.error_trace[-1]) for r in runs
                  if r.final is not None and len(r.final.error_trace)]
     return {
@@ -229,6 +285,7 @@ def summary(path: str | Path) -> dict:
         "contact_model": grasps.contact_model,
         "runs": n,
         "stable_rate": float(stable.mean()) if n else 0.0,
+        "distinct_stable": distinct,
         "realized_rate": float(realized.mean()) if n else 0.0,
         "rounds_mean": float(rounds.mean()) if n else 0.0,
         "time_per_round_s": float(grasps.times.sum() / max(rounds.sum(), 1)),
@@ -236,4 +293,16 @@ def summary(path: str | Path) -> dict:
         if any(r.attempts for r in runs) else 0.0,
         "contact_error_m_median": float(np.median(final_err)) if final_err else float("nan"),
         "failure_reasons": reasons,
+        **_hold_summary(grasps),
     }
+
+
+def _hold_summary(grasps: GraspSet) -> dict:
+    """``hold_tested``, ``hold_rate`` and ``hold_directions`` when a hold test was run."""
+    if grasps.hold_config is None:
+        return {}
+    from fgs.realize.hold import DIRECTIONS, hold_rates
+
+    rates = hold_rates(list(grasps.holds))
+    return {"hold_tested": len(grasps.holds), "hold_rate": rates["hold"],
+            "hold_directions": {d: rates[d] for d in DIRECTIONS}}

@@ -61,6 +61,7 @@ def _summary(outcomes: list[RunOutcome]) -> dict[str, float]:
     return {
         "runs": n,
         "stable_pct": 100.0 * sum(o.stable for o in outcomes) / n,
+        "distinct_stable": _distinct(outcomes),
         "planned_pct": 100.0 * len(planned) / n,
         # of the hypotheses that passed the final check and were executed, the share stable
         "precision_pct": 100.0 * sum(o.stable for o in realized) / len(realized)
@@ -77,6 +78,15 @@ def _summary(outcomes: list[RunOutcome]) -> dict[str, float]:
         "realize_time_s": mean_std([o.realize_time_s for o in outcomes if o.realized])[0],
         "q_real_mean": mean_std([o.q_real for o in outcomes if o.stable])[0],
     }
+
+
+def _distinct(outcomes: list[RunOutcome]) -> int:
+    """Stable runs that end in the same grasp counted once (:mod:`fgs.realize.distinct`)."""
+    from fgs.realize.distinct import count_distinct
+
+    st = [o for o in outcomes if o.stable]
+    return count_distinct(np.array([o.palm2obj for o in st]).reshape(-1, 4, 4),
+                          np.array([o.joints for o in st]).reshape(len(st), 8) if st else np.zeros((0, 8)))
 
 
 def _reasons(outcomes: list[RunOutcome]) -> dict[str, Any]:
@@ -164,9 +174,9 @@ def table(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
             row.update(paper_units=p_units, paper_stable_pct=p_stable, paper_rounds=p_rounds,
                        paper_time_per_round_s=p_time)
             rows.append(row)
-    cols = ["object", "size", "units", "runs", "stable_pct", "planned_pct", "precision_pct",
-            "rounds_mean", "rounds_std", "time_per_round_s", "realize_time_s", "q_real_mean",
-            "fit_position_mm", "fit_normal_deg", "tip_pct", "wall_s",
+    cols = ["object", "size", "units", "runs", "stable_pct", "distinct_stable", "planned_pct",
+            "precision_pct", "rounds_mean", "rounds_std", "time_per_round_s", "realize_time_s",
+            "q_real_mean", "fit_position_mm", "fit_normal_deg", "tip_pct", "wall_s",
             "paper_units", "paper_stable_pct", "paper_rounds", "paper_time_per_round_s"]
     return EvalResult("table", {"table": make_table(rows, cols)}, series,
                       {"runs": runs, "failures": failures, "reasons": reasons},

@@ -52,7 +52,8 @@ class RunOutcome:
     error_trace : contact error per descent iteration, m;
     round_reasons : the final-check outcome of every round ('' = passed);
     fit_position_error (3,) m, fit_normal_error (3,) rad, on_tip (3,) bool: how the final
-    check posed the fingers on the final hypothesis (NaN / False when none).
+    check posed the fingers on the final hypothesis (NaN / False when none);
+    palm2obj (4,4) / joints (8,) rad : the realized grasp (NaN when not realized).
     """
 
     planned: bool
@@ -75,6 +76,8 @@ class RunOutcome:
     fit_position_error: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     fit_normal_error: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     on_tip: np.ndarray = field(default_factory=lambda: np.zeros(3, bool))
+    palm2obj: np.ndarray = field(default_factory=lambda: np.full((4, 4), np.nan))
+    joints: np.ndarray = field(default_factory=lambda: np.full(8, np.nan))
 
     @property
     def time_per_round_s(self) -> float:

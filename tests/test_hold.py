@@ -1,0 +1,212 @@
+"""The dynamic hold test: a known good grasp holds, the two controls do not, the criterion and
+the decomposition cache behave, and hold results round-trip through grasps.h5 and the export."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from fgs.artifacts import grasps as artifact
+from fgs.geometry.transforms import make_transform, rot_axis_angle
+from fgs.hand import load_hand
+from fgs.realize import synthetic
+from fgs.realize.hold import DIRECTIONS, HoldConfig, HoldResult, control_pose, hold_rates, pose_change, within
+from fgs.realize.holdsim import convex_parts, hold_tests
+
+#: a coarser decomposition than the default keeps the tests fast (boxes and spheres are convex)
+RES = 100000
+CFG = HoldConfig(vhacd_resolution=RES)
+
+
+@pytest.fixture(scope="module")
+def box_holds(realized_box, tmp_path_factory):
+    """The realized box grasp tested as realized and as both controls, and the sphere grasp
+    (contacts near the fingertips) with the palm backed off."""
+    path, _, urdf, case = realized_box
+    grasps, _ = artifact.read(path)
+    rz = grasps.runs[0].final
+    hand = load_hand(grasps.hand)
+    cache = tmp_path_factory.mktemp("convex")
+    out = {c: hold_tests(urdf, hand, case.vertices, case.faces, grasps.centroid,
+                         [(0, rz.palm2obj, rz.joints)], CFG, 0.5, cache, c)[0]
+           for c in ("grasp", "backoff", "open")}
+    sphere = synthetic.sphere_case(hand, subdivisions=3)
+    out["sphere backoff"] = hold_tests(urdf, hand, sphere.vertices, sphere.faces, np.zeros(3),
+                                       [(0, sphere.palm2obj, sphere.joints)], CFG, 0.5,
+                                       cache, "backoff")[0]
+    return out, cache, case
+
+
+def test_a_stable_box_grasp_holds_in_every_direction(box_holds):
+    res, *_ = box_holds
+    assert res["grasp"].holds, (res["grasp"].shift, res["grasp"].turn)
+
+
+def test_the_controls_drop_the_object(box_holds):
+    res, *_ = box_holds
+    for control in ("open", "sphere backoff"):
+        r = res[control]
+        assert not r.holds
+        assert (~r.held).sum() >= 4, (control, r.held)  # dropped in most directions, not a fluke
+        assert r.shift.max() > 0.5  # it fell, it did not just tilt past the tolerance
+
+
+def test_backoff_keeps_long_pads_on_a_box(box_holds):
+    """Known answer for the backed-off control on the box: the 48 mm pads lie along the box's
+    faces, so 3 cm back they still touch them and the grasp still holds (docs/hold.md)."""
+    res, *_ = box_holds
+    assert res["backoff"].holds
+
+
+def test_decomposition_is_cached_per_mesh(box_holds):
+    _, cache, case = box_holds
+    files = sorted(cache.glob("*.obj"))
+    assert len(files) == 2  # the box and the sphere
+    first = convex_parts(case.vertices, case.faces, cache, RES)
+    assert first in files and len(first.stem) == 64 + 1 + len(str(RES))
+    before = first.stat().st_mtime_ns
+    assert convex_parts(case.vertices, case.faces, cache, RES) == first
+    assert first.stat().st_mtime_ns == before
+
+
+def test_criterion_and_rates():
+    cfg = HoldConfig()
+    a = np.eye(4)
+    b = make_transform(rot_axis_angle(np.array([0.0, 0, 1]), np.asarray(np.deg2rad(10.0))),
+                       np.array([0.01, 0.0, 0.0]))
+    shift, turn = pose_change(a, b)
+    assert shift == pytest.approx(0.01) and turn == pytest.approx(np.deg2rad(10.0))
+    assert within(cfg, shift, turn)
+    assert not within(cfg, 0.021, 0.0) and not within(cfg, 0.0, np.deg2rad(16.0))
+    held = [HoldResult(0, np.ones(6, bool), np.zeros(6), np.zeros(6)),
+            HoldResult(1, np.array([1, 0, 1, 1, 1, 1], bool), np.zeros(6), np.zeros(6))]
+    rates = hold_rates(held)
+    assert rates["hold"] == 0.5 and rates["-x"] == 0.5 and rates["+x"] == 1.0
+    assert np.isnan(hold_rates([])["hold"])
+
+
+def test_controls_move_the_palm_back_or_open_the_fingers():
+    palm = make_transform(np.eye(3), np.array([0.0, 0.0, 0.1]))
+    q = np.full(8, 0.5)
+    p, j = control_pose("backoff", palm, q, [1, 2], 0.03)
+    np.testing.assert_allclose(p[:3, 3], [0, 0, 0.07])
+    np.testing.assert_array_equal(j, q)
+    p, j = control_pose("open", palm, q, [1, 2], 0.03)
+    np.testing.assert_array_equal(j[[1, 2]], 0.0)
+    assert j[0] == 0.5
+    with pytest.raises(ValueError, match="unknown hold control"):
+        control_pose("shake", palm, q, [1], 0.03)
+
+
+def test_holds_round_trip_and_reach_the_export(realized_box, box_holds, tmp_path):
+    import dataclasses
+
+    jsonschema = pytest.importorskip("jsonschema")
+    from fgs.export.io import load_schema
+    from fgs.export.pipeline import export_file
+
+    path, *_ = realized_box
+    res, *_ = box_holds
+    grasps, prov = artifact.read(path)
+    with_holds = dataclasses.replace(grasps, holds=(res["grasp"],), hold_config=CFG.to_dict())
+    out = artifact.write(tmp_path / "held.h5", with_holds, prov)
+    back, _ = artifact.read(out)
+    np.testing.assert_array_equal(back.holds[0].held, res["grasp"].held)
+    assert back.hold_config["mass"] == 0.2
+    s = artifact.summary(out)
+    assert s["hold_tested"] == 1 and set(s["hold_directions"]) == set(DIRECTIONS)
+    export_file(out, tmp_path / "g.json")
+    doc = json.loads((tmp_path / "g.json").read_text())
+    jsonschema.Draft202012Validator(load_schema()).validate(doc)
+    assert doc["grasps"][0]["hold"]["held"] == res["grasp"].holds
+    assert artifact.summary(path).get("hold_tested") is None  # no test, no hold figures
+
+
+@pytest.mark.parametrize("damage, needle", [
+    ("run", "/hold/run holds indices"), ("held", "/hold/held has shape"),
+    ("shift", "/hold/shift has shape")])
+def test_a_damaged_hold_group_is_refused(realized_box, tmp_path, damage, needle):
+    import dataclasses
+
+    import h5py
+
+    from fgs.errors import ArtifactError
+
+    path, *_ = realized_box
+    grasps, prov = artifact.read(path)
+    res = HoldResult(0, np.ones(6, bool), np.zeros(6), np.zeros(6))
+    out = artifact.write(tmp_path / "held.h5", dataclasses.replace(
+        grasps, holds=(res,), hold_config=CFG.to_dict()), prov)
+    with h5py.File(out, "a") as f:
+        del f["hold"][damage]
+        f["hold"][damage] = {"run": np.array([len(grasps.runs)]), "held": np.ones((1, 5), bool),
+                             "shift": np.zeros((2, 6))}[damage]
+    with pytest.raises(ArtifactError, match=needle):
+        artifact.read(out)
+
+
+def test_eval_hold_cli(realized_box, tmp_path):
+    import csv
+
+    from fgs.cli import main
+
+    path, *_ = realized_box
+    # a config of its own, so the decomposition cache lands in tmp_path/artifacts
+    (tmp_path / "pipeline.yaml").write_text("seed: 7\n")
+    assert main(["eval", "hold", str(path), "-o", str(tmp_path / "out"),
+                 "--config", str(tmp_path / "pipeline.yaml"),
+                 "--set", f"hold.vhacd_resolution={RES}", "--set", "hold.duration_s=0.5"]) == 0
+    with (tmp_path / "out" / "hold.csv").open() as fh:
+        (row,) = list(csv.DictReader(fh))
+    assert float(row["stable_pct"]) == 50.0 and float(row["tested"]) == 1
+    assert float(row["hold_pct"]) == 100.0 and float(row["open_hold_pct"]) == 0.0
+    assert len(list((tmp_path / "artifacts" / "cache" / "convex").glob("*.obj"))) == 1
+
+
+def test_realize_hold_cli_stores_the_test(tmp_path, capsys):
+    from test_realize_cli import _box, _plans_file
+
+    from fgs.cli import main
+
+    _, case, mesh = _box(tmp_path)
+    plans = _plans_file(tmp_path, mesh, [case.hypothesis])
+    (tmp_path / "pipeline.yaml").write_text("seed: 7\n")
+    out = tmp_path / "grasps.h5"
+    assert main(["realize", str(plans), "-o", str(out), "--hold", "--config",
+                 str(tmp_path / "pipeline.yaml"), "--set", f"hold.vhacd_resolution={RES}"]) == 0
+    assert "hold             100 % of 1 stable" in capsys.readouterr().out
+    g, prov = artifact.read(out)
+    assert len(g.holds) == 1 and g.holds[0].run == 0 and g.holds[0].holds
+    assert g.hold_config["friction"] == 0.5 and prov.config["hold"]["vhacd_resolution"] == RES
+    # the registry's skip rule knows the hold section: a rerun with --hold skips this file, a
+    # rerun without it (or with another hold setting) does not
+    from fgs.config import load_config
+    from fgs.registry import is_fresh
+
+    cfg = load_config(tmp_path / "pipeline.yaml", [f"hold.vhacd_resolution={RES}"])
+    assert is_fresh("realize", cfg, out, {"plans": plans}, hold=True)
+    assert not is_fresh("realize", cfg, out, {"plans": plans})
+    other = load_config(tmp_path / "pipeline.yaml", ["hold.mass=0.3",
+                                                     f"hold.vhacd_resolution={RES}"])
+    assert not is_fresh("realize", other, out, {"plans": plans}, hold=True)
+
+
+def test_results_do_not_depend_on_the_other_grasps(realized_box, tmp_path):
+    """Each grasp gets a fresh world: a grasp tested after another gives the same numbers."""
+    path, _, urdf, case = realized_box
+    grasps, _ = artifact.read(path)
+    rz = grasps.runs[0].final
+    hand = load_hand(grasps.hand)
+    cfg = HoldConfig(vhacd_resolution=RES, duration_s=0.3)
+    # first a grasp that drops the object (fingers open): in a reused world its contact
+    # caches changed the next grasp's numbers
+    opened = rz.joints.copy()
+    opened[[j for f in hand.fingers for j in (f.proximal, f.distal)]] = 0.0
+    both = hold_tests(urdf, hand, case.vertices, case.faces, grasps.centroid,
+                      [(0, rz.palm2obj, opened), (1, rz.palm2obj, rz.joints)], cfg, 0.5, tmp_path)
+    alone = hold_tests(urdf, hand, case.vertices, case.faces, grasps.centroid,
+                       [(1, rz.palm2obj, rz.joints)], cfg, 0.5, tmp_path)
+    np.testing.assert_array_equal(both[1].shift, alone[0].shift)
+    np.testing.assert_array_equal(both[1].turn, alone[0].turn)
