@@ -176,6 +176,7 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Pro
         rd_reason = read_strings(h, "reason")
         _check_rounds(rd, rd_reason, rounds_ptr, trace_ptr, int(f.attrs["units"]), str(path))
         tr = {name: read_array(t, name) for name in (*_TRACE, "level", "round", "contacts")}
+        require(tr["contacts"], f"{path}: /trace/contacts", (None, 3, 3), finite=True)
         run_ids = read_array(g, "run", np.int64)
         success = read_array(g, "success", bool)
         reasons = read_strings(g, "reason")
