@@ -390,7 +390,9 @@ def build_report(out_dir: Path, results: dict[str, tuple[EvalResult, Any]],
             lines += [f"![{exp}]({fig})", ""]
         if notes:
             lines += ["Discussion:", ""] + [f"- {n}" for n in notes] + [""]
-        lines += [f"Raw results: `{exp}.h5`, table: `{exp}.csv`.", ""]
+        names = list(res.tables)
+        csvs = [f"`{exp}.csv`"] if len(names) == 1 else [f"`{exp}_{t}.csv`" for t in names]
+        lines += [f"Raw results: `{exp}.h5`, tables: {', '.join(csvs)}.", ""]
     missing = [e for e in ORDER if e not in results]
     if missing:
         lines += [f"Not run: {', '.join(missing)}.", ""]
