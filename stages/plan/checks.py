@@ -60,6 +60,29 @@ class Alignment:
     q_fit: float
 
 
+def cloud_noise(points: np.ndarray, k: int = 24, samples: int = 1000) -> float:
+    """m: the cloud's noise, the median over up to ``samples`` points (a regular stride) of the
+    RMS residual of their ``k`` nearest neighbours about a least-squares quadric (in the
+    neighbourhood's principal frame). The quadric absorbs the surface's curvature, so a cloud
+    sampled from a mesh gives about 0 and a depth scan its noise along the rays."""
+    from scipy.spatial import cKDTree
+
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(pts) < 2 * k:
+        return 0.0
+    probe = pts[:: max(1, len(pts) // samples)]
+    _, idx = cKDTree(pts).query(probe, k=k)
+    nb = pts[idx] - pts[idx].mean(1, keepdims=True)  # (m, k, 3)
+    _, _, vt = np.linalg.svd(nb, full_matrices=False)
+    local = np.einsum("mkj,mij->mki", nb, vt)  # x, y in the tangent plane, z along the normal
+    x, y, z = local[..., 0], local[..., 1], local[..., 2]
+    design = np.stack([x * x, x * y, y * y, x, y, np.ones_like(x)], -1)  # (m, k, 6)
+    ata = np.einsum("mki,mkj->mij", design, design) + 1e-12 * np.eye(6)
+    coef = np.linalg.solve(ata, np.einsum("mki,mk->mi", design, z)[..., None])[..., 0]
+    resid = z - np.einsum("mki,mi->mk", design, coef)
+    return float(np.median(np.sqrt((resid ** 2).sum(1) / (k - 6))))
+
+
 def spread_by_approach(approach: np.ndarray, k: int) -> np.ndarray:
     """``(B, k)`` indices into a pool of ``approach (B, P, 3)`` unit palm directions: the first
     (the nearest sample) and then, greedily, the one whose direction is farthest from those
@@ -89,7 +112,8 @@ class FinalCheck:
     hand      : :class:`fgs.hand.HandModel`
     cloud     : (n, 3) float64, m, object frame (its centroid and radius are Q's c and λ)
     mode      : ``fit`` or ``code`` (module docstring); ``links``: the links (c) tests
-    the remaining keywords: the ``plan`` config fields of the same names (docs/plan.md)
+    the remaining keywords: the ``plan`` config fields of the same names (docs/plan.md); the
+    collision and touch tolerances widen by twice the cloud's noise (:func:`cloud_noise`)
     """
 
     def __init__(self, reach_set, hand, cloud: np.ndarray, *, mode: str = "fit",
@@ -109,7 +133,12 @@ class FinalCheck:
         self.centroid = pts.mean(0) if len(pts) else np.zeros(3)
         self.radius = float(np.linalg.norm(pts - self.centroid, axis=1).max()) if len(pts) else 1.0
         self.residual_max = float(residual_max)
-        self.link_clearance, self.pad_penetration = float(link_clearance), float(pad_penetration)
+        # A cloud resolves its surface only to its noise: a point may lie ~2 sigma nearer the
+        # hand than the surface it samples, so the collision and touch tests allow for that.
+        self.noise = cloud_noise(pts)
+        slack = 2.0 * self.noise
+        self.link_clearance = float(link_clearance) - slack
+        self.pad_penetration = float(pad_penetration) + slack
         self.fit_kw = dict(normal_weight=fit_normal_weight, standoff=fit_standoff,
                            across_max=fit_across_max, iterations=fit_iterations, keep=fit_keep)
         self.fit_seeds, self.fit_pool = int(fit_seeds), int(fit_pool)
@@ -128,7 +157,7 @@ class FinalCheck:
         reach = max(self.link_clearance, 0.0) + 1e-3
         self.clearance = CloudClearance(hand, pts, reach=reach, normals=normals)
         self.touch_normal_max = float(touch_normal_max)
-        self.touch_distance = float(touch_distance)
+        self.touch_distance = float(touch_distance) + slack
         if index is None and mode == "fit":
             from fgs.reach.query import ReachIndex
 
