@@ -216,3 +216,20 @@ def test_touch_angle_flags_a_finger_lying_on_a_second_face():
         frames, HAND.pad_links, want, 0.0006)
     assert ang[0, 2] == pytest.approx(np.pi / 2)
     assert ang[0, 0] == 0.0 and ang[0, 1] == 0.0  # the other fingers touch nothing
+
+
+def test_cloud_noise_sees_noise_not_curvature():
+    from fgs.plan.checks import cloud_noise
+
+    rng = np.random.default_rng(7)
+    # A clean sphere of radius 5 cm sampled at ~2 mm: curvature only, no noise.
+    v = rng.normal(size=(20000, 3))
+    sphere = 0.05 * v / np.linalg.norm(v, axis=1, keepdims=True)
+    assert cloud_noise(sphere) < 2e-5
+    # A plane with 1 mm of noise along its normal: the estimate recovers it within 25 %.
+    xy = rng.uniform(-0.15, 0.15, (20000, 2))
+    plane = np.column_stack([xy, rng.normal(0, 0.001, len(xy))])
+    assert cloud_noise(plane) == pytest.approx(0.001, rel=0.25)
+    # The same noise on the sphere, along its normals.
+    noisy = sphere + rng.normal(0, 0.001, (len(sphere), 1)) * sphere / 0.05
+    assert cloud_noise(noisy) == pytest.approx(0.001, rel=0.35)
