@@ -154,6 +154,8 @@ class FinalCheck:
             skip["all"] = pads  # a rigidly aligned sample does not rest its pads on the object
         self.checked = np.array([i for i in range(hand.n_links) if i not in skip[links]], np.int64)
         self.pad_mask = np.isin(self.checked, list(pads))
+        # how deep a cloud point must be inside a checked link to violate (c) for certain
+        self.deep_depth = np.where(self.pad_mask, self.pad_penetration, 0.0)
         reach = max(self.link_clearance, 0.0) + 1e-3
         self.clearance = CloudClearance(hand, pts, reach=reach, normals=normals)
         self.touch_normal_max = float(touch_normal_max)
@@ -216,9 +218,13 @@ class FinalCheck:
         the fit spends its iterations on seeds that may end collision-free."""
         if len(self.checked) == 0:
             return np.zeros(len(joints))
-        frames = palm2obj[:, None] @ self.hand.fk(joints).link_frames
-        depth = np.where(self.pad_mask, self.pad_penetration, 0.0)
-        return (self.clearance.deep(frames, self.checked, depth) >= 0).astype(float)
+        deep = self.clearance.deep(self._link2obj(palm2obj, joints), self.checked,
+                                   self.deep_depth)
+        return (deep >= 0).astype(float)
+
+    def _link2obj(self, palm2obj: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        """``(B, n_links, 4, 4)`` link2obj of postures ``palm2obj (B,4,4)``, ``joints (B,8)``."""
+        return palm2obj[:, None] @ self.hand.fk(joints).link_frames
 
     def _violation(self, link2obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(worst violation (B,) m, its link (B,) or −1)`` of check (c). Postures with a
@@ -228,8 +234,7 @@ class FinalCheck:
         b = len(link2obj)
         if len(self.checked) == 0:
             return np.zeros(b), np.full(b, -1)
-        depth = np.where(self.pad_mask, self.pad_penetration, 0.0)
-        deep = self.clearance.deep(link2obj, self.checked, depth)
+        deep = self.clearance.deep(link2obj, self.checked, self.deep_depth)
         pen, link = np.full(b, np.nan), deep.copy()
         rest = np.flatnonzero(deep < 0)
         if rest.size:
@@ -290,8 +295,7 @@ class FinalCheck:
         return self._records(reason, palm, joints, pen, link, pos, nrm, lp, ln, tip, q_fit)
 
     def _posture_violation(self, palm2obj: np.ndarray, joints: np.ndarray):
-        frames = self.hand.fk(joints).link_frames  # (t, n_links, 4, 4) link2palm
-        return self._violation(palm2obj[:, None] @ frames)
+        return self._violation(self._link2obj(palm2obj, joints))
 
     @staticmethod
     def _records(reason, palm, joints, pen, link, pos, nrm, lp, ln, tip, q_fit):
@@ -312,7 +316,7 @@ class FinalCheck:
         elsewhere = np.zeros(b * s_n, bool)
         todo = np.flatnonzero(feas.reshape(-1))
         if todo.size:
-            frames = fits.palm2obj[todo, None] @ self.hand.fk(fits.joints[todo]).link_frames
+            frames = self._link2obj(fits.palm2obj[todo], fits.joints[todo])
             pen[todo], link[todo] = self._violation(frames)
             m_rep = np.repeat(m, s_n, axis=0)[todo]
             ang = self.clearance.touch_angle(frames, self.hand.pad_links, m_rep,

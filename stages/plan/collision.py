@@ -23,16 +23,15 @@ def core_spheres(shape, depth: float = 0.0) -> tuple[np.ndarray, float]:
     """Spheres inside a shape, ``(centres (m, 3) in the shape frame, radius)``: every point
     within one of them lies deeper than ``depth`` (m) inside the shape, so a cloud point there
     is a collision without computing any distance. The centres run along the shape's long
-    axes, one radius apart (None-like ``(empty, 0)`` when the shape is thinner than ``depth``)."""
+    axes, one radius apart (no spheres when the shape is thinner than ``depth``)."""
     if shape.type == "sphere":
         r = shape.radius - depth
         return (np.zeros((1, 3)), r) if r > 0 else (np.zeros((0, 3)), 0.0)
-    half = (np.asarray(shape.size, float) / 2 if shape.type == "box"
-            else np.array([shape.radius, shape.radius, shape.length / 2]))
-    r = float(half.min()) - depth
-    if shape.type == "cylinder":
-        r = min(shape.radius / np.sqrt(2.0), shape.length / 2) - depth  # within the square
+    if shape.type == "box":
+        half = np.asarray(shape.size, float) / 2
+    else:  # a cylinder: the box inscribed in it (its cross-section's inscribed square)
         half = np.array([shape.radius / np.sqrt(2.0)] * 2 + [shape.length / 2])
+    r = float(half.min()) - depth
     if r <= 0:
         return np.zeros((0, 3)), 0.0
     axes = [np.linspace(-(h - depth - r), h - depth - r, max(1, int(np.ceil(

@@ -139,8 +139,9 @@ def round_candidates(space: SearchSpace, batch, k: int):
             theta = batch.trace_theta[b][lvl0][first]
             q = batch.trace_q[b][lvl0][first]
             order = np.lexsort((-theta, ~(q > 0)))
-            others = [g for g in uniq[order] if not np.array_equal(g, final[b])
-                      and np.isfinite(theta[order][0])][: k - 1]
+            # admissible grasps (finite Θ) other than the round's result, best first
+            others = [g for g, t in zip(uniq[order], theta[order], strict=True)
+                      if np.isfinite(t) and not np.array_equal(g, final[b])][: k - 1]
             for j, g in enumerate(others):
                 out[b, j + 1] = g
     return out, space.evaluate(0, out.reshape(-1, 3))
