@@ -83,7 +83,7 @@ plan:
   # final check on the kinematic fit of the hand (docs/plan.md, "final checks")
   final_check: fit
   residual_max: 0.15             # final check (b) with final_check: code only
-  round_candidates: 1            # hypotheses per round for the final check (1: the paper)
+  round_candidates: 4            # hypotheses per round for the final check (1: the paper; docs/fit.md)
   max_rounds: 30
   collision_links: all
   link_clearance: 0.001          # m, non-distal links keep this clear of every cloud point
@@ -100,6 +100,12 @@ plan:
   fit_position_max: 0.002        # final check (b): fit errors
   fit_normal_max_deg: 20.0
   min_contact_distance: 0.023
+  # units with cloud points in the column 4-20 mm in front of the disc (r 11.5 mm) are not
+  # searched: no distal link fits there (docs/fit.md, "Access")
+  access: true
+  access_radius: 0.0115
+  access_height_min: 0.004
+  access_height_max: 0.02
   children_cap: 512
 
 realize:

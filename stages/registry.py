@@ -97,11 +97,12 @@ def hand_of_reach(reach_set, r_prov: Provenance, reach_path: Path):
         raise InputError(f"{reach_path}: its hand {spec!r} cannot be found") from None
 
 
-def plan_search(cfg: PipelineConfig, tree, index):
-    """The planner's search space over a hierarchy, for a ``ReachIndex``."""
+def plan_search(cfg: PipelineConfig, tree, index, points=None):
+    """The planner's search space over a hierarchy, for a ``ReachIndex``; ``points`` (n, 3) the
+    object's cloud (for ``plan.access``)."""
     from fgs.plan.core import make_space
 
-    return make_space(tree, index, cfg.plan, cfg.quality)
+    return make_space(tree, index, cfg.plan, cfg.quality, points)
 
 
 def plan_check(cfg: PipelineConfig, reach_set, hand, points, normals=None, index=None):
@@ -184,7 +185,7 @@ def run_plan(cfg: PipelineConfig, hierarchy: Path, reach: Path, output: Path,
     reach_set, r_prov = reach_art.read(reach)
     hand = hand_of_reach(reach_set, r_prov, reach)
     index = ReachIndex(reach_set)
-    space = plan_search(cfg, tree, index)
+    space = plan_search(cfg, tree, index, points)
     check = plan_check(cfg, reach_set, hand, points, normals, index)
     with bar(pc.runs, f"plan {pc.method}") as b:
         result = plan(space, check, pc, cfg.seed, progress=b.update)

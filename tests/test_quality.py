@@ -52,6 +52,22 @@ def test_two_antipodal_contacts_on_a_cube_give_zero():
     assert epsilon(w[None])[0] == 0.0
 
 
+@pytest.mark.parametrize("signed", [False, True])
+def test_an_origin_on_the_hull_boundary_is_not_force_closure(signed):
+    # Two antipodal contacts on the x faces of a box and a third on its +y face, in the
+    # plane x = 0: the wrench hull has the origin on a facet, and ε computes as ~1e-16
+    # (round-off, either sign). Such grasps passed the final check and never held.
+    p = np.array([[0.035, 0.0, 0.02], [-0.035, 0.0, 0.02], [0.0, 0.035, -0.03]])
+    n_out = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0]])
+    w = cone_wrenches(p, -n_out, np.zeros(3), 0.1, 0.5, 8)
+    assert epsilon_reference(w, signed=signed) == 0.0
+    assert epsilon(w[None], signed=signed)[0] == 0.0
+    # with the third contact level with the pair it is force closure by a margin
+    p[2, 2] = 0.02
+    w = cone_wrenches(p, -n_out, np.zeros(3), 0.1, 0.5, 8)
+    assert epsilon(w[None])[0] > 1e-6
+
+
 def test_tangent_convention():
     n = np.array([[0.0, 0.0, 1.0], [0.95, 0.0, np.sqrt(1 - 0.95**2)]])
     t1, t2 = tangent_basis(n)

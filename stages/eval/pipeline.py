@@ -244,7 +244,7 @@ class EvalPipeline:
         reach_set, index = self.reach()
         search = sp.handles.get("search")
         if search is None:
-            search = plan_search(self.cfg, sp.handles["hierarchy"], index)
+            search = plan_search(self.cfg, sp.handles["hierarchy"], index, sp.points)
             sp.handles["search"] = search
         check = sp.handles.get("check")
         if check is None:

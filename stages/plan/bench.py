@@ -58,7 +58,7 @@ def build_reach(cfg: PipelineConfig, samples: int):
 def plan_space(cfg: PipelineConfig, tree, points, hand, reach_set, index, method: str,
                runs: int, **changes):
     pc = dataclasses.replace(cfg.plan, runs=runs, **changes)
-    space = make_space(tree, index, pc, cfg.quality)
+    space = make_space(tree, index, pc, cfg.quality, points)
     check = FinalCheck.from_config(reach_set, hand, points, pc, cfg.quality, index=index)
     t0 = time.perf_counter()
     result = plan(space, check, pc, cfg.seed, method=method)

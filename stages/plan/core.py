@@ -147,8 +147,12 @@ def round_candidates(space: SearchSpace, batch, k: int):
     return out, space.evaluate(0, out.reshape(-1, 3))
 
 
-def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig) -> SearchSpace:
-    """The hierarchy prepared for the search; one-line error when it has fewer than 3 units."""
+def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig,
+               cloud: np.ndarray | None = None) -> SearchSpace:
+    """The hierarchy prepared for the search; one-line error when it has fewer than 3 units.
+
+    ``cloud`` (n, 3) m, the object's points: with ``cfg.access`` the units no fingertip can get
+    to (:mod:`fgs.plan.access`) are left out of the search (None: every unit is searched)."""
     n_units = len(hierarchy.levels[0].positions) if hierarchy.levels else 0
     if n_units < 3:
         # A valid hierarchy that supports no 3-finger grasp: no result, not bad input.
@@ -156,9 +160,21 @@ def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig) 
             f"the hierarchy has {n_units} fingertip unit(s); a 3-finger grasp needs at least 3 "
             "(re-run `fgs extract` with a smaller fingertip or a denser cloud)"
         )
+    blocked = None
+    if cloud is not None and cfg.access:
+        from fgs.plan.access import blocked_levels, blocked_units
+
+        units = hierarchy.levels[0]
+        unit_blocked = blocked_units(cloud, units.positions, units.normals, cfg.access_radius,
+                                     cfg.access_height_min, cfg.access_height_max)
+        log.info("access: %d of %d units blocked", int(unit_blocked.sum()), n_units)
+        if n_units - int(unit_blocked.sum()) >= 3:
+            blocked = blocked_levels(hierarchy, unit_blocked)
+        else:
+            log.warning("access: fewer than 3 units are free; searching all %d", n_units)
     return SearchSpace(hierarchy, reach_index, beta=cfg.beta, mu=quality.friction,
                        k=quality.cone_edges, min_distance=cfg.min_contact_distance,
-                       signed=cfg.q_signed)
+                       signed=cfg.q_signed, blocked=blocked)
 
 
 def plan(

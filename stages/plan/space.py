@@ -64,10 +64,13 @@ class SearchSpace:
     signed        : Θ uses the signed ε (negative outside force closure, see
                     :func:`fgs.quality.core.epsilon_reference`), so the climb has a slope where
                     ε is 0; the recorded Q is always ε ≥ 0
+    blocked       : per level, (m_l,) bool nodes no fingertip can get to
+                    (:mod:`fgs.plan.access`); a grasp using one is inadmissible (None: none)
     """
 
     def __init__(self, hierarchy, reach_index, *, beta: float, mu: float, k: int,
-                 min_distance: float, signed: bool = True) -> None:
+                 min_distance: float, signed: bool = True,
+                 blocked: list[np.ndarray] | None = None) -> None:
         self.signed = bool(signed)
         self.centroid = np.asarray(hierarchy.centroid, dtype=float)
         self.object_radius = float(hierarchy.object_radius)
@@ -87,6 +90,9 @@ class SearchSpace:
                                      self.object_radius, mu, k),
             ))
         self.levels: tuple[LevelSpace, ...] = tuple(levels)
+        if blocked is not None and [len(b) for b in blocked] != [lv.size for lv in levels]:
+            raise ValueError("blocked needs one (m_l,) mask per hierarchy level")
+        self.blocked = None if blocked is None else tuple(np.asarray(b, bool) for b in blocked)
         self.evaluations = 0
         # Θ is a pure function of (level, grasp): SHC chains revisit states, and runs and rounds
         # search the same space, so evaluated grasps are remembered (key -> θ, q, r, sample).
@@ -105,12 +111,16 @@ class SearchSpace:
         return 0
 
     def admissible(self, level: int, grasps: np.ndarray) -> np.ndarray:
-        """(B,) bool: three distinct nodes whose contacts are at least ``min_distance`` apart."""
+        """(B,) bool: three distinct nodes whose contacts are at least ``min_distance`` apart,
+        none of them blocked."""
         g = np.asarray(grasps, dtype=np.int64)
         distinct = (g[:, 0] != g[:, 1]) & (g[:, 0] != g[:, 2]) & (g[:, 1] != g[:, 2])
         p = self.levels[level].positions[g]
         d = np.linalg.norm(p[:, [0, 0, 1]] - p[:, [1, 2, 2]], axis=-1)
-        return distinct & (d.min(axis=1) >= self.min_distance)
+        ok = distinct & (d.min(axis=1) >= self.min_distance)
+        if self.blocked is not None:
+            ok &= ~self.blocked[level][g].any(axis=1)
+        return ok
 
     #: Cached evaluations are dropped beyond this many (memory bound).
     CACHE_MAX = 2_000_000

@@ -34,7 +34,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from fgs.errors import InputError
-from fgs.quality.facets import epsilon_polygons, polygons
+from fgs.quality.facets import EPS_ZERO, epsilon_polygons, polygons
 
 
 def tangent_basis(inward_normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -111,6 +111,8 @@ def epsilon_reference(wrenches: np.ndarray, signed: bool = False) -> float:
     # scipy's facet equations are normal·x + offset <= 0 inside, with unit normals: the origin's
     # distance to a facet is -offset, negative when the origin lies outside.
     value = float(np.min(-hull.equations[:, -1]))
+    if abs(value) < EPS_ZERO:  # round-off of a boundary case (fgs.quality.facets.EPS_ZERO)
+        return 0.0
     return value if signed else max(0.0, value)
 
 

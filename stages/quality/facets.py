@@ -33,6 +33,10 @@ from dataclasses import dataclass
 import numpy as np
 
 _TOL = 1e-9
+#: |ε| below this is round-off, not force closure: a contact set whose wrench hull has the
+#: origin on its boundary (two antiparallel contacts on parallel faces, say) computes as ±1e-16
+#: in either evaluator, and counting that as Q > 0 passed grasps the simulator never held.
+EPS_ZERO = 1e-9
 
 # The six orders (whole c, edge d, vertex e) and, for (whole, whole, none), the free contact.
 _EDGE_OF = np.array([1, 2, 0, 2, 0, 1])
@@ -238,6 +242,7 @@ def epsilon_polygons(poly: Polygons, wrenches: np.ndarray | None = None,
 
     good = poly.ok.all(axis=1)
     out = np.where(full & good & any_valid, best if signed else np.maximum(best, 0.0), 0.0)
+    out = np.where(np.abs(out) < EPS_ZERO, 0.0, out)
     # Data outside the method's assumptions (or, in theory, a grasp with no valid candidate
     # although its hull is full-dimensional) go to qhull.
     fallback = np.flatnonzero(~good | (full & ~any_valid))
