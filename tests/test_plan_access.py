@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fgs.geometry.transforms import random_rotation
 from fgs.hierarchy.config import HierarchyConfig
 from fgs.hierarchy.core import build_hierarchy
 from fgs.plan.access import blocked_levels, blocked_reference, blocked_units
 from fgs.plan.config import PlanConfig
 from fgs.plan.core import make_space
 from fgs.quality.config import QualityConfig
-from fgs.geometry.transforms import random_rotation
 
 R, H0, H1 = 0.0115, 0.004, 0.02
 
