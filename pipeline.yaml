@@ -119,6 +119,7 @@ realize:
   max_penetration: 0.001
   align_backoff: 0.02
   contact_point: sampled        # the fitted finger points stay on the contacts (docs/fit.md)
+  keep_closed: true             # a descent that loses the grasp falls back to the closed hand (docs/fit.md)
   sampled_weight: 1.0
 
 # The dynamic hold test (fgs realize --hold, fgs eval hold; docs/hold.md).

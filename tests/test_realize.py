@@ -272,3 +272,27 @@ def test_align_backoff_withdraws_an_intersecting_palm(hand, urdf, spec):
     np.testing.assert_allclose(np.cross(moved, approach), 0.0, atol=1e-9)
     steps = (moved @ approach) / 0.002
     assert 1 <= steps <= 50 and abs(steps - round(steps)) < 1e-6
+
+
+@pytest.mark.parametrize("keep", [True, False])
+def test_a_descent_that_loses_the_grasp_keeps_the_closed_hand(hand, urdf, spec, keep,
+                                                              monkeypatch):
+    """With realize.keep_closed a descent that ends with a pad off the object (here: forced,
+    by a descent that withdraws the palm 5 cm) returns the stable closed hand of step 3."""
+    import dataclasses
+
+    import fgs.realize.core as core
+
+    def withdrawing(world, spec_, palm, q, targets, cfg, *args):
+        away = palm.copy()
+        away[:3, 3] -= 0.05 * palm[:3, 2]
+        return away, q, np.zeros(1)
+
+    monkeypatch.setattr(core, "descend", withdrawing)
+    case = synthetic.box_case(hand)
+    res = _run(case, urdf, spec, dataclasses.replace(RealizeConfig(), keep_closed=keep))
+    if keep:
+        _assert_stable_on_target(res, case, spec)
+        np.testing.assert_allclose(res.stage_palm[-1], res.palm2obj)
+    else:
+        assert not res.stable and res.reason.startswith("pad off the object after descent")

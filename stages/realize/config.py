@@ -32,6 +32,7 @@ class RealizeConfig:
     # sampled by default since the plan's final check fits the hand: the descent keeps the
     # fitted finger points on the contacts instead of moving a flush pad's patch centre there
     # (milk box r2, 20 runs: 75 -> 100 % stable; docs/fit.md).
+    keep_closed: bool = param(True, "when the descent ends in a grasp that is not stable but the closed hand (step 3) was, keep the closed hand (the descent refines a grasp and may not lose it)")
     contact_point: str = param(
         "sampled", "what the descent brings onto each synthesized contact: touch = wherever the "
         "distal link touches the object; sampled = also the finger point the plan's final "

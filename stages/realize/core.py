@@ -336,7 +336,15 @@ def realize_hypothesis(
                                  hyp.contact_normals)
     stage_j.append(q_d)
     stage_p.append(palm_d)
-    return result("", palm_d, q_d, trace, opened, locked)
+    final = result("", palm_d, q_d, trace, opened, locked)
+    if cfg.keep_closed and not final.stable:
+        stage_j[-1], stage_p[-1] = q_close, palm
+        closed = result("", palm, q_close, trace[:1], opened, locked)
+        if closed.stable:
+            log.debug("descent lost the grasp (%s); the closed hand is kept", final.reason)
+            return closed
+        stage_j[-1], stage_p[-1] = q_d, palm_d
+    return final
 
 
 def realize_run(
