@@ -122,6 +122,7 @@ hold:
   torque: 1.0
   squeeze_deg: 10.0
   preopen_deg: 5.0
+  worm: true             # fingers non-backdrivable (the Barrett's worm gears)
   gravity: 9.81
   squeeze_s: 0.5
   duration_s: 1.0

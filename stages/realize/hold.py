@@ -39,6 +39,10 @@ class HoldConfig:
         5.0, "the flexion joints start this far open of their realized angle and close onto "
         "the object, deg (a pad starting inside the approximate hull would be pushed out)", ge=0,
         le=45)
+    worm: bool = param(
+        True, "the finger joints are non-backdrivable, as the Barrett's worm-gear drives: a "
+        "flexion joint never opens past the most closed angle it reached (false: a load can push "
+        "a finger open against its bounded motor)")
     gravity: float = param(9.81, "gravity while the object is held, m/s^2", ge=0)
     # squeeze_s, duration_s and time_step bound the physics steps of one grasp test (squeeze +
     # six directions: at most 7 x 1e5)

@@ -130,6 +130,9 @@ class HoldWorld:
             pb.changeDynamics(self.hand, BASE_LINK, lateralFriction=1.0, physicsClientId=c)
             self.joint_ids = [by_name[n] for n in joint_names]
             self.flexion = set(int(i) for i in flexion)
+            self._flex_ids = [self.joint_ids[i] for i in sorted(self.flexion)]
+            self._lower: dict[int, float] = {}
+            self._upper: dict[int, float] = {}
             dyn = pb.getDynamicsInfo(self.hand, BASE_LINK, physicsClientId=c)
             self._inertial2palm = _pb_to_pose(dyn[3], dyn[4])
         except BaseException:
@@ -153,8 +156,23 @@ class HoldWorld:
         return _pb_to_pose(pos, orn)
 
     def _steps(self, seconds: float) -> None:
+        pb, c = self._pb, self.c
         for _ in range(max(1, round(seconds / self.cfg.time_step))):
-            self._pb.stepSimulation(physicsClientId=self.c)
+            pb.stepSimulation(physicsClientId=c)
+            if self.cfg.worm:
+                self._ratchet()
+
+    def _ratchet(self) -> None:
+        """The worm gear: a flexion joint's lower (open) limit follows the most closed angle
+        it has reached, so the motor closes it but no load on the finger opens it again."""
+        pb, c = self._pb, self.c
+        ids = self._flex_ids
+        for jid, (q, *_) in zip(ids, pb.getJointStates(self.hand, ids, physicsClientId=c),
+                                strict=True):
+            if q > self._lower[jid]:
+                self._lower[jid] = q
+                pb.changeDynamics(self.hand, jid, jointLowerLimit=q,
+                                  jointUpperLimit=self._upper[jid], physicsClientId=c)
 
     def test(self, palm2obj: np.ndarray, joints: np.ndarray, run: int = -1) -> HoldResult:
         """Squeeze, then gravity along each of the six directions from that state."""
@@ -177,15 +195,25 @@ class HoldWorld:
             else:
                 start, target, force = float(q), float(q), 50.0 * cfg.torque
             pb.resetJointState(self.hand, jid, start, 0.0, physicsClientId=c)
+            if k in self.flexion:
+                self._lower[jid], self._upper[jid] = start, hi
+                pb.changeDynamics(self.hand, jid, jointLowerLimit=start if cfg.worm else lo,
+                                  jointUpperLimit=hi, physicsClientId=c)
             pb.setJointMotorControl2(self.hand, jid, pb.POSITION_CONTROL, targetPosition=target,
                                      force=force, physicsClientId=c)
         self._steps(cfg.squeeze_s)
         start = self._object_pose()
         state = pb.saveState(physicsClientId=c)
+        saved_lower = dict(self._lower)
         held, shift, turn = np.zeros(6, bool), np.zeros(6), np.zeros(6)
         try:
             for d, g in enumerate(DIRECTION_VECTORS * cfg.gravity):
                 pb.restoreState(stateId=state, physicsClientId=c)
+                if cfg.worm:  # saveState does not keep joint limits: the ratchet's as squeezed
+                    self._lower = dict(saved_lower)
+                    for jid, q in saved_lower.items():
+                        pb.changeDynamics(self.hand, jid, jointLowerLimit=q,
+                                          jointUpperLimit=self._upper[jid], physicsClientId=c)
                 pb.setGravity(*g.tolist(), physicsClientId=c)
                 self._steps(cfg.duration_s)
                 shift[d], turn[d] = pose_change(start, self._object_pose())
