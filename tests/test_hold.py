@@ -42,6 +42,7 @@ def box_holds(realized_box, tmp_path_factory):
 def test_a_stable_box_grasp_holds_in_every_direction(box_holds):
     res, *_ = box_holds
     assert res["grasp"].holds, (res["grasp"].shift, res["grasp"].turn)
+    assert res["grasp"].fingers == 3
 
 
 def test_the_controls_drop_the_object(box_holds):
@@ -51,13 +52,14 @@ def test_the_controls_drop_the_object(box_holds):
         assert not r.holds
         assert (~r.held).sum() >= 4, (control, r.held)  # dropped in most directions, not a fluke
         assert r.shift.max() > 0.5  # it fell, it did not just tilt past the tolerance
+        assert r.fingers < 3  # released: the control proper (docs/hold.md)
 
 
 def test_backoff_keeps_long_pads_on_a_box(box_holds):
     """Known answer for the backed-off control on the box: the 48 mm pads lie along the box's
     faces, so 3 cm back they still touch them and the grasp still holds (docs/hold.md)."""
     res, *_ = box_holds
-    assert res["backoff"].holds
+    assert res["backoff"].holds and res["backoff"].fingers == 3  # still gripping the faces
 
 
 def test_decomposition_is_cached_per_mesh(box_holds):
@@ -114,6 +116,7 @@ def test_holds_round_trip_and_reach_the_export(realized_box, box_holds, tmp_path
     out = artifact.write(tmp_path / "held.h5", with_holds, prov)
     back, _ = artifact.read(out)
     np.testing.assert_array_equal(back.holds[0].held, res["grasp"].held)
+    assert back.holds[0].fingers == res["grasp"].fingers == 3
     assert back.hold_config["mass"] == 0.2
     s = artifact.summary(out)
     assert s["hold_tested"] == 1 and set(s["hold_directions"]) == set(DIRECTIONS)
@@ -162,6 +165,7 @@ def test_eval_hold_cli(realized_box, tmp_path):
         (row,) = list(csv.DictReader(fh))
     assert float(row["stable_pct"]) == 50.0 and float(row["tested"]) == 1
     assert float(row["hold_pct"]) == 100.0 and float(row["open_hold_pct"]) == 0.0
+    assert float(row["gripping_pct"]) == 100.0 and float(row["backoff_gripping_pct"]) == 100.0
     assert len(list((tmp_path / "artifacts" / "cache" / "convex").glob("*.obj"))) == 1
 
 

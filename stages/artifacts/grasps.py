@@ -61,6 +61,8 @@ Optional group ``hold/`` (written by ``fgs realize --hold``; H = runs tested), a
 ``hold/held``                   (H, 6)         bool     held with gravity along +x,-x,+y,-y,+z,-z
 ``hold/shift``                  (H, 6)         float64  m, object displacement at the end
 ``hold/turn``                   (H, 6)         float64  rad, object rotation at the end
+``hold/fingers``                (H,)           int64    fingers touching the object after the
+                                                        squeeze (-1 unknown; optional)
 ==============================  =============  =======  ========================================
 """
 
@@ -182,6 +184,7 @@ def _write_holds(f: h5py.File, grasps: GraspSet) -> None:
     write_array(h, "held", np.array([r.held for r in res], bool).reshape(-1, 6))
     write_array(h, "shift", np.array([r.shift for r in res], float).reshape(-1, 6), unit="m")
     write_array(h, "turn", np.array([r.turn for r in res], float).reshape(-1, 6), unit="rad")
+    write_array(h, "fingers", np.array([r.fingers for r in res], np.int64))
 
 
 def _read_holds(f: h5py.File, n_runs: int) -> tuple[tuple, dict | None]:
@@ -194,7 +197,11 @@ def _read_holds(f: h5py.File, n_runs: int) -> tuple[tuple, dict | None]:
     held = require(read_array(h, "held", bool), f"{where}/held", (len(run), 6))
     shift = require(read_array(h, "shift", float), f"{where}/shift", (len(run), 6))
     turn = require(read_array(h, "turn", float), f"{where}/turn", (len(run), 6))
-    res = tuple(HoldResult(int(run[k]), held[k], shift[k], turn[k]) for k in range(len(run)))
+    fingers = (require(read_array(h, "fingers", np.int64), f"{where}/fingers", (len(run),),
+                       index_range=(-1, 4))
+               if "fingers" in h else np.full(len(run), -1, np.int64))
+    res = tuple(HoldResult(int(run[k]), held[k], shift[k], turn[k], int(fingers[k]))
+                for k in range(len(run)))
     return res, json.loads(attr_str(h.attrs, "config", "{}"))
 
 

@@ -136,7 +136,9 @@ def hold_command(grasps: tuple[Path, ...], out_dir: Path, sweep: bool, cfg) -> N
     for r in table_rows(result.tables["hold"]):
         click.echo(f"{r['object']} {r['size']}: stable {r['stable_pct']:.0f} % of {r['runs']:.0f}, "
                    f"hold {r['hold_pct']:.0f} % of {r['tested']:.0f} stable; controls: backed off "
-                   f"{r['backoff_hold_pct']:.0f} %, open {r['open_hold_pct']:.0f} %")
+                   f"{r['backoff_hold_pct']:.0f} % ({r['backoff_gripping_pct']:.0f} % still gripping "
+                   f"with 3 fingers; the rest hold {r['backoff_released_hold_pct']:.0f} %), open "
+                   f"{r['open_hold_pct']:.0f} %")
     click.echo(f"hold: {result.seconds:.1f} s -> {', '.join(str(p) for p in paths)}")
 
 

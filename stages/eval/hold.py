@@ -3,7 +3,10 @@
 For every ``grasps.h5`` given (default: ``artifacts/<object>/<size>/grasps.h5`` of the eval
 objects and sizes that exist) the chosen grasp of every stable run is tested as realized and
 as the two controls (palm backed off along its approach; fingers open), with the ``hold``
-section's settings (:mod:`fgs.realize.hold`). With ``sweep``, the hold share is measured again
+section's settings (:mod:`fgs.realize.hold`). A backed-off hand whose three fingers still touch
+the object after the squeeze grips it elsewhere on the same faces (pads along a box side or a
+mug's body): the row gives that share and, as the control proper, the hold share of the
+backed-off tests where fewer than three fingers touch. With ``sweep``, the hold share is measured again
 with one of friction, finger torque and object mass changed at a time.
 """
 
@@ -79,9 +82,16 @@ def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
         row["hold_pct"] = _pct(rates["hold"])
         for d in DIRECTIONS:
             row[f"hold_{d}_pct"] = _pct(rates[d])
+        row["gripping_pct"] = _pct(_gripping(res))
         for control in ("backoff", "open"):
-            row[f"{control}_hold_pct"] = _pct(hold_rates(run_holds(cfg, hand, geom, grasps,
-                                                                   control))["hold"])
+            ctl = run_holds(cfg, hand, geom, grasps, control)
+            row[f"{control}_hold_pct"] = _pct(hold_rates(ctl)["hold"])
+            if control == "backoff":
+                # where the backed-off hand still grips with all three fingers it is another
+                # grasp of the same faces, not a control: the control is the rest
+                row["backoff_gripping_pct"] = _pct(_gripping(ctl))
+                row["backoff_released_hold_pct"] = _pct(hold_rates(
+                    [r for r in ctl if 0 <= r.fingers < 3])["hold"])
         row["seconds"] = time.perf_counter() - t_obj
         rows.append(row)
         tick(label)
@@ -97,7 +107,8 @@ def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
                     tick(f"{label} {key}={v}")
     cols = (["object", "size", "runs", "stable_pct", "distinct_stable", "tested", "hold_pct"]
             + [f"hold_{d}_pct" for d in DIRECTIONS]
-            + ["backoff_hold_pct", "open_hold_pct", "seconds"])
+            + ["gripping_pct", "backoff_hold_pct", "backoff_gripping_pct",
+               "backoff_released_hold_pct", "open_hold_pct", "seconds"])
     tables = {"hold": make_table(rows, cols)}
     if sens:
         tables["sensitivity"] = make_table(sens, ["object", "size", "parameter", "value",
@@ -106,6 +117,14 @@ def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
     return EvalResult("hold", tables, {}, {"files": [str(f) for f in files], "friction": mu,
                                            "hold": cfg.section("hold")},
                       time.perf_counter() - t0)
+
+
+def _gripping(results) -> float:
+    """Share of ``results`` whose hand touched the object with all three fingers after the
+    squeeze (NaN when empty)."""
+    import numpy as np
+
+    return float(np.mean([r.fingers == 3 for r in results])) if results else float("nan")
 
 
 def _finals(runs):

@@ -75,19 +75,21 @@ CONTROLS = ("grasp", "backoff", "open")
 class HoldResult:
     """One grasp's test: ``run`` index; ``held`` (6,) bool per DIRECTIONS; ``shift`` (6,) m and
     ``turn`` (6,) rad of the object's centre of mass frame from its post-squeeze pose at the
-    end."""
+    end; ``fingers`` touching the object (any of their links) after the squeeze."""
 
     run: int
     held: np.ndarray
     shift: np.ndarray
     turn: np.ndarray
+    #: fingers touching the object after the squeeze (-1: not recorded)
+    fingers: int = -1
 
     @property
     def holds(self) -> bool:
         return bool(np.all(self.held))
 
     def to_dict(self) -> dict:
-        return {"held": self.holds,
+        return {"held": self.holds, "fingers": int(self.fingers),
                 "directions": {d: bool(h) for d, h in zip(DIRECTIONS, self.held, strict=True)},
                 "shift_m": {d: float(s) for d, s in zip(DIRECTIONS, self.shift, strict=True)},
                 "turn_rad": {d: float(t) for d, t in zip(DIRECTIONS, self.turn, strict=True)}}

@@ -33,6 +33,9 @@ from fgs.realize.sim import BASE_LINK, _import_pybullet, _pb_to_pose, _pose_to_p
 
 log = logging.getLogger(__name__)
 
+#: rad; the ratchet's lower limit stays this far below a joint's upper limit (see _ratchet)
+_LIMIT_GAP = 1e-3
+
 #: V-HACD parameters (pybullet.vhacd); measured on the catalogue in docs/hold.md
 VHACD = {"resolution": 1000000, "depth": 20, "concavity": 0.001, "maxNumVerticesPerCH": 128}
 
@@ -106,7 +109,7 @@ class HoldWorld:
 
     def __init__(self, urdf: str | Path, joint_names: Sequence[str], parts: str | Path,
                  centroid: np.ndarray, flexion: Sequence[int], cfg: HoldConfig,
-                 friction: float) -> None:
+                 friction: float, fingers: Sequence[Sequence[int]] = ()) -> None:
         pb = _import_pybullet()
         self._pb, self.cfg = pb, cfg
         self.c = c = pb.connect(pb.DIRECT)
@@ -131,6 +134,8 @@ class HoldWorld:
             self.joint_ids = [by_name[n] for n in joint_names]
             self.flexion = set(int(i) for i in flexion)
             self._flex_ids = [self.joint_ids[i] for i in sorted(self.flexion)]
+            # pybullet's link j is the child of joint j: a finger's links are its joints'
+            self._finger_of = {self.joint_ids[j]: f for f, js in enumerate(fingers) for j in js}
             self._lower: dict[int, float] = {}
             self._upper: dict[int, float] = {}
             dyn = pb.getDynamicsInfo(self.hand, BASE_LINK, physicsClientId=c)
@@ -169,6 +174,8 @@ class HoldWorld:
         ids = self._flex_ids
         for jid, (q, *_) in zip(ids, pb.getJointStates(self.hand, ids, physicsClientId=c),
                                 strict=True):
+            # Bullet drops a joint limit whose bounds coincide: keep the lower one just below
+            q = min(q, self._upper[jid] - _LIMIT_GAP)
             if q > self._lower[jid]:
                 self._lower[jid] = q
                 pb.changeDynamics(self.hand, jid, jointLowerLimit=q,
@@ -196,6 +203,7 @@ class HoldWorld:
                 start, target, force = float(q), float(q), 50.0 * cfg.torque
             pb.resetJointState(self.hand, jid, start, 0.0, physicsClientId=c)
             if k in self.flexion:
+                start = min(start, hi - _LIMIT_GAP)
                 self._lower[jid], self._upper[jid] = start, hi
                 pb.changeDynamics(self.hand, jid, jointLowerLimit=start if cfg.worm else lo,
                                   jointUpperLimit=hi, physicsClientId=c)
@@ -203,6 +211,8 @@ class HoldWorld:
                                      force=force, physicsClientId=c)
         self._steps(cfg.squeeze_s)
         start = self._object_pose()
+        touching = {self._finger_of.get(cp[3]) for cp in
+                    pb.getContactPoints(self.hand, self.obj, physicsClientId=c)} - {None}
         state = pb.saveState(physicsClientId=c)
         saved_lower = dict(self._lower)
         held, shift, turn = np.zeros(6, bool), np.zeros(6), np.zeros(6)
@@ -220,7 +230,7 @@ class HoldWorld:
                 held[d] = within(cfg, shift[d], turn[d])
         finally:
             pb.removeState(state, physicsClientId=c)
-        return HoldResult(run, held, shift, turn)
+        return HoldResult(run, held, shift, turn, len(touching) if self._finger_of else -1)
 
 
 def hold_tests(urdf: str | Path, hand, vertices: np.ndarray, faces: np.ndarray,
@@ -233,12 +243,14 @@ def hold_tests(urdf: str | Path, hand, vertices: np.ndarray, faces: np.ndarray,
     from fgs.realize.hold import control_pose
 
     flexion = [j for f in hand.fingers for j in (f.proximal, f.distal)]
+    fingers = [[j for j in (f.spread, f.proximal, f.distal) if j >= 0] for f in hand.fingers]
     parts = convex_parts(vertices, faces, cache_dir, cfg.vhacd_resolution)
     out = []
     for run, palm, q in grasps:
         p, j = control_pose(control, palm, q, flexion, cfg.control_backoff)
         # a world per grasp: a reused one carries contact caches from the previous test, which
         # made results depend on the order of the grasps
-        with HoldWorld(urdf, hand.joint_names, parts, centroid, flexion, cfg, friction) as world:
+        with HoldWorld(urdf, hand.joint_names, parts, centroid, flexion, cfg, friction,
+                       fingers) as world:
             out.append(world.test(p, j, run))
     return out
