@@ -168,7 +168,7 @@ def test_report_puts_paper_numbers_beside_ours(results):
 def test_report_on_a_missing_experiment_says_so(results):
     prov = Provenance(stage="eval", seed=7)
     text = build_report(None, {"table": (results["table"], prov)}, {}, {})
-    assert "Not run: tolerance, noisy, partial, curves, ablation." in text
+    assert "Not run: tolerance, noisy, partial, curves, ablation, hold." in text
 
 
 def test_make_table_and_md_table():

@@ -167,6 +167,31 @@ def test_eval_hold_cli(realized_box, tmp_path):
     assert float(row["hold_pct"]) == 100.0 and float(row["open_hold_pct"]) == 0.0
     assert float(row["gripping_pct"]) == 100.0 and float(row["backoff_gripping_pct"]) == 100.0
     assert len(list((tmp_path / "artifacts" / "cache" / "convex").glob("*.obj"))) == 1
+    # the report picks hold.h5 up: the box grasp and its backed-off hand both grip and hold
+    assert main(["eval", "report", str(tmp_path / "out")]) == 0
+    text = (tmp_path / "out" / "REPORT.md").read_text()
+    assert "## Beyond the paper — do the stable grasps hold?" in text
+    assert "100–100 % of the stable grasps hold in all six directions; every object meets" in text
+    assert "100–100 % of those hands still touch the object with all three fingers" in text
+    assert "released ones" not in text  # none was released
+
+
+def test_hold_report_names_the_objects_below_target():
+    from fgs.eval.holdreport import hold_section
+    from fgs.eval.report import _f, md_table
+    from fgs.eval.results import EvalResult, make_table
+
+    row = {"object": "o", "size": "r1", "runs": 4, "stable_pct": 100.0, "distinct_stable": 4,
+           "tested": 4, "hold_pct": 75.0, "gripping_pct": 100.0, "backoff_hold_pct": 25.0,
+           "backoff_gripping_pct": 25.0, "backoff_released_hold_pct": 0.0, "open_hold_pct": 0.0,
+           **{f"hold_{d}_pct": 100.0 for d in DIRECTIONS}}
+    res = EvalResult("hold", {"hold": make_table([row, {**row, "object": "p", "tested": 0}])},
+                     {}, {"hold": HoldConfig(worm=True).to_dict(), "friction": 0.5}, 1.0)
+    body, notes = hold_section(res, _f, md_table)
+    assert "| o | r1 | 4 | 100 | 4 | 4 | 75 |" in body
+    assert any("75–75 %" in n and "below the 90 % target: o." in n for n in notes)
+    assert any("released ones (fewer than three fingers on) at most 0 %" in n for n in notes)
+    assert "No stable grasp to test: p." in notes and "non-backdrivable" in notes[0]
 
 
 def test_realize_hold_cli_stores_the_test(tmp_path, capsys):

@@ -27,7 +27,9 @@ from fgs.realize.hold import DIRECTIONS, hold_rates
 log = logging.getLogger(__name__)
 
 #: the sensitivity sweep: (hold config key, values); each varied alone around the defaults
-SWEEP = (("friction", (0.3, 0.5, 0.8)), ("torque", (0.5, 1.0, 2.0)), ("mass", (0.1, 0.2, 0.5)))
+SWEEP = (("friction", (0.3, 0.5, 0.8)), ("torque", (0.5, 1.0, 2.0)), ("mass", (0.1, 0.2, 0.5)),
+         ("worm", (False, True)), ("preopen_deg", (2.0, 5.0, 10.0)),
+         ("squeeze_deg", (5.0, 10.0, 20.0)))
 
 
 def default_files(cfg: PipelineConfig) -> list[Path]:
@@ -114,8 +116,10 @@ def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
         tables["sensitivity"] = make_table(sens, ["object", "size", "parameter", "value",
                                                   "friction", "torque", "mass", "tested",
                                                   "hold_pct"])
+    runs = sorted({int(r["runs"]) for r in rows})
     return EvalResult("hold", tables, {}, {"files": [str(f) for f in files], "friction": mu,
-                                           "hold": cfg.section("hold")},
+                                           "hold": cfg.section("hold"),
+                                           "runs": runs[0] if len(runs) == 1 else "varies"},
                       time.perf_counter() - t0)
 
 

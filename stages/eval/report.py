@@ -19,7 +19,7 @@ import yaml
 
 from fgs.eval.results import EvalResult, table_rows
 
-ORDER = ("table", "tolerance", "noisy", "partial", "curves", "ablation")
+ORDER = ("table", "tolerance", "noisy", "partial", "curves", "ablation", "hold")
 TITLES = {
     "table": "Fig. 6 — statistics on the six objects",
     "tolerance": "Fig. 9 — positioning-error tolerance",
@@ -27,6 +27,7 @@ TITLES = {
     "partial": "Fig. 12 — partially observed data (one view)",
     "curves": "Fig. 13 — optimization records of one run",
     "ablation": "Ablation — what the hierarchy buys",
+    "hold": "Beyond the paper — do the stable grasps hold? (dynamic hold test)",
 }
 
 
@@ -383,6 +384,10 @@ def build_report(out_dir: Path, results: dict[str, tuple[EvalResult, Any]],
             body, notes = _scanned_section(res, table_res)
         elif exp == "curves":
             body, notes = _curves_section(res)
+        elif exp == "hold":
+            from fgs.eval.holdreport import hold_section
+
+            body, notes = hold_section(res, _f, md_table)
         else:
             body, notes = _ablation_section(res)
         lines += [f"## {TITLES[exp]}", "", body, ""]
