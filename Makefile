@@ -13,7 +13,7 @@ DEMO_SIZE ?= r1
 DEMO_RUNS ?= 20
 HAND := barrett_bh8_282
 
-.PHONY: venv data demo test test-fast fuzz bench lint clean reproduce extract hierarchy reach plan realize eval urdf batch
+.PHONY: venv data demo test test-fast fuzz bench lint clean reproduce extract hierarchy reach plan realize eval urdf batch hold
 .DEFAULT_GOAL := demo
 
 # --- set-up -------------------------------------------------------------------------------
@@ -103,6 +103,17 @@ reproduce: data $(ART)/hands/$(HAND)/reach.h5 $(ART)/hands/$(HAND).urdf | $(STAM
 	secs=$$(( $$(date +%s) - start )); \
 	$(FGS) eval report $(REPORT_DIR) --runtime $$secs && \
 	echo "make reproduce: experiments took $$((secs / 60)) min $$((secs % 60)) s ($(JOBS) jobs)"
+
+# The dynamic hold test (docs/hold.md) of HOLD_OBJECTS at HOLD_SIZE, DEMO_RUNS runs each, into the
+# report directory, then REPORT.md again with its hold section. `make reproduce` does not run it
+# (it needs the pipeline's grasps.h5 per object; measured: ~5 min on the shared 2-core machine,
+# V-HACD of the meshes included, then ~1.5 min per rerun).
+HOLD_OBJECTS ?= bunny plane waschmittel cup milk_box
+HOLD_SIZE ?= r1
+HOLD_FILES := $(HOLD_OBJECTS:%=$(ART)/%/$(HOLD_SIZE)/grasps.h5)
+hold: data $(HOLD_FILES) | $(STAMP)
+	OMP_NUM_THREADS=1 $(FGS) eval hold $(HOLD_FILES) -o $(REPORT_DIR) $(if $(HOLD_SWEEP),--sweep)
+	$(FGS) eval report $(REPORT_DIR)
 
 $(REPORT_DIR)/%.h5: FORCE | $(STAMP)
 	OMP_NUM_THREADS=1 $(FGS) eval $* -o $(REPORT_DIR) $(if $(EVAL_RUNS),--runs $(EVAL_RUNS))
