@@ -108,7 +108,7 @@ reproduce: data $(ART)/hands/$(HAND)/reach.h5 $(ART)/hands/$(HAND).urdf | $(STAM
 # report directory, then REPORT.md again with its hold section. `make reproduce` does not run it
 # (it needs the pipeline's grasps.h5 per object; measured: ~5 min on the shared 2-core machine,
 # V-HACD of the meshes included, then ~1.5 min per rerun).
-HOLD_OBJECTS ?= bunny plane waschmittel cup milk_box
+HOLD_OBJECTS ?= bunny plane waschmittel cup milk_box spoon
 HOLD_SIZE ?= r1
 HOLD_FILES := $(HOLD_OBJECTS:%=$(ART)/%/$(HOLD_SIZE)/grasps.h5)
 hold: data $(HOLD_FILES) | $(STAMP)
