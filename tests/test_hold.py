@@ -13,7 +13,7 @@ from fgs.geometry.transforms import make_transform, rot_axis_angle
 from fgs.hand import load_hand
 from fgs.realize import synthetic
 from fgs.realize.hold import DIRECTIONS, HoldConfig, HoldResult, control_pose, hold_rates, pose_change, within
-from fgs.realize.holdsim import convex_parts, hold_tests
+from fgs.realize.holdsim import HoldWorld, convex_parts, hold_tests
 
 #: a coarser decomposition than the default keeps the tests fast (boxes and spheres are convex)
 RES = 100000
@@ -60,6 +60,29 @@ def test_backoff_keeps_long_pads_on_a_box(box_holds):
     faces, so 3 cm back they still touch them and the grasp still holds (docs/hold.md)."""
     res, *_ = box_holds
     assert res["backoff"].holds and res["backoff"].fingers == 3  # still gripping the faces
+
+
+def test_worm_fingers_are_not_pushed_open(realized_box, box_holds):
+    """After the squeeze a motor driving a proximal joint open with 5 N m: the worm-gear finger
+    does not move, the backdrivable one opens."""
+    path, _, urdf, case = realized_box
+    _, cache, _ = box_holds
+    grasps, _ = artifact.read(path)
+    rz, hand = grasps.runs[0].final, load_hand(grasps.hand)
+    flexion = [j for f in hand.fingers for j in (f.proximal, f.distal)]
+    parts = convex_parts(case.vertices, case.faces, cache, RES)
+    opened = {}
+    for worm in (True, False):
+        cfg = HoldConfig(vhacd_resolution=RES, worm=worm)
+        with HoldWorld(urdf, hand.joint_names, parts, grasps.centroid, flexion, cfg, 0.5) as w:
+            w.test(rz.palm2obj, rz.joints)
+            pb, jid = w._pb, w.joint_ids[hand.fingers[0].proximal]
+            before = pb.getJointState(w.hand, jid, physicsClientId=w.c)[0]
+            pb.setJointMotorControl2(w.hand, jid, pb.POSITION_CONTROL, targetPosition=0.0,
+                                     force=5.0, physicsClientId=w.c)
+            w._steps(0.5)
+            opened[worm] = before - pb.getJointState(w.hand, jid, physicsClientId=w.c)[0]
+    assert abs(opened[True]) < 1e-3 and opened[False] > 0.1, opened
 
 
 def test_decomposition_is_cached_per_mesh(box_holds):

@@ -9,7 +9,9 @@ link's is 1, so pybullet's combined coefficient (their product) is μ.
 :meth:`HoldWorld.test` poses the hand at a realized grasp (palm2obj (4,4), joints (8,) rad in
 ``JOINT_NAMES`` order), lets the finger motors squeeze without gravity — every flexion joint's
 position target lies ``squeeze_deg`` beyond its realized angle, its torque bounded by
-``cfg.torque`` N m; the spread joints hold their angle — and saves that state. Then, for each
+``cfg.torque`` N m; the spread joints hold their angle; with ``cfg.worm`` every flexion joint
+is non-backdrivable, a ratchet on its open limit (:meth:`HoldWorld._ratchet`) — and saves that
+state with the fingers that touch the object. Then, for each
 of the six directions in turn, it restores the saved state (a fresh start), turns gravity on
 along the direction for ``duration_s`` and measures how far the object moved and turned
 (:mod:`fgs.realize.hold`). Object frame = world frame at the start.
