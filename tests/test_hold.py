@@ -195,7 +195,7 @@ def test_eval_hold_cli(realized_box, tmp_path):
     text = (tmp_path / "out" / "REPORT.md").read_text()
     assert "## Beyond the paper — do the stable grasps hold?" in text
     assert "100–100 % of the stable grasps hold in all six directions; every object meets" in text
-    assert "100–100 % of those hands still touch the object with all three fingers" in text
+    assert "100–100 % of the backed-off hands still touch the object with all three" in text
     assert "released ones" not in text  # none was released
 
 

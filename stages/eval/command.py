@@ -134,6 +134,10 @@ def hold_command(grasps: tuple[Path, ...], out_dir: Path, sweep: bool, cfg) -> N
                       seed=cfg.seed, inputs=tuple(InputRef.of("grasps", f) for f in files))
     paths = save_result(out_dir, result, prov)
     for r in table_rows(result.tables["hold"]):
+        if not r["tested"]:
+            click.echo(f"{r['object']} {r['size']}: stable {r['stable_pct']:.0f} % of "
+                       f"{r['runs']:.0f}, no stable grasp to test")
+            continue
         click.echo(f"{r['object']} {r['size']}: stable {r['stable_pct']:.0f} % of {r['runs']:.0f}, "
                    f"hold {r['hold_pct']:.0f} % of {r['tested']:.0f} stable; controls: backed off "
                    f"{r['backoff_hold_pct']:.0f} % ({r['backoff_gripping_pct']:.0f} % still gripping "

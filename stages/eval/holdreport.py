@@ -81,7 +81,7 @@ def _control_notes(rows: list[dict]) -> list[str]:
     notes = [f"Fingers open: {opened.max():.0f} % hold at most (target ≤ {CONTROL_TARGET:.0f} %)."]
     text = (f"Palm backed off along its approach: {back.min():.0f}–{back.max():.0f} % hold")
     if np.isfinite(grip).any():
-        text += (f"; {np.nanmin(grip):.0f}–{np.nanmax(grip):.0f} % of those hands still touch "
+        text += (f"; {np.nanmin(grip):.0f}–{np.nanmax(grip):.0f} % of the backed-off hands still touch "
                  f"the object with all three fingers after the squeeze (pads along a flat side "
                  f"grip it further back)")
     if np.isfinite(rel).any():
