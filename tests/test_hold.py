@@ -13,7 +13,7 @@ from fgs.geometry.transforms import make_transform, rot_axis_angle
 from fgs.hand import load_hand
 from fgs.realize import synthetic
 from fgs.realize.hold import DIRECTIONS, HoldConfig, HoldResult, control_pose, hold_rates, pose_change, within
-from fgs.realize.holdsim import convex_parts, hold_tests
+from fgs.realize.holdsim import HoldWorld, convex_parts, hold_tests
 
 #: a coarser decomposition than the default keeps the tests fast (boxes and spheres are convex)
 RES = 100000
@@ -42,6 +42,7 @@ def box_holds(realized_box, tmp_path_factory):
 def test_a_stable_box_grasp_holds_in_every_direction(box_holds):
     res, *_ = box_holds
     assert res["grasp"].holds, (res["grasp"].shift, res["grasp"].turn)
+    assert res["grasp"].fingers == 3
 
 
 def test_the_controls_drop_the_object(box_holds):
@@ -51,13 +52,37 @@ def test_the_controls_drop_the_object(box_holds):
         assert not r.holds
         assert (~r.held).sum() >= 4, (control, r.held)  # dropped in most directions, not a fluke
         assert r.shift.max() > 0.5  # it fell, it did not just tilt past the tolerance
+        assert r.fingers < 3  # released: the control proper (docs/hold.md)
 
 
 def test_backoff_keeps_long_pads_on_a_box(box_holds):
     """Known answer for the backed-off control on the box: the 48 mm pads lie along the box's
     faces, so 3 cm back they still touch them and the grasp still holds (docs/hold.md)."""
     res, *_ = box_holds
-    assert res["backoff"].holds
+    assert res["backoff"].holds and res["backoff"].fingers == 3  # still gripping the faces
+
+
+def test_worm_fingers_are_not_pushed_open(realized_box, box_holds):
+    """After the squeeze a motor driving a proximal joint open with 5 N m: the worm-gear finger
+    does not move, the backdrivable one opens."""
+    path, _, urdf, case = realized_box
+    _, cache, _ = box_holds
+    grasps, _ = artifact.read(path)
+    rz, hand = grasps.runs[0].final, load_hand(grasps.hand)
+    flexion = [j for f in hand.fingers for j in (f.proximal, f.distal)]
+    parts = convex_parts(case.vertices, case.faces, cache, RES)
+    opened = {}
+    for worm in (True, False):
+        cfg = HoldConfig(vhacd_resolution=RES, worm=worm)
+        with HoldWorld(urdf, hand.joint_names, parts, grasps.centroid, flexion, cfg, 0.5) as w:
+            w.test(rz.palm2obj, rz.joints)
+            pb, jid = w._pb, w.joint_ids[hand.fingers[0].proximal]
+            before = pb.getJointState(w.hand, jid, physicsClientId=w.c)[0]
+            pb.setJointMotorControl2(w.hand, jid, pb.POSITION_CONTROL, targetPosition=0.0,
+                                     force=5.0, physicsClientId=w.c)
+            w._steps(0.5)
+            opened[worm] = before - pb.getJointState(w.hand, jid, physicsClientId=w.c)[0]
+    assert abs(opened[True]) < 1e-3 and opened[False] > 0.1, opened
 
 
 def test_decomposition_is_cached_per_mesh(box_holds):
@@ -114,6 +139,7 @@ def test_holds_round_trip_and_reach_the_export(realized_box, box_holds, tmp_path
     out = artifact.write(tmp_path / "held.h5", with_holds, prov)
     back, _ = artifact.read(out)
     np.testing.assert_array_equal(back.holds[0].held, res["grasp"].held)
+    assert back.holds[0].fingers == res["grasp"].fingers == 3
     assert back.hold_config["mass"] == 0.2
     s = artifact.summary(out)
     assert s["hold_tested"] == 1 and set(s["hold_directions"]) == set(DIRECTIONS)
@@ -162,7 +188,33 @@ def test_eval_hold_cli(realized_box, tmp_path):
         (row,) = list(csv.DictReader(fh))
     assert float(row["stable_pct"]) == 50.0 and float(row["tested"]) == 1
     assert float(row["hold_pct"]) == 100.0 and float(row["open_hold_pct"]) == 0.0
+    assert float(row["gripping_pct"]) == 100.0 and float(row["backoff_gripping_pct"]) == 100.0
     assert len(list((tmp_path / "artifacts" / "cache" / "convex").glob("*.obj"))) == 1
+    # the report picks hold.h5 up: the box grasp and its backed-off hand both grip and hold
+    assert main(["eval", "report", str(tmp_path / "out")]) == 0
+    text = (tmp_path / "out" / "REPORT.md").read_text()
+    assert "## Beyond the paper — do the stable grasps hold?" in text
+    assert "100–100 % of the stable grasps hold in all six directions; every object meets" in text
+    assert "100–100 % of the backed-off hands still touch the object with all three" in text
+    assert "released ones" not in text  # none was released
+
+
+def test_hold_report_names_the_objects_below_target():
+    from fgs.eval.holdreport import hold_section
+    from fgs.eval.report import _f, md_table
+    from fgs.eval.results import EvalResult, make_table
+
+    row = {"object": "o", "size": "r1", "runs": 4, "stable_pct": 100.0, "distinct_stable": 4,
+           "tested": 4, "hold_pct": 75.0, "gripping_pct": 100.0, "backoff_hold_pct": 25.0,
+           "backoff_gripping_pct": 25.0, "backoff_released_hold_pct": 0.0, "open_hold_pct": 0.0,
+           **{f"hold_{d}_pct": 100.0 for d in DIRECTIONS}}
+    res = EvalResult("hold", {"hold": make_table([row, {**row, "object": "p", "tested": 0}])},
+                     {}, {"hold": HoldConfig(worm=True).to_dict(), "friction": 0.5}, 1.0)
+    body, notes = hold_section(res, _f, md_table)
+    assert "| o | r1 | 4 | 100 | 4 | 4 | 75 |" in body
+    assert any("75–75 %" in n and "below the 90 % target: o." in n for n in notes)
+    assert any("released ones (fewer than three fingers on) at most 0 %" in n for n in notes)
+    assert "No stable grasp to test: p." in notes and "non-backdrivable" in notes[0]
 
 
 def test_realize_hold_cli_stores_the_test(tmp_path, capsys):

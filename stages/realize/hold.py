@@ -39,6 +39,10 @@ class HoldConfig:
         5.0, "the flexion joints start this far open of their realized angle and close onto "
         "the object, deg (a pad starting inside the approximate hull would be pushed out)", ge=0,
         le=45)
+    worm: bool = param(
+        True, "the finger joints are non-backdrivable, as the Barrett's worm-gear drives: a "
+        "flexion joint never opens past the most closed angle it reached (false: a load can push "
+        "a finger open against its bounded motor)")
     gravity: float = param(9.81, "gravity while the object is held, m/s^2", ge=0)
     # squeeze_s, duration_s and time_step bound the physics steps of one grasp test (squeeze +
     # six directions: at most 7 x 1e5)
@@ -71,19 +75,21 @@ CONTROLS = ("grasp", "backoff", "open")
 class HoldResult:
     """One grasp's test: ``run`` index; ``held`` (6,) bool per DIRECTIONS; ``shift`` (6,) m and
     ``turn`` (6,) rad of the object's centre of mass frame from its post-squeeze pose at the
-    end."""
+    end; ``fingers`` touching the object (any of their links) after the squeeze."""
 
     run: int
     held: np.ndarray
     shift: np.ndarray
     turn: np.ndarray
+    #: fingers touching the object after the squeeze (-1: not recorded)
+    fingers: int = -1
 
     @property
     def holds(self) -> bool:
         return bool(np.all(self.held))
 
     def to_dict(self) -> dict:
-        return {"held": self.holds,
+        return {"held": self.holds, "fingers": int(self.fingers),
                 "directions": {d: bool(h) for d, h in zip(DIRECTIONS, self.held, strict=True)},
                 "shift_m": {d: float(s) for d, s in zip(DIRECTIONS, self.shift, strict=True)},
                 "turn_rad": {d: float(t) for d, t in zip(DIRECTIONS, self.turn, strict=True)}}

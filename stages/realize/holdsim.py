@@ -9,7 +9,9 @@ link's is 1, so pybullet's combined coefficient (their product) is μ.
 :meth:`HoldWorld.test` poses the hand at a realized grasp (palm2obj (4,4), joints (8,) rad in
 ``JOINT_NAMES`` order), lets the finger motors squeeze without gravity — every flexion joint's
 position target lies ``squeeze_deg`` beyond its realized angle, its torque bounded by
-``cfg.torque`` N m; the spread joints hold their angle — and saves that state. Then, for each
+``cfg.torque`` N m; the spread joints hold their angle; with ``cfg.worm`` every flexion joint
+is non-backdrivable, a ratchet on its open limit (:meth:`HoldWorld._ratchet`) — and saves that
+state with the fingers that touch the object. Then, for each
 of the six directions in turn, it restores the saved state (a fresh start), turns gravity on
 along the direction for ``duration_s`` and measures how far the object moved and turned
 (:mod:`fgs.realize.hold`). Object frame = world frame at the start.
@@ -32,6 +34,9 @@ from fgs.realize.hold import DIRECTION_VECTORS, HoldConfig, HoldResult, pose_cha
 from fgs.realize.sim import BASE_LINK, _import_pybullet, _pb_to_pose, _pose_to_pb
 
 log = logging.getLogger(__name__)
+
+#: rad; the ratchet's lower limit stays this far below a joint's upper limit (see _ratchet)
+_LIMIT_GAP = 1e-3
 
 #: V-HACD parameters (pybullet.vhacd); measured on the catalogue in docs/hold.md
 VHACD = {"resolution": 1000000, "depth": 20, "concavity": 0.001, "maxNumVerticesPerCH": 128}
@@ -106,7 +111,7 @@ class HoldWorld:
 
     def __init__(self, urdf: str | Path, joint_names: Sequence[str], parts: str | Path,
                  centroid: np.ndarray, flexion: Sequence[int], cfg: HoldConfig,
-                 friction: float) -> None:
+                 friction: float, fingers: Sequence[Sequence[int]] = ()) -> None:
         pb = _import_pybullet()
         self._pb, self.cfg = pb, cfg
         self.c = c = pb.connect(pb.DIRECT)
@@ -130,6 +135,11 @@ class HoldWorld:
             pb.changeDynamics(self.hand, BASE_LINK, lateralFriction=1.0, physicsClientId=c)
             self.joint_ids = [by_name[n] for n in joint_names]
             self.flexion = set(int(i) for i in flexion)
+            self._flex_ids = [self.joint_ids[i] for i in sorted(self.flexion)]
+            # pybullet's link j is the child of joint j: a finger's links are its joints'
+            self._finger_of = {self.joint_ids[j]: f for f, js in enumerate(fingers) for j in js}
+            self._lower: dict[int, float] = {}
+            self._upper: dict[int, float] = {}
             dyn = pb.getDynamicsInfo(self.hand, BASE_LINK, physicsClientId=c)
             self._inertial2palm = _pb_to_pose(dyn[3], dyn[4])
         except BaseException:
@@ -153,8 +163,25 @@ class HoldWorld:
         return _pb_to_pose(pos, orn)
 
     def _steps(self, seconds: float) -> None:
+        pb, c = self._pb, self.c
         for _ in range(max(1, round(seconds / self.cfg.time_step))):
-            self._pb.stepSimulation(physicsClientId=self.c)
+            pb.stepSimulation(physicsClientId=c)
+            if self.cfg.worm:
+                self._ratchet()
+
+    def _ratchet(self) -> None:
+        """The worm gear: a flexion joint's lower (open) limit follows the most closed angle
+        it has reached, so the motor closes it but no load on the finger opens it again."""
+        pb, c = self._pb, self.c
+        ids = self._flex_ids
+        for jid, (q, *_) in zip(ids, pb.getJointStates(self.hand, ids, physicsClientId=c),
+                                strict=True):
+            # Bullet drops a joint limit whose bounds coincide: keep the lower one just below
+            q = min(q, self._upper[jid] - _LIMIT_GAP)
+            if q > self._lower[jid]:
+                self._lower[jid] = q
+                pb.changeDynamics(self.hand, jid, jointLowerLimit=q,
+                                  jointUpperLimit=self._upper[jid], physicsClientId=c)
 
     def test(self, palm2obj: np.ndarray, joints: np.ndarray, run: int = -1) -> HoldResult:
         """Squeeze, then gravity along each of the six directions from that state."""
@@ -177,22 +204,35 @@ class HoldWorld:
             else:
                 start, target, force = float(q), float(q), 50.0 * cfg.torque
             pb.resetJointState(self.hand, jid, start, 0.0, physicsClientId=c)
+            if k in self.flexion:
+                start = min(start, hi - _LIMIT_GAP)
+                self._lower[jid], self._upper[jid] = start, hi
+                pb.changeDynamics(self.hand, jid, jointLowerLimit=start if cfg.worm else lo,
+                                  jointUpperLimit=hi, physicsClientId=c)
             pb.setJointMotorControl2(self.hand, jid, pb.POSITION_CONTROL, targetPosition=target,
                                      force=force, physicsClientId=c)
         self._steps(cfg.squeeze_s)
         start = self._object_pose()
+        touching = {self._finger_of.get(cp[3]) for cp in
+                    pb.getContactPoints(self.hand, self.obj, physicsClientId=c)} - {None}
         state = pb.saveState(physicsClientId=c)
+        saved_lower = dict(self._lower)
         held, shift, turn = np.zeros(6, bool), np.zeros(6), np.zeros(6)
         try:
             for d, g in enumerate(DIRECTION_VECTORS * cfg.gravity):
                 pb.restoreState(stateId=state, physicsClientId=c)
+                if cfg.worm:  # saveState does not keep joint limits: the ratchet's as squeezed
+                    self._lower = dict(saved_lower)
+                    for jid, q in saved_lower.items():
+                        pb.changeDynamics(self.hand, jid, jointLowerLimit=q,
+                                          jointUpperLimit=self._upper[jid], physicsClientId=c)
                 pb.setGravity(*g.tolist(), physicsClientId=c)
                 self._steps(cfg.duration_s)
                 shift[d], turn[d] = pose_change(start, self._object_pose())
                 held[d] = within(cfg, shift[d], turn[d])
         finally:
             pb.removeState(state, physicsClientId=c)
-        return HoldResult(run, held, shift, turn)
+        return HoldResult(run, held, shift, turn, len(touching) if self._finger_of else -1)
 
 
 def hold_tests(urdf: str | Path, hand, vertices: np.ndarray, faces: np.ndarray,
@@ -205,12 +245,14 @@ def hold_tests(urdf: str | Path, hand, vertices: np.ndarray, faces: np.ndarray,
     from fgs.realize.hold import control_pose
 
     flexion = [j for f in hand.fingers for j in (f.proximal, f.distal)]
+    fingers = [[j for j in (f.spread, f.proximal, f.distal) if j >= 0] for f in hand.fingers]
     parts = convex_parts(vertices, faces, cache_dir, cfg.vhacd_resolution)
     out = []
     for run, palm, q in grasps:
         p, j = control_pose(control, palm, q, flexion, cfg.control_backoff)
         # a world per grasp: a reused one carries contact caches from the previous test, which
         # made results depend on the order of the grasps
-        with HoldWorld(urdf, hand.joint_names, parts, centroid, flexion, cfg, friction) as world:
+        with HoldWorld(urdf, hand.joint_names, parts, centroid, flexion, cfg, friction,
+                       fingers) as world:
             out.append(world.test(p, j, run))
     return out
