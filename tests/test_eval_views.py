@@ -91,3 +91,10 @@ def test_report_shows_the_views_table(result):
     prov = Provenance(stage="eval", config={"eval": {"runs": RUNS}}, seed=7)
     text = build_report(None, {"partial": (res, prov)}, {}, {})
     assert "stable % within k" in text and "45, 165, 285" in text and "up to 3 views" in text
+    # the first table's outcome is over up to 3 views; the single-view share is shown apart
+    head = next(line for line in text.splitlines() if line.startswith("| object | #units"))
+    assert "stable % on one view" in head and "stable % within up to 3 views" in head
+    row = next(line for line in text.splitlines() if line.startswith("| bunny |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[3] == "17" and cells[5] == "50"  # 1 of 6 runs on view 1; 3 of 6 within 3
+    assert "(one view, then up to 3 views)" in text

@@ -179,6 +179,9 @@ def _tolerance_section(res: EvalResult) -> tuple[str, list[str]]:
 def _scanned_section(res: EvalResult, table_res: EvalResult | None) -> tuple[str, list[str]]:
     name = res.experiment
     rows = table_rows(res.tables[name])
+    n_views = int(res.meta.get("views", 1)) if name == "partial" else 1
+    one = {v["object"]: v for v in table_rows(res.tables["partial_views"])
+           if v["views"] == 1} if "partial_views" in res.tables else {}
     if name == "noisy":
         body = md_table(["object", "#units fgs", "#units paper", "stable % fgs", "stable % paper",
                          "rounds fgs", "rounds paper", "s/round fgs", "s/round paper"],
@@ -187,6 +190,20 @@ def _scanned_section(res: EvalResult, table_res: EvalResult | None) -> tuple[str
                           _f(r.get("rounds_mean")), _f(r.get("paper_rounds")),
                           _f(r.get("time_per_round_s")), _f(r.get("paper_time_per_round_s"))]
                          for r in rows])
+    elif n_views > 1:
+        # The row's outcome is each run's final one over up to n_views views; the true
+        # single-view figures are the k = 1 rows of the views table.
+        body = md_table(["object", "#units (view 1)", "cloud points (view 1)",
+                         "stable % on one view", "planned % on one view",
+                         f"stable % within up to {n_views} views", "views used (mean)",
+                         "rounds", "planned contacts on observed surface %",
+                         "realized contacts on observed surface %"],
+                        [[r["object"], _f(r["units"], 0), _f(r.get("cloud_points"), 0),
+                          _f(one.get(r["object"], {}).get("stable_pct"), 0),
+                          _f(one.get(r["object"], {}).get("planned_pct"), 0),
+                          _f(r.get("stable_pct"), 0), _f(r.get("views_mean")),
+                          _f(r.get("rounds_mean")), _f(r.get("planned_observed_pct"), 0),
+                          _f(r.get("realized_observed_pct"), 0)] for r in rows])
     else:
         body = md_table(["object", "#units", "cloud points", "stable %", "rounds",
                          "planned contacts on observed surface %",
@@ -195,6 +212,7 @@ def _scanned_section(res: EvalResult, table_res: EvalResult | None) -> tuple[str
                           _f(r.get("stable_pct"), 0), _f(r.get("rounds_mean")),
                           _f(r.get("planned_observed_pct"), 0),
                           _f(r.get("realized_observed_pct"), 0)] for r in rows])
+    if name != "noisy":
         if "partial_views" in res.tables:
             body += "\n\nStable % when the robot may take up to k views (a run adds a view only "
             body += "when no grasp passed on the views it has):\n\n" + md_table(
@@ -214,7 +232,14 @@ def _scanned_section(res: EvalResult, table_res: EvalResult | None) -> tuple[str
         for r in rows:
             t = ref.get((r["object"], r["size"]))
             vals = [t and t["units"], r["units"], r.get("stable_pct"), t and t["stable_pct"]]
-            if t and _finite(vals).size == 4:
+            if n_views > 1 and r["object"] in one:
+                single = one[r["object"]]["stable_pct"]
+                if t and _finite(vals + [single]).size == 5:
+                    notes.append(f"{r['object']}: |Ω| {t['units']:.0f} → {r['units']:.0f} and "
+                                 f"stable {t['stable_pct']:.0f} % → {single:.0f} % from the mesh "
+                                 f"to the single-view scan ({r['stable_pct']:.0f} % within up "
+                                 f"to {n_views} views).")
+            elif t and _finite(vals).size == 4:
                 notes.append(f"{r['object']}: |Ω| {t['units']:.0f} → {r['units']:.0f} and stable "
                              f"{t['stable_pct']:.0f} % → {r['stable_pct']:.0f} % from the mesh to "
                              f"the {'noisy' if name == 'noisy' else 'single-view'} scan.")
@@ -226,7 +251,8 @@ def _scanned_section(res: EvalResult, table_res: EvalResult | None) -> tuple[str
     else:
         po = _finite([r.get("planned_observed_pct") for r in rows])
         ro = _finite([r.get("realized_observed_pct") for r in rows])
-        found = _finite([r.get("planned_pct") for r in rows])
+        found = _finite([one.get(r["object"], {}).get("planned_pct") if n_views > 1
+                         else r.get("planned_pct") for r in rows])
         if len(found) and found.max() == 0:
             notes.append("No run found a grasp on any single view. One view shows an object from "
                          "one side: its visible normals seldom oppose each other enough for force "
@@ -385,7 +411,11 @@ def build_report(out_dir: Path, results: dict[str, tuple[EvalResult, Any]],
             body, notes = _curves_section(res)
         else:
             body, notes = _ablation_section(res)
-        lines += [f"## {TITLES[exp]}", "", body, ""]
+        title = TITLES[exp]
+        if exp == "partial" and res.meta.get("views", 1) > 1:
+            title = (f"Fig. 12 — partially observed data (one view, then up to "
+                     f"{res.meta['views']} views)")
+        lines += [f"## {title}", "", body, ""]
         for fig in figures.get(exp, []):
             lines += [f"![{exp}]({fig})", ""]
         if notes:
