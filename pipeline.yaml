@@ -90,6 +90,10 @@ plan:
   pad_penetration: 0.001         # m, distal links sink no deeper
   touch_distance: 0.0006         # m, where a distal link touches the cloud (standoff + 0.1 mm)
   touch_normal_max_deg: 30.0     # a distal link touches only surface facing like its contact
+  unseen_space: true             # scans: links but the distal ones stay out of the space behind the observed surface
+  unseen_links: non_fingertip    # non_fingertip | palm | none (docs/fit.md, "The hand in unseen space")
+  unseen_margin: 0.005           # m behind the measured depth of a pixel before a point counts as unseen
+  observed_distance: 0.003       # m: plans.h5 marks a contact observed when its finger point is this close to the cloud
   fit_seeds: 16
   fit_pool: 4                    # seeds from the fit_pool x fit_seeds nearest, spread by approach
   fit_keep: 3                    # seeds iterated past the first quarter

@@ -104,13 +104,15 @@ def plan_search(cfg: PipelineConfig, tree, index):
     return make_space(tree, index, cfg.plan, cfg.quality)
 
 
-def plan_check(cfg: PipelineConfig, reach_set, hand, points, normals=None, index=None):
+def plan_check(cfg: PipelineConfig, reach_set, hand, points, normals=None, index=None,
+               unseen=None):
     """The planner's final check (the kinematic fit, collision and touch) on the object cloud
-    ``points`` (n, 3) with its outward ``normals`` (n, 3) (None: no touch check)."""
+    ``points`` (n, 3) with its outward ``normals`` (n, 3) (None: no touch check); ``unseen``:
+    the scan's :class:`fgs.plan.unseen.UnseenSpace` (None for a complete cloud)."""
     from fgs.plan.checks import FinalCheck
 
     return FinalCheck.from_config(reach_set, hand, points, cfg.plan, cfg.quality, index=index,
-                                  normals=normals)
+                                  normals=normals, unseen=unseen)
 
 
 # --- the configuration sections each stage records ----------------------------------------

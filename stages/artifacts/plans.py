@@ -39,6 +39,11 @@ finger order F1, F2, F3 (F3 the opposing thumb). R runs, N rounds in all, T trac
 ``rounds/local_normals``    (N, 3, 3)     float64  the finger surface normal there, unit
 ``rounds/on_tip``           (N, 3)        bool     the touching point is on the tip round
 ``rounds/q_fit``            (N,)          float64  Q at the posed fingers' contacts
+``rounds/observed_gap``     (N, 3)        float64  per finger, its touching point to the nearest
+                                                   cloud point, m (schema 3; NaN from schema 2)
+``rounds/contact_observed`` (N, 3)        bool     that gap ≤ ``plan.observed_distance``: the
+                                                   contact lies on observed surface (schema 3;
+                                                   False = unknown from schema 2)
 ``rounds/time_s``           (N,)          float64  the round's share of wall time, s
 ``trace/theta|q|r``         (T,)          float64  Θ, Q, R of the current grasp per iteration
                                                    (−inf / 0 / inf for an inadmissible grasp)
@@ -70,7 +75,9 @@ from fgs.errors import ArtifactError
 from fgs.plan.core import Hypothesis, PlanResult, RunResult
 
 KIND = "plans"
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
+#: versions read: 2 lacks the observed-surface record (read as NaN / False)
+READ_VERSIONS = (2, 3)
 
 _ROUND_FLOATS = ("theta", "q", "r", "penetration", "time_s", "q_fit")
 #: per-round arrays of the fit: name -> per-round shape
@@ -121,6 +128,10 @@ def write(path: str | Path, result: PlanResult, provenance: Provenance) -> Path:
             write_array(h, name, np.array([getattr(x, name) for x in rounds], dtype=float)
                         .reshape((n, *shape)))
         write_array(h, "on_tip", np.array([x.on_tip for x in rounds], dtype=bool).reshape(n, 3))
+        write_array(h, "observed_gap", np.array([x.observed_gap for x in rounds], dtype=float)
+                    .reshape(n, 3), unit="m")
+        write_array(h, "contact_observed", np.array([x.contact_observed for x in rounds],
+                                                    dtype=bool).reshape(n, 3))
         t = f.create_group("trace")
         for name in _TRACE:
             write_array(t, name, np.concatenate([getattr(r, f"trace_{name}") for r in runs])
@@ -162,7 +173,7 @@ def _check_rounds(rd: dict, reasons: list, rounds_ptr: np.ndarray, trace_ptr: np
 
 def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Provenance]:
     """The plan result and provenance stored in ``path`` (kind/version/freshness checked)."""
-    with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
+    with open_artifact(path, KIND, READ_VERSIONS, check_fresh=check_fresh) as (f, prov):
         require_attrs(f, path, ("levels", "units", "method"))
         for group in ("runs", "rounds", "trace"):
             if group not in f:
@@ -174,6 +185,15 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Pro
               ("units", "contacts", "contact_normals", "sample", "palm2obj", "joints",
                *_ROUND_FLOATS, *_ROUND_FIT, "on_tip")}
         rd_reason = read_strings(h, "reason")
+        n_rd = len(rd["units"])
+        if int(f.attrs["schema_version"]) >= 3:
+            rd["observed_gap"] = read_array(h, "observed_gap")
+            rd["contact_observed"] = read_array(h, "contact_observed", bool)
+            require(rd["observed_gap"], f"{path}: /rounds/observed_gap", (n_rd, 3))
+            require(rd["contact_observed"], f"{path}: /rounds/contact_observed", (n_rd, 3))
+        else:
+            rd["observed_gap"] = np.full((n_rd, 3), np.nan)
+            rd["contact_observed"] = np.zeros((n_rd, 3), bool)
         _check_rounds(rd, rd_reason, rounds_ptr, trace_ptr, int(f.attrs["units"]), str(path))
         tr = {name: read_array(t, name) for name in (*_TRACE, "level", "round", "contacts")}
         require(tr["contacts"], f"{path}: /trace/contacts", (None, 3, 3), finite=True)
@@ -202,6 +222,8 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Pro
                            penetration=float(rd["penetration"][j]), reason=rd_reason[j],
                            time_s=float(rd["time_s"][j]), q_fit=float(rd["q_fit"][j]),
                            on_tip=rd["on_tip"][j].astype(bool),
+                           observed_gap=rd["observed_gap"][j],
+                           contact_observed=rd["contact_observed"][j].astype(bool),
                            **{name: rd[name][j] for name in _ROUND_FIT})
                 for j in range(rounds_ptr[i], rounds_ptr[i + 1]))
             s = slice(trace_ptr[i], trace_ptr[i + 1])

@@ -136,7 +136,7 @@ class EvalPipeline:
                 from fgs.extract.pipeline import run_extract
 
                 space, _ = run_extract(self.cfg, name, radius, size)
-            return space, np.zeros((0, 3))
+            return space, np.zeros((0, 3)), None
         views, of = partial_views(source)
         record, _ = scan_object(self.cfg, name, partial=source.startswith("partial"),
                                 views=views, of=of)
@@ -151,7 +151,7 @@ class EvalPipeline:
             raise NoResultError(
                 f"no fingertip units on the {source} scan of {name} for {size}: "
                 + ", ".join(f"{counts[k]} {k}" for k in REASONS[1:] if counts[k]))
-        return space, record.surface_points
+        return space, record.surface_points, record
 
     def space(self, name: str, size: str, source: str = "mesh") -> Space:
         key = (name, size, source)
@@ -161,20 +161,23 @@ class EvalPipeline:
             import dataclasses
 
             sp = self._parent.space(name, size, source)
-            keep = {k: sp.handles[k] for k in ("fingertips", "hierarchy")}
+            keep = {k: sp.handles[k] for k in ("fingertips", "hierarchy", "scan")
+                    if k in sp.handles}
             self._spaces[key] = dataclasses.replace(sp, handles=keep)
             return self._spaces[key]
         from fgs.hierarchy.core import build_hierarchy
 
         label, radius = self.cfg.fingertip_radius(size)
         _, geom = self._object(name)
-        fs, observed = self._fingertips(name, size, radius, source)
+        fs, observed, record = self._fingertips(name, size, radius, source)
         hier = build_hierarchy(fs.unit_positions, fs.unit_normals, fs.centroid, fs.object_radius,
                                self.cfg.hierarchy)
         sp = Space(name=name, size=size, radius=radius, source=source, vertices=geom.vertices,
                    faces=geom.faces, points=fs.points, normals=fs.normals, units=fs.n_units,
                    centroid=fs.centroid, object_radius=fs.object_radius, observed=observed,
                    handles={"fingertips": fs, "hierarchy": hier})
+        if record is not None:  # the views the scan was taken from: check (c)'s unseen space
+            sp.handles["scan"] = record
         log.info("%s/%s/%s: %d points, %d units", name, size, source, len(fs.points), fs.n_units)
         self._spaces[key] = sp
         return sp
@@ -248,7 +251,13 @@ class EvalPipeline:
             sp.handles["search"] = search
         check = sp.handles.get("check")
         if check is None:
-            check = plan_check(self.cfg, reach_set, self.hand(), sp.points, sp.normals, index)
+            unseen = None
+            if "scan" in sp.handles:
+                from fgs.plan.unseen import UnseenSpace
+
+                unseen = UnseenSpace.from_scan(sp.handles["scan"], self.cfg.plan.unseen_margin)
+            check = plan_check(self.cfg, reach_set, self.hand(), sp.points, sp.normals, index,
+                               unseen=unseen)
             sp.handles["check"] = check
         return list(plan(search, check, self.cfg.plan, self.cfg.seed, runs=run_ids,
                          method=method).runs)

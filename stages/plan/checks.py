@@ -21,11 +21,16 @@ aligned rigidly onto the contacts (pad points → contacts, pad normals → inwa
 
 Which links (c) tests (``links``): ``all`` (the default), ``non_fingertip`` (not the distal
 links), ``palm`` (the palm and knuckles only) or ``none``.
+
+With an ``unseen`` model (:class:`fgs.plan.unseen.UnseenSpace`, a scan's views; None for a
+complete cloud) check (c) also rejects, as ``unseen``, a posture that puts a point of one of the
+``unseen_links`` (same names as ``links``; the distal links reach round the silhouette and are
+never tested) in the space behind the observed surface (docs/fit.md).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -34,7 +39,7 @@ from fgs.hand.fit import fit_hand, surface_of
 from fgs.plan.collision import CloudClearance
 from fgs.quality.core import cone_wrenches, epsilon
 
-REASONS = ("", "no_force_closure", "residual", "fit", "collision", "touch")
+REASONS = ("", "no_force_closure", "residual", "fit", "collision", "touch", "unseen")
 
 
 @dataclass(frozen=True)
@@ -45,7 +50,9 @@ class Alignment:
     link: that link's index when (c) failed, else −1; position_error (3,) m, normal_error (3,)
     rad per finger; local_points / local_normals (3,3): where each finger touches, in its distal
     link's frame (the point the simulator should bring onto the contact); on_tip (3,) bool:
-    that point is on the tip round; q_fit: Q at the fitted fingers' contacts.
+    that point is on the tip round; q_fit: Q at the fitted fingers' contacts;
+    observed_gap (3,) m: how far each finger's touching point is from the nearest cloud point
+    (the observed surface).
     """
 
     palm2obj: np.ndarray
@@ -58,6 +65,7 @@ class Alignment:
     local_normals: np.ndarray
     on_tip: np.ndarray
     q_fit: float
+    observed_gap: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
 
 
 def cloud_noise(points: np.ndarray, k: int = 24, samples: int = 1000) -> float:
@@ -125,7 +133,8 @@ class FinalCheck:
                  fit_position_max: float = 0.002, fit_normal_max: float = np.radians(20.0),
                  touch_normal_max: float = np.radians(30.0), touch_distance: float = 0.001,
                  friction: float = 0.5,
-                 cone_edges: int = 8, index=None, normals: np.ndarray | None = None) -> None:
+                 cone_edges: int = 8, index=None, normals: np.ndarray | None = None,
+                 unseen=None, unseen_links: str = "non_fingertip") -> None:
         if mode not in ("fit", "code"):
             raise ValueError(f"unknown final check {mode!r} (fit, code)")
         self.reach_set, self.hand, self.mode = reach_set, hand, mode
@@ -150,6 +159,16 @@ class FinalCheck:
                 "none": set(range(hand.n_links))}
         if links not in skip:
             raise ValueError(f"unknown collision link set {links!r} ({', '.join(skip)})")
+        if unseen_links not in skip:
+            raise ValueError(f"unknown unseen-space link set {unseen_links!r} ({', '.join(skip)})")
+        self.unseen = unseen
+        if unseen is not None:
+            from fgs.plan.unseen import link_points
+
+            self._unseen_links = [i for i in range(hand.n_links)
+                                  if i not in skip[unseen_links] | pads]
+            on_link, owner = link_points(hand, self._unseen_links, spacing=0.006)
+            self._unseen_pts = [on_link[owner == li] for li in self._unseen_links]
         if mode == "code":
             skip["all"] = pads  # a rigidly aligned sample does not rest its pads on the object
         self.checked = np.array([i for i in range(hand.n_links) if i not in skip[links]], np.int64)
@@ -168,10 +187,12 @@ class FinalCheck:
 
     @classmethod
     def from_config(cls, reach_set, hand, cloud: np.ndarray, cfg, quality=None,
-                    index=None, normals: np.ndarray | None = None) -> FinalCheck:
+                    index=None, normals: np.ndarray | None = None,
+                    unseen=None) -> FinalCheck:
         """The checks as ``cfg`` (:class:`fgs.plan.config.PlanConfig`) and ``quality``
         (:class:`fgs.quality.config.QualityConfig`, None: its defaults) set them; ``normals``
-        (n, 3) outward, the cloud's, enable check (d)."""
+        (n, 3) outward, the cloud's, enable check (d); ``unseen`` (a scan's
+        :class:`fgs.plan.unseen.UnseenSpace`) the unseen-space test when ``cfg.unseen_space``."""
         qkw = {} if quality is None else dict(friction=quality.friction,
                                               cone_edges=quality.cone_edges)
         return cls(reach_set, hand, cloud, mode=cfg.final_check, residual_max=cfg.residual_max,
@@ -185,7 +206,8 @@ class FinalCheck:
                    fit_normal_max=np.radians(cfg.fit_normal_max_deg),
                    touch_normal_max=np.radians(cfg.touch_normal_max_deg),
                    touch_distance=cfg.touch_distance, index=index,
-                   normals=normals, **qkw)
+                   normals=normals, unseen=unseen if cfg.unseen_space else None,
+                   unseen_links=cfg.unseen_links, **qkw)
 
     # --- the pieces -------------------------------------------------------------------------
     def quality(self, points: np.ndarray, normals_out: np.ndarray) -> np.ndarray:
@@ -250,6 +272,30 @@ class FinalCheck:
         viol = excess[np.arange(b), worst]
         return np.maximum(-clear.min(1), 0.0), np.where(viol > 0, self.checked[worst], -1)
 
+    def _unseen_hit(self, link2obj: np.ndarray) -> np.ndarray:
+        """``(B,)`` the first tested link with a point in unseen space, else −1."""
+        b = len(link2obj)
+        out = np.full(b, -1, np.int64)
+        if self.unseen is None:
+            return out
+        for li, pts in zip(self._unseen_links, self._unseen_pts, strict=True):
+            todo = np.flatnonzero(out < 0)
+            if not todo.size or not len(pts):
+                continue
+            f = link2obj[todo, li]
+            world = np.einsum("bij,mj->bmi", f[:, :3, :3], pts) + f[:, None, :3, 3]
+            out[todo[self.unseen.inside(world).any(1)]] = li
+        return out
+
+    def observed(self, points: np.ndarray) -> np.ndarray:
+        """``(...,)`` m: the distance of ``points (..., 3)`` to the nearest cloud point (the
+        observed surface; inf for an empty cloud)."""
+        p = np.asarray(points, float)
+        if self.clearance.tree is None:
+            return np.full(p.shape[:-1], np.inf)
+        d, _ = self.clearance.tree.query(p.reshape(-1, 3))
+        return d.reshape(p.shape[:-1])
+
     # --- the check --------------------------------------------------------------------------
     def batch(self, contacts: np.ndarray, normals_out: np.ndarray, q: np.ndarray,
               r: np.ndarray, sample: np.ndarray) -> list[tuple[str, Alignment]]:
@@ -292,15 +338,22 @@ class FinalCheck:
         if todo.size:
             pen[todo], link[todo] = self._posture_violation(palm[todo], joints[todo])
             reason[todo[link[todo] >= 0]] = "collision"
-        return self._records(reason, palm, joints, pen, link, pos, nrm, lp, ln, tip, q_fit)
+        todo = np.flatnonzero(reason == "")
+        if todo.size and self.unseen is not None:
+            hit = self._unseen_hit(self._link2obj(palm[todo], joints[todo]))
+            reason[todo[hit >= 0]] = "unseen"
+            link[todo[hit >= 0]] = hit[hit >= 0]
+        return self._records(reason, palm, joints, pen, link, pos, nrm, lp, ln, tip, q_fit,
+                             self.observed(placed))
 
     def _posture_violation(self, palm2obj: np.ndarray, joints: np.ndarray):
         return self._violation(self._link2obj(palm2obj, joints))
 
     @staticmethod
-    def _records(reason, palm, joints, pen, link, pos, nrm, lp, ln, tip, q_fit):
+    def _records(reason, palm, joints, pen, link, pos, nrm, lp, ln, tip, q_fit, gap):
         return [(str(reason[i]), Alignment(palm[i], joints[i], float(pen[i]), int(link[i]),
-                                           pos[i], nrm[i], lp[i], ln[i], tip[i], float(q_fit[i])))
+                                           pos[i], nrm[i], lp[i], ln[i], tip[i], float(q_fit[i]),
+                                           gap[i]))
                 for i in range(len(reason))]
 
     def _batch_fit(self, c: np.ndarray, m: np.ndarray, q: np.ndarray):
@@ -314,15 +367,18 @@ class FinalCheck:
         pen = np.zeros(b * s_n)
         link = np.full(b * s_n, -1)
         elsewhere = np.zeros(b * s_n, bool)
+        hidden = np.full(b * s_n, -1, np.int64)
         todo = np.flatnonzero(feas.reshape(-1))
         if todo.size:
             frames = self._link2obj(fits.palm2obj[todo], fits.joints[todo])
             pen[todo], link[todo] = self._violation(frames)
+            hidden[todo] = self._unseen_hit(frames)
             m_rep = np.repeat(m, s_n, axis=0)[todo]
             ang = self.clearance.touch_angle(frames, self.hand.pad_links, m_rep,
                                              self.touch_distance)
             elsewhere[todo] = ang.max(1) > self.touch_normal_max
-        free = feas & (link.reshape(b, s_n) < 0) & ~elsewhere.reshape(b, s_n)
+        free = feas & (link.reshape(b, s_n) < 0) & ~elsewhere.reshape(b, s_n) \
+            & (hidden.reshape(b, s_n) < 0)
         cost = fits.cost.reshape(b, s_n)
         rank = np.where(free, 0.0, np.where(feas, 1.0, 2.0)) * 1e6 + cost / (1.0 + cost)
         pick = np.arange(b) * s_n + rank.argmin(1)
@@ -333,9 +389,12 @@ class FinalCheck:
         reason[(reason == "") & ~feas.any(1)] = "fit"
         reason[(reason == "") & (link[pick] >= 0)] = "collision"
         reason[(reason == "") & elsewhere[pick]] = "touch"
-        return self._records(reason, f.palm2obj, f.joints, pen[pick], link[pick],
+        unseen = (reason == "") & (hidden[pick] >= 0)
+        reason[unseen] = "unseen"
+        link_out = np.where(unseen, hidden[pick], link[pick])
+        return self._records(reason, f.palm2obj, f.joints, pen[pick], link_out,
                              f.position_error, f.normal_error, f.local_points, f.local_normals,
-                             f.on_tip, q_fit)
+                             f.on_tip, q_fit, self.observed(f.points))
 
     def __call__(self, contacts: np.ndarray, normals_out: np.ndarray, q: float, r: float,
                  sample: int) -> tuple[str, Alignment]:

@@ -43,7 +43,9 @@ class Hypothesis:
     fit_position_error (3,) m, fit_normal_error (3,) rad: per finger, how far the posed finger
     surface is from its contact; local_points, local_normals (3, 3): where each finger touches,
     in its distal link's frame (m, unit; NaN when unknown); on_tip (3,) bool: on the tip round;
-    q_fit: Q at the posed fingers' contacts.
+    q_fit: Q at the posed fingers' contacts; observed_gap (3,) m: each posed finger's touching
+    point to the nearest cloud point (NaN: unknown); contact_observed (3,) bool: that gap is
+    within ``plan.observed_distance`` (the contact lies on observed surface).
     """
 
     units: np.ndarray
@@ -64,6 +66,8 @@ class Hypothesis:
     local_normals: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))
     on_tip: np.ndarray = field(default_factory=lambda: np.zeros(3, bool))
     q_fit: float = 0.0
+    observed_gap: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    contact_observed: np.ndarray = field(default_factory=lambda: np.zeros(3, bool))
 
     @property
     def passed(self) -> bool:
@@ -217,6 +221,8 @@ def plan(
                 reason=reason, time_s=share, fit_position_error=al.position_error,
                 fit_normal_error=al.normal_error, local_points=al.local_points,
                 local_normals=al.local_normals, on_tip=al.on_tip, q_fit=al.q_fit,
+                observed_gap=np.asarray(al.observed_gap, float),
+                contact_observed=np.asarray(al.observed_gap) <= cfg.observed_distance,
             ))
             lv_pos = [space.levels[lv].positions for lv in range(space.n_levels)]
             contacts_trace = np.stack([lv_pos[lv][nodes] for lv, nodes in
