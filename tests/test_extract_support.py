@@ -160,3 +160,24 @@ def test_units_sit_on_the_fitted_surface_not_on_a_noisy_sample():
     assert rod.n_units > 10
     radial = np.linalg.norm(rod.unit_positions[:, :2], axis=1)
     assert np.abs(radial - 0.006).max() < 1e-4
+
+
+def test_border_units_carry_the_fitted_surface_normal_not_the_camera_leaning_mean():
+    # A 6 cm sphere seen from +z up to 80° incidence: a disc at the silhouette holds only the
+    # side facing the camera, so its mean normal leans towards +z; the fitted normal does not.
+    pts, nrm = cloud_of(trimesh.creation.icosphere(5, radius=0.06))
+    keep = nrm[:, 2] > np.cos(np.radians(80))
+    pts, nrm = pts[keep], nrm[keep]
+    border = grazing(pts, nrm, np.array([0.0, 0.0, 0.7]), CFG.border_grazing_deg)
+    out = {}
+    for on in (False, True):
+        cfg = dataclasses.replace(CFG, border_normal_fit=on)
+        fs = extract_units(pts, nrm, R, cfg, rng=np.random.default_rng(1), scan_border=border)
+        true = fs.unit_positions / np.linalg.norm(fs.unit_positions, axis=1, keepdims=True)
+        err = np.degrees(np.arccos(np.clip((fs.unit_normals * true).sum(1), -1, 1)))
+        out[on] = (fs, err)
+    (off, e_off), (on, e_on) = out[False], out[True]
+    assert np.array_equal(off.unit_candidate, on.unit_candidate)  # the same units
+    b = on.unit_scan_border
+    assert b.sum() >= 5 and np.median(e_on[b]) < 0.5 * np.median(e_off[b])
+    np.testing.assert_array_equal(on.unit_normals[~b], off.unit_normals[~b])

@@ -260,7 +260,8 @@ def summary(path: str | Path) -> dict:
             "rounds_total": int(n_rounds.sum()),
             "q_mean_chosen": float(q[chosen].mean()) if len(chosen) else float("nan"),
             "round_failures": {name: reasons.count(name) for name in
-                               ("no_force_closure", "residual", "fit", "collision")},
+                               ("no_force_closure", "residual", "fit", "collision", "touch",
+                                "unseen")},
         }
     return out
 

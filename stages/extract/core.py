@@ -139,7 +139,7 @@ def _tangent_basis(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def surface_height(dist: np.ndarray, u: np.ndarray, v: np.ndarray, query: np.ndarray,
-                   m: int) -> np.ndarray:
+                   m: int, slopes: bool = False):
     """(m,) m: the height of the surface under each candidate, along n̄.
 
     The intercept a of the least-squares quadric h = a + b·u + c·v + d·u² + e·uv + f·v² over
@@ -157,10 +157,10 @@ def surface_height(dist: np.ndarray, u: np.ndarray, v: np.ndarray, query: np.nda
     # Scale-free conditioning test: the fit needs the neighbourhood to span both directions.
     scale = np.maximum(np.abs(a).max(axis=(1, 2)), 1e-300)
     ok = np.linalg.cond(a / scale[:, None, None]) < 1e10
-    out = np.zeros(m)
+    coef = np.zeros((m, 6))
     if ok.any():
-        out[ok] = np.linalg.solve(a[ok], b[ok][:, :, None])[:, 0, 0]
-    return out
+        coef[ok] = np.linalg.solve(a[ok], b[ok][:, :, None])[:, :, 0]
+    return (coef[:, 0], coef[:, 1:3]) if slopes else coef[:, 0]
 
 
 def evaluate_candidates(
@@ -210,9 +210,10 @@ def evaluate_candidates(
     az = np.arctan2(np.einsum("ij,ij->i", flat[ring], e2[q[ring]]),
                     np.einsum("ij,ij->i", flat[ring], e1[q[ring]]))
     gap, gap_mid = max_gaps(q[ring], az, m)
-    height = (surface_height(dist, np.einsum("ij,ij->i", flat, e1[q]),
-                             np.einsum("ij,ij->i", flat, e2[q]), q, m)
-              if cfg.unit_on_fit else np.zeros(m))
+    height, slope = surface_height(dist, np.einsum("ij,ij->i", flat, e1[q]),
+                                   np.einsum("ij,ij->i", flat, e2[q]), q, m, slopes=True)
+    if not cfg.unit_on_fit:
+        height = np.zeros(m)
     gap_deg = np.degrees(gap)
 
     reason = np.full(m, ACCEPTED, np.int8)
@@ -236,6 +237,13 @@ def evaluate_candidates(
         rescued = strip & (reason != ACCEPTED)
         reason[rescued] = ACCEPTED
         mode[rescued] = STRIP
+    if border is not None and cfg.border_normal_fit:
+        # At a scan border the disc holds only the side facing the camera, so its mean normal
+        # leans towards the camera; the normal of the fitted surface at the unit (the
+        # quadric's slopes b, c at u = v = 0) does not.
+        tilt = unit_n - slope[:, :1] * e1 - slope[:, 1:] * e2
+        tilt /= np.linalg.norm(tilt, axis=1, keepdims=True)
+        unit_n = np.where(touches[:, None], tilt, unit_n)
     return {"reason": reason, "unit_normal": unit_n, "n_neighbours": count.astype(np.int64),
             "planarity": planarity, "normal_spread_deg": spread, "centroid_offset": offset,
             "max_gap_deg": gap_deg, "support_mode": mode, "scan_border": touches,
