@@ -126,6 +126,10 @@ def test_a_hand_behind_what_the_camera_saw_is_rejected(box, hand):
     assert res.success_rate == 0 and "unseen" in reasons
     off, _ = _plan(box, hand, wall, dataclasses.replace(CFG, unseen_space=False))
     assert off.success_rate > 0
+    # the paper's check (the rigidly aligned sample) is held to the same rule
+    code = dataclasses.replace(CFG, final_check="code", residual_max=10.0)
+    res, _ = _plan(box, hand, wall, code)
+    assert res.success_rate == 0 and "unseen" in [h.reason for r in res.runs for h in r.rounds]
 
 
 def test_unseen_hit_matches_a_loop_over_link_points(box, hand):
