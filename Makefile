@@ -122,6 +122,10 @@ $(REPORT_DIR)/%.h5: FORCE | $(STAMP)
 .PHONY: FORCE
 FORCE:
 
+# Keep every stage's artifact: the pattern chain would otherwise delete fingertips.h5,
+# hierarchy.h5 and plans.h5 as intermediates once grasps.h5 is written (make hold did).
+.SECONDARY:
+
 lint: $(STAMP)
 	$(BIN)/ruff check stages tests
 
