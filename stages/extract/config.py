@@ -29,7 +29,7 @@ class ExtractConfig:
     strip_min_points: int = param(12, "strip support: fewest carrying points", ge=3, le=100_000)
     border_grazing_deg: float = param(70.0, "scan border: a point whose normal is more than this off the ray to its camera (the surface turns away unseen), degrees", gt=0, le=90)
     border_depth_jump: float = param(0.01, "scan border: a pixel whose image neighbour (2 px) is nearer by more than this lies in the shadow of a nearer surface, m", gt=0, le=100)
-    border_normal_fit: bool = param(False, "a unit whose disc holds a scan-border point carries the normal of the quadric fitted to its disc at the unit, not the disc's mean normal (which leans towards the camera there); no effect on complete clouds")
+    border_normal_fit: bool = param(True, "a unit whose disc holds a scan-border point carries the normal of the quadric fitted to its disc at the unit, not the disc's mean normal (which leans towards the camera there); no effect on complete clouds")
     unit_on_fit: bool = param(True, "place each unit on the quadric fitted to its disc neighbourhood instead of on its own, possibly noisy, cloud point")
     normals_k: int = param(20, "k nearest neighbours for normal estimation of clouds without normals", ge=3, le=1000)
     max_cloud_points: int = param(2_000_000, "refuse to sample a mesh into more points than this", ge=1000, le=50_000_000)
