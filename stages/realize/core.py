@@ -343,7 +343,6 @@ def realize_hypothesis(
         if closed.stable:
             log.debug("descent lost the grasp (%s); the closed hand is kept", final.reason)
             return closed
-        stage_j[-1], stage_p[-1] = q_d, palm_d
     return final
 
 

@@ -179,9 +179,13 @@ class HoldWorld:
             # Bullet drops a joint limit whose bounds coincide: keep the lower one just below
             q = min(q, self._upper[jid] - _LIMIT_GAP)
             if q > self._lower[jid]:
-                self._lower[jid] = q
-                pb.changeDynamics(self.hand, jid, jointLowerLimit=q,
-                                  jointUpperLimit=self._upper[jid], physicsClientId=c)
+                self._set_lower(jid, q)
+
+    def _set_lower(self, jid: int, lower: float) -> None:
+        """Set flexion joint ``jid``'s lower (open) limit; its upper one stays."""
+        self._lower[jid] = lower
+        self._pb.changeDynamics(self.hand, jid, jointLowerLimit=lower,
+                                jointUpperLimit=self._upper[jid], physicsClientId=self.c)
 
     def test(self, palm2obj: np.ndarray, joints: np.ndarray, run: int = -1) -> HoldResult:
         """Squeeze, then gravity along each of the six directions from that state."""
@@ -206,9 +210,8 @@ class HoldWorld:
             pb.resetJointState(self.hand, jid, start, 0.0, physicsClientId=c)
             if k in self.flexion:
                 start = min(start, hi - _LIMIT_GAP)
-                self._lower[jid], self._upper[jid] = start, hi
-                pb.changeDynamics(self.hand, jid, jointLowerLimit=start if cfg.worm else lo,
-                                  jointUpperLimit=hi, physicsClientId=c)
+                self._upper[jid] = hi
+                self._set_lower(jid, start if cfg.worm else lo)  # the ratchet starts here
             pb.setJointMotorControl2(self.hand, jid, pb.POSITION_CONTROL, targetPosition=target,
                                      force=force, physicsClientId=c)
         self._steps(cfg.squeeze_s)
@@ -222,10 +225,8 @@ class HoldWorld:
             for d, g in enumerate(DIRECTION_VECTORS * cfg.gravity):
                 pb.restoreState(stateId=state, physicsClientId=c)
                 if cfg.worm:  # saveState does not keep joint limits: the ratchet's as squeezed
-                    self._lower = dict(saved_lower)
                     for jid, q in saved_lower.items():
-                        pb.changeDynamics(self.hand, jid, jointLowerLimit=q,
-                                          jointUpperLimit=self._upper[jid], physicsClientId=c)
+                        self._set_lower(jid, q)
                 pb.setGravity(*g.tolist(), physicsClientId=c)
                 self._steps(cfg.duration_s)
                 shift[d], turn[d] = pose_change(start, self._object_pose())
