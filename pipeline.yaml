@@ -68,6 +68,9 @@ reach:
   # paper (6 numbers) or complete (12, rigid-invariant, our extension); with the fit the paper's
   # searched better in the ablation (plane r1 53 vs 10 % stable, 30 runs; docs/fit.md)
   code: paper
+  # tip-pinch samples fitted to generated slabs 1-12 mm thick, appended (docs/hand.md, "Thin objects")
+  pinch_rounds: 3
+  pinch_targets: 1000
 
 quality:
   friction: 0.5

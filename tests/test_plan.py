@@ -31,7 +31,7 @@ def hand():
 
 @pytest.fixture(scope="module")
 def reach_set(hand):
-    return build_reach_set(hand, ReachConfig(samples=30_000, batch=30_000),
+    return build_reach_set(hand, ReachConfig(samples=30_000, batch=30_000, pinch_rounds=0),
                            np.random.default_rng(0))
 
 

@@ -35,7 +35,7 @@ def files(tmp_path_factory):
     h_prov = Provenance(stage="hierarchy", inputs=(InputRef.of("fingertips", upstream),),
                         object={"name": "box", "path": "", "sha256": "", "scale": 1.0})
     hier = hierarchy_art.write(d / "hierarchy.h5", tree, h_prov, (pts, nrm), 0.0115, "r1")
-    rs = build_reach_set(load_hand("barrett_bh8_282"), ReachConfig(samples=20_000,
+    rs = build_reach_set(load_hand("barrett_bh8_282"), ReachConfig(samples=20_000, pinch_rounds=0,
                                                                    batch=20_000),
                          np.random.default_rng(0))
     reach = reach_art.write(d / "reach.h5", rs, Provenance(stage="reach", seed=7))

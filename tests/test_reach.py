@@ -145,7 +145,7 @@ def test_query_matches_brute_force(reach_set):
 
 
 def test_determinism():
-    cfg = ReachConfig(samples=500, batch=700)
+    cfg = ReachConfig(samples=500, batch=700, pinch_rounds=2, pinch_targets=200)
     a = build_reach_set(HAND, cfg, np.random.default_rng(4))
     b = build_reach_set(HAND, cfg, np.random.default_rng(4))
     assert np.array_equal(a.joints, b.joints) and a.rejected == b.rejected
@@ -186,7 +186,7 @@ def test_cli_reach_inspect_and_record(tmp_path, capsys):
     capsys.readouterr()
     assert main(["inspect", str(out), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
-    assert info["n_samples"] == 300 and info["hand"] == "barrett_bh8_282"
+    assert info["n_samples"] == 300 + info["fitted"] and info["hand"] == "barrett_bh8_282"
     assert 0 < info["acceptance_rate"] <= 1
     assert main(["reach", "--hand", "nope", "--samples", "10", "-o", str(tmp_path / "x.h5")]) == 2
     assert "unknown hand 'nope'" in capsys.readouterr().err
@@ -214,9 +214,12 @@ def test_contacts_on_the_finger_surface(region):
 
 
 def test_pad_and_tip_set_round_trip(tmp_path):
-    cfg = ReachConfig(samples=800, batch=1000, contact_region="pad_and_tip")
+    # with a round of tip-pinch samples: the fitted ones obey the same FK and tests
+    cfg = ReachConfig(samples=800, batch=1000, contact_region="pad_and_tip", pinch_rounds=1,
+                      pinch_targets=300)
     rs = build_reach_set(HAND, cfg, np.random.default_rng(6))
-    assert rs.contact_region == "pad_and_tip" and rs.local_points.shape == (800, 3, 3)
+    assert rs.fitted > 0
+    assert rs.contact_region == "pad_and_tip" and rs.local_points.shape == (800 + rs.fitted, 3, 3)
     frames = HAND.fk(rs.joints).link_frames[:, list(HAND.pad_links)]  # (K, 3, 4, 4)
     pts = np.einsum("kfij,kfj->kfi", frames[..., :3, :3], rs.local_points) + frames[..., :3, 3]
     assert np.allclose(pts, rs.pad_centres)
@@ -225,4 +228,6 @@ def test_pad_and_tip_set_round_trip(tmp_path):
     back, _ = artifact.read(out)
     assert back.contact_region == "pad_and_tip"
     assert np.array_equal(back.local_normals, rs.local_normals)
+    assert back.fitted == rs.fitted
     assert artifact.summary(out)["contact_region"] == "pad_and_tip"
+    assert artifact.summary(out)["fitted"] == rs.fitted

@@ -83,7 +83,7 @@ def hand():
 
 @pytest.fixture(scope="module")
 def box(hand):
-    reach_set = build_reach_set(hand, ReachConfig(samples=30_000, batch=30_000),
+    reach_set = build_reach_set(hand, ReachConfig(samples=30_000, batch=30_000, pinch_rounds=0),
                                 np.random.default_rng(0))
     mesh = trimesh.creation.box(extents=(0.07, 0.07, 0.195))
     pts, faces = trimesh.sample.sample_surface_even(mesh, 3000, seed=1)

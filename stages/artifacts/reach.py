@@ -23,6 +23,9 @@ path                        shape          dtype    meaning
 ``/samples/local_normals``  (K, 3, 3)      float64  unit, the same, contact normals
 ``/`` attr ``contact_region`` str                   ``pad_centre``, ``pad`` or ``pad_and_tip``
 ``/stats`` attr ``drawn``   int                     postures drawn to keep the K samples
+``/stats`` attr ``fitted``  int                     how many of the K (the last) are tip-pinch
+                                                    samples fitted to generated slabs
+                                                    (:mod:`fgs.reach.pinch`; absent: 0)
 ``/stats/reasons``          (R,)           str      rejection reasons (``REASONS[1:]``)
 ``/stats/rejected``         (R,)           int64    postures rejected for each reason
 ==========================  =============  =======  =====================================
@@ -71,6 +74,7 @@ def write(path: str | Path, record: ReachSet, provenance: Provenance) -> Path:
             write_array(g, "local_normals", record.local_normals, unit="1", frame="distal link")
         s = f.create_group("stats")
         s.attrs["drawn"] = int(record.drawn)
+        s.attrs["fitted"] = int(record.fitted)
         reasons = list(record.rejected)
         s.create_dataset("reasons", data=np.array(reasons, dtype="S"))
         write_array(s, "rejected", np.array([record.rejected[r] for r in reasons], np.int64))
@@ -119,7 +123,10 @@ def read(path: str | Path, check_fresh: bool = True) -> tuple[ReachSet, Provenan
             local_points=local_p,
             local_normals=local_n,
             code=code,
+            fitted=int(s.attrs.get("fitted", 0)),
         )
+        if not 0 <= record.fitted <= k:
+            raise ArtifactError(f"{path}: /stats fitted = {record.fitted}, expected 0..{k}")
     return record, prov
 
 
@@ -128,14 +135,16 @@ def summary(path: str | Path) -> dict:
     with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=False) as (f, _):
         k = int(f["samples/joints"].shape[0])
         drawn = int(f["stats"].attrs.get("drawn", k))
+        fitted = int(f["stats"].attrs.get("fitted", 0))
         reasons = [r.decode() if isinstance(r, bytes) else str(r) for r in f["stats/reasons"][()]]
         rejected = [int(n) for n in f["stats/rejected"][()]]
         return {
             "hand": attr_str(f.attrs, "hand"),
             "n_samples": k,
             "drawn": drawn,
-            "acceptance_rate": k / drawn if drawn else 0.0,
+            "acceptance_rate": (k - fitted) / drawn if drawn else 0.0,
             "rejected": dict(zip(reasons, rejected, strict=True)),
             "length_scale": float(f.attrs.get("length_scale", 0.1)),
             "contact_region": attr_str(f.attrs, "contact_region", "pad_centre"),
+            "fitted": fitted,
         }

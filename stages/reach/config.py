@@ -37,3 +37,10 @@ class ReachConfig:
         "paper", "the contact code the manifold indexes: paper (6 numbers: pair distances and "
         "normal differences) or complete (12: the distances and each normal in the contact "
         "triangle's frame, rigid-invariant and complete)", choices=("paper", "complete"))
+    # 3 x 1000: spoon r1 0 -> 100 % stable in 20 runs (with the touch rule's back faces left out);
+    # the tip pinches of thin parts are a sliver of joint space uniform draws rarely hit
+    pinch_rounds: int = param(
+        3, "rounds of tip-pinch samples fitted to generated slabs 1-12 mm thick and appended to "
+        "the drawn set (fgs.reach.pinch; 0 = none)", ge=0, le=20)
+    pinch_targets: int = param(1000, "generated slab contact sets per pinch round", ge=0,
+                               le=1_000_000)

@@ -61,6 +61,8 @@ class ReachSet:
         link's frame (m, unit), so a simulator knows which point of the finger should touch
     code        : ``paper`` (the 6 numbers, ``codes (K, 6)``) or ``complete`` (``(K, 12)``),
         :mod:`fgs.reach.code`
+    fitted      : int, how many of the K (the last ones) are tip-pinch samples found by fitting
+        the hand to generated slabs (:mod:`fgs.reach.pinch`), not drawn
     """
 
     joints: np.ndarray
@@ -75,6 +77,7 @@ class ReachSet:
     local_points: np.ndarray | None = None
     local_normals: np.ndarray | None = None
     code: str = "paper"
+    fitted: int = 0
 
     @property
     def n_samples(self) -> int:
@@ -82,7 +85,8 @@ class ReachSet:
 
     @property
     def acceptance_rate(self) -> float:
-        return self.n_samples / self.drawn if self.drawn else 0.0
+        """Kept share of the drawn postures (the fitted samples were not drawn)."""
+        return (self.n_samples - self.fitted) / self.drawn if self.drawn else 0.0
 
 
 def draw_postures(hand: HandModel, rng: np.random.Generator, n: int) -> np.ndarray:
@@ -183,7 +187,8 @@ def build_reach_set(
     rng: np.random.Generator,
     progress: Callable[[int], None] | None = None,
 ) -> ReachSet:
-    """Draw batches of ``cfg.batch`` postures until ``cfg.samples`` are kept.
+    """Draw batches of ``cfg.batch`` postures until ``cfg.samples`` are kept, then add the
+    tip-pinch samples of :func:`fgs.reach.pinch.add_pinch_samples` (``cfg.pinch_rounds``).
 
     ``progress(n_new)`` is called after each batch with the number of newly kept postures.
     Raises :class:`NoResultError` when ``cfg.max_draws`` postures give fewer than requested.
@@ -220,7 +225,7 @@ def build_reach_set(
             progress(int(take.size))
     centres = np.concatenate(kept_c)
     normals = np.concatenate(kept_n)
-    return ReachSet(
+    drawn_set = ReachSet(
         joints=np.concatenate(kept_j),
         pad_centres=centres,
         pad_normals=normals,
@@ -234,3 +239,6 @@ def build_reach_set(
         local_normals=np.concatenate(kept_ln) if kept_ln else None,
         code=cfg.code,
     )
+    from fgs.reach.pinch import add_pinch_samples  # it builds on this module
+
+    return add_pinch_samples(hand, drawn_set, cfg, rng)
