@@ -216,6 +216,18 @@ def test_touch_angle_flags_a_finger_lying_on_a_second_face():
         frames, HAND.pad_links, want, 0.0006)
     assert ang[0, 2] == pytest.approx(np.pi / 2)
     assert ang[0, 0] == 0.0 and ang[0, 1] == 0.0  # the other fingers touch nothing
+    # the far side of a thin sheet faces away from the finger: it does not count; a face
+    # turned 60 degrees, still towards the finger, does
+    back = normals.copy()
+    back[: len(plane) // 2] = n_pad
+    ang = CloudClearance(HAND, plane, reach=0.002, normals=back).touch_angle(
+        frames, HAND.pad_links, want, 0.0006)
+    assert ang[0, 2] < 1e-6
+    side = normals.copy()
+    side[: len(plane) // 2] = np.cos(np.radians(60)) * -n_pad + np.sin(np.radians(60)) * t1
+    ang = CloudClearance(HAND, plane, reach=0.002, normals=side).touch_angle(
+        frames, HAND.pad_links, want, 0.0006)
+    assert ang[0, 2] == pytest.approx(np.radians(60))
 
 
 def test_cloud_noise_sees_noise_not_curvature():

@@ -131,7 +131,7 @@ class FinalCheck:
                  fit_normal_weight: float = 0.001 / np.radians(10),
                  fit_standoff: float = 0.0005, fit_across_max: float = 0.00575,
                  fit_position_max: float = 0.002, fit_normal_max: float = np.radians(20.0),
-                 touch_normal_max: float = np.radians(30.0), touch_distance: float = 0.001,
+                 touch_normal_max: float = np.radians(60.0), touch_distance: float = 0.001,
                  friction: float = 0.5,
                  cone_edges: int = 8, index=None, normals: np.ndarray | None = None,
                  unseen=None, unseen_links: str = "non_fingertip") -> None:

@@ -136,7 +136,9 @@ class CloudClearance:
         """``(B, len(links))`` rad: the largest angle between the cloud normal of any point
         within ``touch`` (m, signed distance) of link ``links[f]`` and ``normals_out[:, f]``
         (B, F, 3) — how differently from its planned contact a finger touches the object
-        (0 when it touches nothing; needs the cloud's normals)."""
+        (0 when it touches nothing; needs the cloud's normals). Points whose normal turns more
+        than 90° from the contact's face away from the finger: the far side of a part thinner
+        than the touch band, not a surface the link lands on, so they do not count."""
         frames = np.asarray(link2obj, dtype=float)
         b = len(frames)
         out = np.zeros((b, len(links)))
@@ -152,8 +154,12 @@ class CloudClearance:
                 owner, idx, d = near
                 hit = d <= touch
                 cos = np.einsum("ki,ki->k", self.normals[idx[hit]], normals_out[owner[hit], f])
+                # a surface facing away from the contact is the far side of a thin part, which
+                # the link cannot land on from this side: only faces towards the finger count
+                front = cos > -1e-9
+                owner, cos = owner[hit][front], cos[front]
                 worst = np.full(b, 1.0)
-                np.minimum.at(worst, owner[hit], cos)
+                np.minimum.at(worst, owner, cos)
                 out[:, f] = np.maximum(out[:, f], np.arccos(np.clip(worst, -1.0, 1.0)))
         return out
 

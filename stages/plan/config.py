@@ -25,7 +25,7 @@ class PlanConfig:
     link_clearance: float = param(0.001, "final check (c): a checked link other than a distal one closer than this (m) to a cloud point collides (the simulator counts a link within its contact distance as touching)", ge=-0.01, le=0.05)
     pad_penetration: float = param(0.001, "final check (c): a cloud point deeper than this (m) inside a distal link collides (the pads rest on the surface)", ge=0, le=0.05)
     touch_distance: float = param(0.0006, "final check (d): cloud points this close (m) to a distal link are where it touches (the fit rests the pads at fit_standoff)", gt=0, le=0.05)
-    touch_normal_max_deg: float = param(30.0, "final check (d): every cloud point a distal link touches must have its normal within this (deg) of the finger's contact normal (with the cloud's normals); 180 = off", gt=0, le=180)
+    touch_normal_max_deg: float = param(60.0, "final check (d): every cloud point a distal link touches must have its normal within this (deg) of the finger's contact normal (with the cloud's normals; points whose normal faces away from the contact, the far side of a thin part, do not count); 180 = off", gt=0, le=180)
     fit_seeds: int = param(16, "fit: the nearest reach samples (by code) the fit starts from; the best fit is kept", ge=1, le=64)
     fit_pool: int = param(4, "fit: the seeds are chosen among fit_pool x fit_seeds nearest samples, spread over approach directions (1: the nearest)", ge=1, le=64)
     fit_keep: int = param(3, "fit: after a quarter of the iterations only this many best seeds per hypothesis are iterated further", ge=1, le=64)
