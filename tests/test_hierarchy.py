@@ -10,6 +10,7 @@ import pytest
 from fgs.geometry.transforms import rot_axis_angle
 from fgs.hierarchy.config import HierarchyConfig
 from fgs.hierarchy.core import (
+    MAX_LEVEL_RATIO,
     build_hierarchy,
     cut_labels,
     embedding,
@@ -42,8 +43,15 @@ def test_level_sizes_as_configured(tree):
     ratios = np.array(h.level_sizes[1:]) / np.array(h.level_sizes[:-1])
     assert np.allclose(ratios, ratios.mean(), rtol=0.05)  # geometric spacing
     assert level_sizes(15, 4, 20) == [15]  # fewer units than the top: level 0 alone
-    assert level_sizes(22, 4, 20) == [22, 21, 20]  # rounding collisions drop levels
     assert level_sizes(1000, 2, 20) == [1000, 20]
+    # a level keeps at most 3/4 of the cells below it: a few units give fewer levels
+    assert level_sizes(22, 4, 20) == [22]
+    assert level_sizes(29, 4, 20) == [29, 20]
+    assert level_sizes(50, 4, 20) == [50, 37, 27, 20]
+    for n in range(21, 400):
+        sizes = level_sizes(n, 4, 20)
+        assert sizes[0] == n and (len(sizes) == 1 or sizes[-1] == 20) and len(sizes) <= 4
+        assert all(b <= MAX_LEVEL_RATIO * a + 1 for a, b in zip(sizes[:-1], sizes[1:], strict=True))
 
 
 def test_nesting_every_cell_in_exactly_one_parent(tree):

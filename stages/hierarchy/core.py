@@ -87,13 +87,22 @@ class Hierarchy:
         return self.levels[0].size
 
 
+#: a level keeps at most this share of the cells of the level below (see level_sizes)
+MAX_LEVEL_RATIO = 0.75
+
+
 def level_sizes(n_units: int, levels: int, top_size: int) -> list[int]:
     """Geometrically spaced, strictly decreasing cell counts from ``n_units`` to ``top_size``.
 
-    With ``n_units ≤ top_size`` the hierarchy is level 0 alone; rounding collisions between
-    neighbouring levels are dropped, so a small hierarchy has fewer levels.
+    With ``n_units ≤ top_size`` the hierarchy is level 0 alone. Every level keeps at most
+    ``MAX_LEVEL_RATIO`` of the cells below it, so a small hierarchy has fewer levels: a level
+    that merges only a few cells leaves most nodes without siblings or cousins, and the search's
+    climb there cannot move.
     """
     if n_units <= top_size or levels <= 1:
+        return [n_units]
+    levels = min(levels, 1 + int(math.log(n_units / top_size) / -math.log(MAX_LEVEL_RATIO)))
+    if levels <= 1:
         return [n_units]
     ratio = (top_size / n_units) ** (1.0 / (levels - 1))
     sizes = [n_units]
