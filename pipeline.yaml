@@ -82,6 +82,7 @@ plan:
   maxiter: 100
   beta: 0.4
   q_signed: true
+  closure_first: true            # Theta ranks every grasp without force closure below those with it (docs/plan.md)
   temperature: 0.01
   # final check on the kinematic fit of the hand (docs/plan.md, "final checks")
   final_check: fit

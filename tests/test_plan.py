@@ -3,6 +3,8 @@ determinism, the baselines' budgets, failed runs."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import trimesh
@@ -256,3 +258,22 @@ def test_round_candidates_start_with_the_paper_hypothesis(box, reach_set, hand):
     for b in range(3):
         visited = {tuple(g) for g in batch.trace_nodes[b][lvl0]}
         assert {tuple(g) for g in cands[b]} <= visited | {tuple(batch.units[b])}
+
+
+def test_closure_first_ranks_every_force_closure_grasp_above_the_rest(sphere, reach_set, hand):
+    tree, _ = sphere
+    paper = make_space(tree, ReachIndex(reach_set),
+                       dataclasses.replace(FAST, closure_first=False), QualityConfig())
+    first = make_space(tree, ReachIndex(reach_set),
+                       dataclasses.replace(FAST, closure_first=True), QualityConfig())
+    rng = np.random.default_rng(5)
+    n = tree.levels[0].positions.shape[0]
+    g = np.array([rng.choice(n, 3, replace=False) for _ in range(400)])
+    a, b = paper.evaluate(0, g), first.evaluate(0, g)
+    fc, ok = a.q > 0, np.isfinite(a.theta)
+    assert fc.any() and (ok & ~fc).any()
+    np.testing.assert_allclose(b.theta[fc], a.theta[fc])
+    np.testing.assert_allclose(b.theta[ok & ~fc], a.theta[ok & ~fc] - 1.0)
+    assert b.theta[ok & ~fc].max() < b.theta[fc].min()
+    np.testing.assert_array_equal(b.q, a.q)
+    assert (b.theta[~ok] == a.theta[~ok]).all()  # inadmissible stays inadmissible

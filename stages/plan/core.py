@@ -178,7 +178,8 @@ def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig,
             log.warning("access: fewer than 3 units are free; searching all %d", n_units)
     return SearchSpace(hierarchy, reach_index, beta=cfg.beta, mu=quality.friction,
                        k=quality.cone_edges, min_distance=cfg.min_contact_distance,
-                       signed=cfg.q_signed, blocked=blocked)
+                       signed=cfg.q_signed, blocked=blocked,
+                       closure_penalty=1.0 if cfg.closure_first else 0.0)
 
 
 def plan(

@@ -66,12 +66,16 @@ class SearchSpace:
                     ε is 0; the recorded Q is always ε ≥ 0
     blocked       : per level, (m_l,) bool nodes no fingertip can get to
                     (:mod:`fgs.plan.access`); a grasp using one is inadmissible (None: none)
+    closure_penalty: subtracted from Θ of a grasp without force closure (ε ≤ 0), which can
+                    never pass the final check: with 1 every such grasp ranks below every grasp
+                    with force closure (Θ of those lies in about [−0.5, 0.3]); 0 = the paper's Θ
     """
 
     def __init__(self, hierarchy, reach_index, *, beta: float, mu: float, k: int,
                  min_distance: float, signed: bool = True,
-                 blocked: list[np.ndarray] | None = None) -> None:
+                 blocked: list[np.ndarray] | None = None, closure_penalty: float = 0.0) -> None:
         self.signed = bool(signed)
+        self.closure_penalty = float(closure_penalty)
         self.centroid = np.asarray(hierarchy.centroid, dtype=float)
         self.object_radius = float(hierarchy.object_radius)
         self.reach_index = reach_index
@@ -161,7 +165,7 @@ class SearchSpace:
             r[ok] = res
             sample[ok] = idx
             self.evaluations += len(good)
-        theta = np.where(ok, q - self.beta * r, INVALID)
+        theta = np.where(ok, q - self.beta * r - self.closure_penalty * (q <= 0), INVALID)
         q = np.maximum(q, 0.0)
         return Evaluation(theta=theta, q=q, r=r, sample=sample)
 
