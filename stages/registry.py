@@ -106,14 +106,15 @@ def plan_search(cfg: PipelineConfig, tree, index, points=None):
 
 
 def plan_check(cfg: PipelineConfig, reach_set, hand, points, normals=None, index=None,
-               unseen=None):
+               unseen=None, one_sided: bool | None = None):
     """The planner's final check (the kinematic fit, collision and touch) on the object cloud
     ``points`` (n, 3) with its outward ``normals`` (n, 3) (None: no touch check); ``unseen``:
-    the scan's :class:`fgs.plan.unseen.UnseenSpace` (None for a complete cloud)."""
+    the scan's :class:`fgs.plan.unseen.UnseenSpace` (None for a complete cloud); ``one_sided``:
+    the cloud is one view's (None: when ``unseen`` has one view)."""
     from fgs.plan.checks import FinalCheck
 
     return FinalCheck.from_config(reach_set, hand, points, cfg.plan, cfg.quality, index=index,
-                                  normals=normals, unseen=unseen)
+                                  normals=normals, unseen=unseen, one_sided=one_sided)
 
 
 # --- the configuration sections each stage records ----------------------------------------
@@ -188,7 +189,9 @@ def run_plan(cfg: PipelineConfig, hierarchy: Path, reach: Path, output: Path,
     hand = hand_of_reach(reach_set, r_prov, reach)
     index = ReachIndex(reach_set)
     space = plan_search(cfg, tree, index, points)
-    check = plan_check(cfg, reach_set, hand, points, normals, index)
+    # a depth image is one view: no unseen space here (no views recorded), but one-sided
+    one_sided = h_prov.object.get("source") == "depth-image"
+    check = plan_check(cfg, reach_set, hand, points, normals, index, one_sided=one_sided)
     with bar(pc.runs, f"plan {pc.method}") as b:
         result = plan(space, check, pc, cfg.seed, progress=b.update)
     prov = Provenance(stage="plan", config=stage_config("plan", cfg), seed=cfg.seed,

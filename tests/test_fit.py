@@ -223,6 +223,10 @@ def test_touch_angle_flags_a_finger_lying_on_a_second_face():
     ang = CloudClearance(HAND, plane, reach=0.002, normals=back).touch_angle(
         frames, HAND.pad_links, want, 0.0006)
     assert ang[0, 2] < 1e-6
+    # on a one-sided cloud (one view) such a point is observed surface seen from behind: it counts
+    ang = CloudClearance(HAND, plane, reach=0.002, normals=back).touch_angle(
+        frames, HAND.pad_links, want, 0.0006, back_faces=True)
+    assert ang[0, 2] == pytest.approx(np.pi)
     side = normals.copy()
     side[: len(plane) // 2] = np.cos(np.radians(60)) * -n_pad + np.sin(np.radians(60)) * t1
     ang = CloudClearance(HAND, plane, reach=0.002, normals=side).touch_angle(

@@ -177,3 +177,16 @@ def test_plans_record_per_contact_whether_it_is_observed(box, hand, tmp_path):
     old, _ = artifact.read(path, check_fresh=False)
     h0 = old.runs[0].rounds[0]
     assert np.isnan(h0.observed_gap).all() and not h0.contact_observed.any()
+
+
+def test_one_view_is_a_one_sided_cloud_for_the_touch_check(box, hand):
+    reach_set, _, pts, normals = box
+    one = _view(np.full((100, 100), np.nan), _camera_above(1.0))
+    two = UnseenSpace(np.stack([one.depth[0], one.depth[0]]), np.stack([one.obj2cam[0]] * 2),
+                      100.0, 100.0, 50.0, 50.0)
+    sides = [FinalCheck.from_config(reach_set, hand, pts, CFG, QualityConfig(), normals=normals,
+                                    unseen=u).one_sided for u in (None, one, two)]
+    assert sides == [False, True, False]
+    assert FinalCheck.from_config(reach_set, hand, pts, CFG, QualityConfig(), normals=normals,
+                                  one_sided=True).one_sided
+

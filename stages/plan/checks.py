@@ -122,6 +122,8 @@ class FinalCheck:
     mode      : ``fit`` or ``code`` (module docstring); ``links``: the links (c) tests
     the remaining keywords: the ``plan`` config fields of the same names (docs/plan.md); the
     collision and touch tolerances widen by twice the cloud's noise (:func:`cloud_noise`)
+    one_sided : the cloud is one view's, its normals facing the camera: the touch check counts
+    points that face away from a finger (None: when ``unseen`` holds one view)
     """
 
     def __init__(self, reach_set, hand, cloud: np.ndarray, *, mode: str = "fit",
@@ -134,7 +136,8 @@ class FinalCheck:
                  touch_normal_max: float = np.radians(60.0), touch_distance: float = 0.001,
                  friction: float = 0.5,
                  cone_edges: int = 8, index=None, normals: np.ndarray | None = None,
-                 unseen=None, unseen_links: str = "non_fingertip") -> None:
+                 unseen=None, unseen_links: str = "non_fingertip",
+                 one_sided: bool | None = None) -> None:
         if mode not in ("fit", "code"):
             raise ValueError(f"unknown final check {mode!r} (fit, code)")
         self.reach_set, self.hand, self.mode = reach_set, hand, mode
@@ -162,6 +165,10 @@ class FinalCheck:
         if unseen_links not in skip:
             raise ValueError(f"unknown unseen-space link set {unseen_links!r} ({', '.join(skip)})")
         self.unseen = unseen
+        # one view's normals face its camera: a point facing away from a finger is not the far
+        # side of a thin part there (CloudClearance.touch_angle)
+        self.one_sided = (unseen is not None and unseen.n_views == 1) if one_sided is None \
+            else bool(one_sided)
         if unseen is not None:
             from fgs.plan.unseen import link_points
 
@@ -188,7 +195,7 @@ class FinalCheck:
     @classmethod
     def from_config(cls, reach_set, hand, cloud: np.ndarray, cfg, quality=None,
                     index=None, normals: np.ndarray | None = None,
-                    unseen=None) -> FinalCheck:
+                    unseen=None, one_sided: bool | None = None) -> FinalCheck:
         """The checks as ``cfg`` (:class:`fgs.plan.config.PlanConfig`) and ``quality``
         (:class:`fgs.quality.config.QualityConfig`, None: its defaults) set them; ``normals``
         (n, 3) outward, the cloud's, enable check (d); ``unseen`` (a scan's
@@ -207,7 +214,9 @@ class FinalCheck:
                    touch_normal_max=np.radians(cfg.touch_normal_max_deg),
                    touch_distance=cfg.touch_distance, index=index,
                    normals=normals, unseen=unseen if cfg.unseen_space else None,
-                   unseen_links=cfg.unseen_links, **qkw)
+                   unseen_links=cfg.unseen_links,
+                   one_sided=one_sided if one_sided is not None or unseen is None
+                   else unseen.n_views == 1, **qkw)
 
     # --- the pieces -------------------------------------------------------------------------
     def quality(self, points: np.ndarray, normals_out: np.ndarray) -> np.ndarray:
@@ -375,7 +384,7 @@ class FinalCheck:
             hidden[todo] = self._unseen_hit(frames)
             m_rep = np.repeat(m, s_n, axis=0)[todo]
             ang = self.clearance.touch_angle(frames, self.hand.pad_links, m_rep,
-                                             self.touch_distance)
+                                             self.touch_distance, back_faces=self.one_sided)
             elsewhere[todo] = ang.max(1) > self.touch_normal_max
         free = feas & (link.reshape(b, s_n) < 0) & ~elsewhere.reshape(b, s_n) \
             & (hidden.reshape(b, s_n) < 0)

@@ -48,6 +48,10 @@ def _bounding_radius(shape) -> float:
     return float(shape.radius)
 
 
+#: a touched point whose normal has a cosine below this to the contact's faces away from the
+#: finger (see CloudClearance.touch_angle)
+BACK_FACE_COS = -1e-9
+
 class CloudClearance:
     """Per-link clearance of hand postures against a fixed cloud.
 
@@ -132,13 +136,18 @@ class CloudClearance:
         return out
 
     def touch_angle(self, link2obj: np.ndarray, links, normals_out: np.ndarray,
-                    touch: float) -> np.ndarray:
+                    touch: float, back_faces: bool = False) -> np.ndarray:
         """``(B, len(links))`` rad: the largest angle between the cloud normal of any point
         within ``touch`` (m, signed distance) of link ``links[f]`` and ``normals_out[:, f]``
         (B, F, 3) — how differently from its planned contact a finger touches the object
-        (0 when it touches nothing; needs the cloud's normals). Points whose normal turns more
-        than 90° from the contact's face away from the finger: the far side of a part thinner
-        than the touch band, not a surface the link lands on, so they do not count."""
+        (0 when it touches nothing; needs the cloud's normals).
+
+        Points whose normal turns more than 90° away from the contact's face away from the
+        finger. On a complete surface they are the far side of a part thinner than the touch
+        band, which the link cannot land on from this side, so they do not count. On a one-sided
+        cloud (a scan, ``back_faces=True``) they count: there such a point is observed surface
+        seen from the other side, and the link lies behind it, where the object may go on.
+        """
         frames = np.asarray(link2obj, dtype=float)
         b = len(frames)
         out = np.zeros((b, len(links)))
@@ -154,9 +163,7 @@ class CloudClearance:
                 owner, idx, d = near
                 hit = d <= touch
                 cos = np.einsum("ki,ki->k", self.normals[idx[hit]], normals_out[owner[hit], f])
-                # a surface facing away from the contact is the far side of a thin part, which
-                # the link cannot land on from this side: only faces towards the finger count
-                front = cos > -1e-9
+                front = np.ones(len(cos), bool) if back_faces else cos > BACK_FACE_COS
                 owner, cos = owner[hit][front], cos[front]
                 worst = np.full(b, 1.0)
                 np.minimum.at(worst, owner, cos)
