@@ -63,17 +63,23 @@ def run(quick: bool = False) -> list[dict]:
     hand = load_hand(rc.hand)
     rows: list[dict] = []
 
-    # Build rate and the default build.
+    # Sampling rate (the draws alone) and the default build (draws + tip-pinch samples).
     k_default = 20_000 if quick else rc.samples
     cfg_default = replace(rc, samples=k_default)
+    draws = replace(cfg_default, pinch_rounds=0)
+    t_draw, _ = best_of(lambda: build_reach_set(hand, draws, np.random.default_rng(1)),
+                        1 if quick else 2)
+    rate = k_default / t_draw
+    rows.append({"name": "accepted samples per second (rejection sampling)", "value": round(rate),
+                 "unit": "1/s", "target": f">= {RATE_TARGET:.0e}", "ok": rate >= RATE_TARGET})
     t_build, default = best_of(lambda: build_reach_set(hand, cfg_default,
                                                       np.random.default_rng(1)), 1 if quick else 2)
-    rate = default.n_samples / t_build
-    rows.append({"name": "accepted samples per second (build)", "value": round(rate),
-                 "unit": "1/s", "target": f">= {RATE_TARGET:.0e}", "ok": rate >= RATE_TARGET})
-    rows.append({"name": f"build time, K = {k_default}" + ("" if quick else " (default)"),
+    rows.append({"name": f"build time, K = {k_default}" + ("" if quick else " (default)")
+                 + f", with {default.fitted} tip-pinch samples",
                  "value": round(t_build, 2), "unit": "s", "target": f"<= {BUILD_TARGET_S:g}",
                  "ok": t_build <= BUILD_TARGET_S})
+    rows.append({"name": "of which the tip-pinch fits (fgs.reach.pinch)",
+                 "value": round(max(t_build - t_draw, 0.0), 2), "unit": "s"})
     rows.append({"name": "acceptance rate", "value": round(default.acceptance_rate, 4),
                  "unit": "", "note": ", ".join(f"{k} {v}" for k, v in default.rejected.items())})
     t_tree, index = best_of(lambda: ReachIndex(default), 3)
@@ -82,8 +88,10 @@ def run(quick: bool = False) -> list[dict]:
 
     # Coverage: fresh samples against the first K of one large set.
     ks = [10_000, 30_000, 100_000] if quick else [10_000, 30_000, 100_000, 300_000, 1_000_000]
-    big = build_reach_set(hand, replace(rc, samples=ks[-1]), np.random.default_rng(2))
-    fresh = build_reach_set(hand, replace(rc, samples=5_000 if quick else 20_000),
+    # (of the drawn samples: the few fitted tip pinches would not change these figures)
+    big = build_reach_set(hand, replace(rc, samples=ks[-1], pinch_rounds=0),
+                          np.random.default_rng(2))
+    fresh = build_reach_set(hand, replace(rc, samples=5_000 if quick else 20_000, pinch_rounds=0),
                             np.random.default_rng(3))
     for k in ks:
         r, _ = ReachIndex(_subset(big, k)).query_codes(fresh.codes)
