@@ -97,12 +97,12 @@ def hand_of_reach(reach_set, r_prov: Provenance, reach_path: Path):
         raise InputError(f"{reach_path}: its hand {spec!r} cannot be found") from None
 
 
-def plan_search(cfg: PipelineConfig, tree, index, points=None):
+def plan_search(cfg: PipelineConfig, tree, index, points=None, scan: bool = False):
     """The planner's search space over a hierarchy, for a ``ReachIndex``; ``points`` (n, 3) the
-    object's cloud (for ``plan.access``)."""
+    object's cloud (for ``plan.access``); ``scan``: the cloud is a depth scan."""
     from fgs.plan.core import make_space
 
-    return make_space(tree, index, cfg.plan, cfg.quality, points)
+    return make_space(tree, index, cfg.plan, cfg.quality, points, scan=scan)
 
 
 def plan_check(cfg: PipelineConfig, reach_set, hand, points, normals=None, index=None,
@@ -188,9 +188,9 @@ def run_plan(cfg: PipelineConfig, hierarchy: Path, reach: Path, output: Path,
     reach_set, r_prov = reach_art.read(reach)
     hand = hand_of_reach(reach_set, r_prov, reach)
     index = ReachIndex(reach_set)
-    space = plan_search(cfg, tree, index, points)
-    # a depth image is one view: no unseen space here (no views recorded), but one-sided
+    # a depth image is one view: a scan, and one-sided (no unseen space here: no views recorded)
     one_sided = h_prov.object.get("source") == "depth-image"
+    space = plan_search(cfg, tree, index, points, scan=one_sided)
     check = plan_check(cfg, reach_set, hand, points, normals, index, one_sided=one_sided)
     with bar(pc.runs, f"plan {pc.method}") as b:
         result = plan(space, check, pc, cfg.seed, progress=b.update)

@@ -277,3 +277,7 @@ def test_closure_first_ranks_every_force_closure_grasp_above_the_rest(sphere, re
     assert b.theta[ok & ~fc].max() < b.theta[fc].min()
     np.testing.assert_array_equal(b.q, a.q)
     assert (b.theta[~ok] == a.theta[~ok]).all()  # inadmissible stays inadmissible
+    # a depth scan's estimated normals: the paper's Theta even with closure_first
+    scan = make_space(tree, ReachIndex(reach_set),
+                      dataclasses.replace(FAST, closure_first=True), QualityConfig(), scan=True)
+    np.testing.assert_array_equal(scan.evaluate(0, g).theta, a.theta)

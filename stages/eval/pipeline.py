@@ -247,7 +247,8 @@ class EvalPipeline:
         reach_set, index = self.reach()
         search = sp.handles.get("search")
         if search is None:
-            search = plan_search(self.cfg, sp.handles["hierarchy"], index, sp.points)
+            search = plan_search(self.cfg, sp.handles["hierarchy"], index, sp.points,
+                                 scan="scan" in sp.handles)
             sp.handles["search"] = search
         check = sp.handles.get("check")
         if check is None:

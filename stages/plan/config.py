@@ -17,7 +17,7 @@ class PlanConfig:
     beta: float = param(0.4, "weight of the reachability residual in Theta = Q - beta R (paper: 0.4)", ge=0, le=1e6)
     # true: 30 runs per Fig. 6 row, mean stable over the paper's 9 rows 95.9 -> 97.8 %, plane r1
     # 83 -> 100 %, fewer rounds on 8 of 10 rows (docs/plan.md)
-    closure_first: bool = param(True, "Theta ranks every grasp without force closure below every grasp with it (1 is subtracted from its Theta): such a grasp fails the final check for certain; false = the paper's Theta")
+    closure_first: bool = param(True, "Theta ranks every grasp without force closure below every grasp with it (1 is subtracted from its Theta): such a grasp fails the final check for certain; not on depth scans (estimated normals); false = the paper's Theta")
     q_signed: bool = param(True, "Theta uses the signed epsilon (negative: distance of the origin beyond the hull's most violated facet) so the climb has a slope outside force closure; false = the paper's Q = max(epsilon, 0)")
     temperature: float = param(0.01, "T of the acceptance probability 1/(1+exp((Theta-Theta')/T))", gt=0, le=1e6)
     final_check: str = param("fit", "how the final check poses the hand: fit (the kinematic fit of the hand onto the contacts, fgs.hand.fit; checks Q, the fit errors and collision of that posture) or code (the paper's: the nearest reach sample aligned rigidly; checks Q, R and collision)", choices=("fit", "code"))

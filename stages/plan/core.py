@@ -152,11 +152,12 @@ def round_candidates(space: SearchSpace, batch, k: int):
 
 
 def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig,
-               cloud: np.ndarray | None = None) -> SearchSpace:
+               cloud: np.ndarray | None = None, scan: bool = False) -> SearchSpace:
     """The hierarchy prepared for the search; one-line error when it has fewer than 3 units.
 
     ``cloud`` (n, 3) m, the object's points: with ``cfg.access`` the units no fingertip can get
-    to (:mod:`fgs.plan.access`) are left out of the search (None: every unit is searched)."""
+    to (:mod:`fgs.plan.access`) are left out of the search (None: every unit is searched).
+    ``scan``: the cloud is a depth scan (estimated normals): ``cfg.closure_first`` does not apply."""
     n_units = len(hierarchy.levels[0].positions) if hierarchy.levels else 0
     if n_units < 3:
         # A valid hierarchy that supports no 3-finger grasp: no result, not bad input.
@@ -176,10 +177,13 @@ def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig,
             blocked = blocked_levels(hierarchy, unit_blocked)
         else:
             log.warning("access: fewer than 3 units are free; searching all %d", n_units)
+    # a scan's normals are estimated: there a barely closing grasp is as likely not to close,
+    # and ranking it above every other grasp made the noisy and one-view scans worse (docs/plan.md)
+    first = cfg.closure_first and not scan
     return SearchSpace(hierarchy, reach_index, beta=cfg.beta, mu=quality.friction,
                        k=quality.cone_edges, min_distance=cfg.min_contact_distance,
                        signed=cfg.q_signed, blocked=blocked,
-                       closure_penalty=1.0 if cfg.closure_first else 0.0)
+                       closure_penalty=1.0 if first else 0.0)
 
 
 def plan(
