@@ -173,6 +173,35 @@ def run_reach(cfg: PipelineConfig, output: Path, hand: str | None = None, sample
     return Ran(reach_set, prov, path, {"hand": model})
 
 
+def depth_view_unseen(h_prov: Provenance, margin: float):
+    """The :class:`fgs.plan.unseen.UnseenSpace` of the depth image a hierarchy was built from
+    (through its fingertips file's recorded inputs: the image, the intrinsics and the optional
+    extrinsics), or None with a logged note when those files are gone."""
+    import numpy as np
+
+    from fgs.artifacts import fingertips
+    from fgs.plan.unseen import UnseenSpace
+    from fgs.sensor.depth import read_depth, read_extrinsics, read_intrinsics
+
+    ref = h_prov.input("fingertips")
+    try:
+        if ref is None:
+            raise FileNotFoundError("the hierarchy records no fingertips file")
+        _, ft_prov = fingertips.read(ref.path)
+        image, intr_ref = ft_prov.input("object"), ft_prov.input("intrinsics")
+        if image is None or intr_ref is None:
+            raise FileNotFoundError("its fingertips file records no depth image")
+        depth = read_depth(image.path)
+        intr = read_intrinsics(intr_ref.path)
+        pose_ref = ft_prov.input("extrinsics")
+        cam2obj = read_extrinsics(pose_ref.path) if pose_ref is not None else np.eye(4)
+    except (FileNotFoundError, FgsError) as exc:
+        log.warning("no unseen-space test for this depth image: %s", exc)
+        return None
+    return UnseenSpace(depth[None], np.linalg.inv(cam2obj)[None], intr.fx, intr.fy, intr.cx,
+                       intr.cy, float(margin))
+
+
 def run_plan(cfg: PipelineConfig, hierarchy: Path, reach: Path, output: Path,
              runs: int | None = None, method: str | None = None, bar: Bar = no_bar) -> Ran:
     from fgs.artifacts import hierarchy as hierarchy_art
@@ -188,10 +217,12 @@ def run_plan(cfg: PipelineConfig, hierarchy: Path, reach: Path, output: Path,
     reach_set, r_prov = reach_art.read(reach)
     hand = hand_of_reach(reach_set, r_prov, reach)
     index = ReachIndex(reach_set)
-    # a depth image is one view: a scan, and one-sided (no unseen space here: no views recorded)
+    # a depth image is one view: a scan, one-sided, and the space behind it unseen
     one_sided = h_prov.object.get("source") == "depth-image"
+    unseen = depth_view_unseen(h_prov, cfg.plan.unseen_margin) if one_sided else None
     space = plan_search(cfg, tree, index, points, scan=one_sided)
-    check = plan_check(cfg, reach_set, hand, points, normals, index, one_sided=one_sided)
+    check = plan_check(cfg, reach_set, hand, points, normals, index, unseen=unseen,
+                       one_sided=one_sided)
     with bar(pc.runs, f"plan {pc.method}") as b:
         result = plan(space, check, pc, cfg.seed, progress=b.update)
     prov = Provenance(stage="plan", config=stage_config("plan", cfg), seed=cfg.seed,

@@ -163,3 +163,23 @@ def test_depth_image_round_trip_scan_extract_plan_realize(tmp_path, capsys):
     assert grasps["provenance"]["object"]["name"] == "milk_box"
     plans = inspect_artifact(tmp_path / "plans.h5")
     assert plans["provenance"]["object"]["source"] == "depth-image"
+    # fgs plan found the view behind the cloud: the image's pixels, the camera's pose
+    from fgs.artifacts import hierarchy as hierarchy_art
+    from fgs.registry import depth_view_unseen
+    from fgs.sensor.depth import read_depth, read_extrinsics
+
+    _, h_prov = hierarchy_art.read(tmp_path / "hierarchy.h5")
+    unseen = depth_view_unseen(h_prov, 0.005)
+    depth = read_depth(tmp_path / "view.png")
+    assert unseen is not None and unseen.depth.shape == (1, *depth.shape)
+    cam2obj = read_extrinsics(tmp_path / "view.pose.json")
+    np.testing.assert_allclose(unseen.obj2cam[0] @ cam2obj, np.eye(4), atol=1e-9)
+    # a point 5 cm behind the observed surface on the optical axis is unseen, 5 cm before is not
+    rows, cols = np.nonzero(np.isfinite(depth))
+    r, c = rows[len(rows) // 2], cols[len(cols) // 2]
+    ray = np.array([(c + 0.5 - unseen.cx) / unseen.fx, (r + 0.5 - unseen.cy) / unseen.fy, 1.0])
+    pts = np.stack([ray * (depth[r, c] + 0.05), ray * (depth[r, c] - 0.05)])
+    pts = np.c_[pts, np.ones(2)] @ cam2obj.T
+    np.testing.assert_array_equal(unseen.inside(pts[:, :3]), [True, False])
+    (tmp_path / "view.png").unlink()  # the image gone: no unseen test, and a logged note
+    assert depth_view_unseen(h_prov, 0.005) is None
