@@ -187,7 +187,8 @@ def depth_view_unseen(h_prov: Provenance, margin: float):
     try:
         if ref is None:
             raise FileNotFoundError("the hierarchy records no fingertips file")
-        _, ft_prov = fingertips.read(ref.path)
+        with open_artifact(ref.path, fingertips.KIND, (fingertips.SCHEMA_VERSION,)) as (_, ft_prov):
+            pass  # the provenance is all this needs, not the cloud and units
         image, intr_ref = ft_prov.input("object"), ft_prov.input("intrinsics")
         if image is None or intr_ref is None:
             raise FileNotFoundError("its fingertips file records no depth image")

@@ -202,6 +202,8 @@ class FinalCheck:
         :class:`fgs.plan.unseen.UnseenSpace`) the unseen-space test when ``cfg.unseen_space``."""
         qkw = {} if quality is None else dict(friction=quality.friction,
                                               cone_edges=quality.cone_edges)
+        if one_sided is None and unseen is not None:  # also with cfg.unseen_space off
+            one_sided = unseen.n_views == 1
         return cls(reach_set, hand, cloud, mode=cfg.final_check, residual_max=cfg.residual_max,
                    link_clearance=cfg.link_clearance, pad_penetration=cfg.pad_penetration,
                    links=cfg.collision_links, fit_seeds=cfg.fit_seeds,
@@ -214,9 +216,7 @@ class FinalCheck:
                    touch_normal_max=np.radians(cfg.touch_normal_max_deg),
                    touch_distance=cfg.touch_distance, index=index,
                    normals=normals, unseen=unseen if cfg.unseen_space else None,
-                   unseen_links=cfg.unseen_links,
-                   one_sided=one_sided if one_sided is not None or unseen is None
-                   else unseen.n_views == 1, **qkw)
+                   unseen_links=cfg.unseen_links, one_sided=one_sided, **qkw)
 
     # --- the pieces -------------------------------------------------------------------------
     def quality(self, points: np.ndarray, normals_out: np.ndarray) -> np.ndarray:

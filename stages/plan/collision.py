@@ -48,8 +48,8 @@ def _bounding_radius(shape) -> float:
     return float(shape.radius)
 
 
-#: a touched point whose normal has a cosine below this to the contact's faces away from the
-#: finger (see CloudClearance.touch_angle)
+#: a touched point whose normal's cosine to the contact normal is below this faces away from
+#: the finger (see CloudClearance.touch_angle)
 BACK_FACE_COS = -1e-9
 
 class CloudClearance:
@@ -142,7 +142,7 @@ class CloudClearance:
         (B, F, 3) — how differently from its planned contact a finger touches the object
         (0 when it touches nothing; needs the cloud's normals).
 
-        Points whose normal turns more than 90° away from the contact's face away from the
+        A point whose normal turns more than 90° from the contact's faces away from the
         finger. On a complete surface they are the far side of a part thinner than the touch
         band, which the link cannot land on from this side, so they do not count. On a one-sided
         cloud (a scan, ``back_faces=True``) they count: there such a point is observed surface
