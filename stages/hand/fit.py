@@ -102,6 +102,11 @@ class _Hand:
         # Each joint's child link: the joint's frame (URDF: child frame = joint frame at q).
         self.child = np.array([j.child for j in hand.joints])
         self.axis = np.array([j.axis for j in hand.joints])
+        # Per finger (spread or, without one, the proximal joint as a placeholder; proximal;
+        # distal): the joints its contact point moves with, and which fingers spread.
+        self.has_spread = np.array([sp >= 0 for sp in self.spread])
+        self.fjoints = np.array([[sp if sp >= 0 else pr, pr, di] for sp, pr, di in
+                                 zip(self.spread, self.prox, self.dist, strict=True)])
 
     def joints(self, x: np.ndarray) -> np.ndarray:
         q = np.zeros((len(x), 8))
@@ -167,6 +172,13 @@ def _residual(pts, nrm, target, target_n, wn):
     return np.concatenate([pts - target, wn * (nrm + target_n)], -1).reshape(len(pts), 18)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a × b`` over the last axis (broadcast), without np.cross's axis handling."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], -1)
+
+
 def _jacobian(h: _Hand, geo, pivot: np.ndarray, wn: float) -> np.ndarray:
     pts, nrm, dps, dns, dpw, ax, org, _, _ = geo
     n = len(pts)
@@ -175,19 +187,16 @@ def _jacobian(h: _Hand, geo, pivot: np.ndarray, wn: float) -> np.ndarray:
     jp[..., _W] = -_skew(pts - pivot[:, None])
     jp[..., _T] = np.eye(3)
     jn[..., _W] = -_skew(nrm)
-
-    def joint_col(f: int, j: int) -> tuple[np.ndarray, np.ndarray]:
-        a, o = ax[:, j], org[:, j]
-        return np.cross(a, pts[:, f] - o), np.cross(a, nrm[:, f])
-
+    # Every finger's spread, proximal and distal joint at once: (N, finger, joint, xyz).
+    a, o = ax[:, h.fjoints], org[:, h.fjoints]
+    cp = _cross(a, pts[:, :, None] - o)
+    cn = _cross(a, nrm[:, :, None])
     for f in range(3):
-        if h.spread[f] >= 0:
-            cp, cn = joint_col(f, h.spread[f])
-            jp[:, f, :, _SP], jn[:, f, :, _SP] = cp, cn
-        pp, pn = joint_col(f, h.prox[f])
-        dp, dn = joint_col(f, h.dist[f])
-        jp[:, f, :, 7 + f], jn[:, f, :, 7 + f] = pp + h.ratio * dp, pn + h.ratio * dn
-        jp[:, f, :, 10 + f], jn[:, f, :, 10 + f] = dp, dn
+        if h.has_spread[f]:
+            jp[:, f, :, _SP], jn[:, f, :, _SP] = cp[:, f, 0], cn[:, f, 0]
+        jp[:, f, :, 7 + f] = cp[:, f, 1] + h.ratio * cp[:, f, 2]
+        jn[:, f, :, 7 + f] = cn[:, f, 1] + h.ratio * cn[:, f, 2]
+        jp[:, f, :, 10 + f], jn[:, f, :, 10 + f] = cp[:, f, 2], cn[:, f, 2]
         jp[:, f, :, 13 + f], jn[:, f, :, 13 + f] = dps[:, f], dns[:, f]
         jp[:, f, :, 16 + f] = dpw[:, f]
     return np.concatenate([jp, wn * jn], 2).reshape(n, 18, N_VARS)
@@ -288,7 +297,7 @@ def fit_hand(
         x_new = h.project(x[act] + np.concatenate([np.zeros((len(act), 6)), step[:, 6:]], 1))
         r_step = _rotvec(step[:, _W])
         rot_new = r_step @ rot[act]
-        trans_new = np.einsum("nij,nj->ni", r_step, trans[act] - pivot[act]) + pivot[act] \
+        trans_new = (r_step @ (trans[act] - pivot[act])[..., None])[..., 0] + pivot[act] \
             + step[:, _T]
         geo_new = _geometry(h, x_new, rot_new, trans_new)
         res_new = _residual(geo_new[0], geo_new[1], target[act], target_n[act], normal_weight)

@@ -51,7 +51,7 @@ def chain(hand: HandModel, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     for ji, joint in sorted(enumerate(hand.joints), key=lambda t: t[1].child):
         rp, tp = rots[joint.parent], trans[joint.parent]
         r0 = (rp.reshape(-1, 3) @ joint.origin[:3, :3]).reshape(k, 3, 3)
-        trans[joint.child] = tp + np.einsum("kij,j->ki", rp, joint.origin[:3, 3])
+        trans[joint.child] = tp + rp @ joint.origin[:3, 3]
         ax = joint.axis
         if abs(abs(ax[2]) - 1.0) < 1e-12:
             # Rotation about +-z mixes only the first two columns: elementwise, no matmul.

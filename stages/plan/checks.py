@@ -101,14 +101,14 @@ def spread_by_approach(approach: np.ndarray, k: int) -> np.ndarray:
     chosen = np.zeros((b, k), np.int64)
     rows = np.arange(b)
     # cosine to the nearest chosen direction so far; chosen entries are excluded
-    best = np.einsum("bpi,bi->bp", approach, approach[:, 0])
+    best = (approach @ approach[:, 0, :, None])[..., 0]
     taken = np.zeros((b, p), bool)
     taken[:, 0] = True
     for j in range(1, k):
         nxt = np.where(taken, np.inf, best).argmin(1)
         chosen[:, j] = nxt
         taken[rows, nxt] = True
-        best = np.maximum(best, np.einsum("bpi,bi->bp", approach, approach[rows, nxt]))
+        best = np.maximum(best, (approach @ approach[rows, nxt, :, None])[..., 0])
     return chosen
 
 

@@ -13,6 +13,7 @@ cloud's size. Points farther than that leave the clearance at ``+inf`` ("clear b
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
 
 from fgs.hand.model import HandModel
@@ -52,6 +53,46 @@ def _bounding_radius(shape) -> float:
 #: the finger (see CloudClearance.touch_angle)
 BACK_FACE_COS = -1e-9
 
+class DistanceGrid:
+    """Bounds on the distance of any query point to a cloud, from one voxel grid.
+
+    The cloud's occupied voxels (edge ``h``) and the exact Euclidean distance transform of
+    their centres give, at the voxel of a query point q, a distance D with
+    ``D − h√3 ≤ d(q) ≤ D + h√3`` (q and every cloud point lie within h√3/2 of their voxel
+    centres). The grid covers the cloud's bounding box grown by ``margin``, so a query outside it
+    is farther than ``margin`` from every point. :meth:`CloudClearance.deep` settles most of its
+    sphere tests on these bounds and asks the kd-tree only inside the ±h√3 band: same answer,
+    a fraction of the queries.
+
+    cloud  : (n, 3) float64, m, object frame (n ≥ 1)
+    margin : m, the largest radius that will be asked about
+    voxels : the grid's voxel budget; h is the smallest edge (≥ ``h_min``) that keeps within it
+    """
+
+    def __init__(self, cloud: np.ndarray, margin: float, voxels: int = 2_000_000,
+                 h_min: float = 0.001) -> None:
+        lo = cloud.min(0) - margin
+        span = cloud.max(0) + margin - lo
+        h = max(h_min, float(np.cbrt(np.prod(span) / voxels)))
+        dims = np.ceil(span / h).astype(int) + 1
+        occupied = np.zeros(dims, bool)
+        occupied[tuple(np.floor((cloud - lo) / h).astype(int).T)] = True
+        self.lo, self.h, self.dims, self.margin = lo, h, dims, float(margin)
+        self.dist = (distance_transform_edt(~occupied) * h).astype(np.float32)
+        self.flat = self.dist.reshape(-1)
+        # + 1 µm covers the float32 rounding of the stored distances
+        self.slack = h * np.sqrt(3.0) + 1e-6
+
+    def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(lower, upper)`` (k,) m: bounds on the distance of ``q (k, 3)`` to the cloud."""
+        idx = np.floor((q - self.lo) / self.h).astype(np.int64)
+        inside = ((idx >= 0) & (idx < self.dims)).all(1)
+        flat = (idx[:, 0] * self.dims[1] + idx[:, 1]) * self.dims[2] + idx[:, 2]
+        d = np.where(inside, self.flat.take(np.where(inside, flat, 0)), np.inf)
+        lower = np.where(inside, d - self.slack, self.margin)
+        return lower, d + self.slack
+
+
 class CloudClearance:
     """Per-link clearance of hand postures against a fixed cloud.
 
@@ -70,6 +111,7 @@ class CloudClearance:
         self.shapes = [(li, s, _bounding_radius(s)) for li, link in enumerate(hand.links)
                        for s in link.shapes]
         self._cores: dict[float, list] = {}
+        self._grid: DistanceGrid | None = None
 
     def deep(self, link2obj: np.ndarray, links, depth: np.ndarray) -> np.ndarray:
         """``(B,)`` the first link of ``links`` with a cloud point deeper than its ``depth[i]``
@@ -92,11 +134,27 @@ class CloudClearance:
                 if not len(centres) or not todo.size:
                     continue
                 s2o = frames[todo, li] @ shape.shape2link
-                world = np.einsum("bij,mj->bmi", s2o[:, :3, :3], centres) + s2o[:, None, :3, 3]
-                counts = self.tree.query_ball_point(world.reshape(-1, 3), r, return_length=True)
-                hit = np.asarray(counts).reshape(len(todo), -1).any(1)
+                world = centres @ s2o[:, :3, :3].transpose(0, 2, 1) + s2o[:, None, :3, 3]
+                world = world.reshape(-1, 3)
+                lower, upper = self._distance_grid().bounds(world)
+                hit = upper < r
+                ask = np.flatnonzero(~hit & (lower <= r))
+                if ask.size:
+                    # The band the grid cannot settle: a nearest-neighbour query bounded by r
+                    # (nextafter keeps the ball closed) stops at the first point inside it.
+                    near, _ = self.tree.query(world[ask], k=1,
+                                              distance_upper_bound=np.nextafter(r, np.inf))
+                    hit[ask] = np.isfinite(near)
+                hit = hit.reshape(len(todo), -1).any(1)
                 out[todo[hit]] = li
         return out
+
+    def _distance_grid(self) -> DistanceGrid:
+        if self._grid is None:
+            # The largest core sphere of the hand bounds every radius deep() asks about.
+            margin = max(r for _, s, r in self.shapes)
+            self._grid = DistanceGrid(self.cloud, margin)
+        return self._grid
 
     def _near(self, frames: np.ndarray, li: int, shape, radius: float):
         """Cloud points near one shape of link ``li`` in each of B postures: ``(owner (k,),
@@ -183,4 +241,4 @@ def clearance_reference(hand: HandModel, cloud: np.ndarray, link2obj: np.ndarray
     return out
 
 
-__all__ = ["CloudClearance", "clearance_reference"]
+__all__ = ["CloudClearance", "DistanceGrid", "clearance_reference"]

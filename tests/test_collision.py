@@ -1,0 +1,69 @@
+"""The deep-collision test of check (c): the distance grid's bounds and the counting test
+against brute force."""
+
+import numpy as np
+import pytest
+
+from fgs.hand import load_hand
+from fgs.plan.collision import CloudClearance, DistanceGrid, core_spheres
+from fgs.reach.core import draw_postures
+
+HAND = load_hand("barrett_bh8_282")
+
+
+def _brute_distance(cloud: np.ndarray, q: np.ndarray) -> np.ndarray:
+    return np.sqrt(((q[:, None] - cloud[None]) ** 2).sum(-1)).min(1)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_distance_grid_brackets_the_true_distance(seed):
+    rng = np.random.default_rng(seed)
+    cloud = rng.normal(0.0, 0.03, (800, 3))
+    grid = DistanceGrid(cloud, margin=0.02, voxels=50_000)
+    # Queries inside the grid, near the cloud, and well outside it.
+    q = np.concatenate([rng.uniform(-0.12, 0.12, (600, 3)), cloud[:200] + 0.004])
+    lower, upper = grid.bounds(q)
+    true = _brute_distance(cloud, q)
+    assert (lower <= true).all() and (true <= upper).all()
+    outside = ~((q >= grid.lo) & (q < grid.lo + grid.dims * grid.h)).all(1)
+    assert outside.any() and (true[outside] > grid.margin).all()
+    # The band is the promised width inside the grid.
+    np.testing.assert_allclose((upper - lower)[~outside], 2 * grid.slack)
+
+
+def _deep_reference(cc: CloudClearance, link2obj: np.ndarray, links, depth) -> int:
+    """The first link of ``links`` with a cloud point inside one of its core spheres, by brute
+    force over every point, for ONE posture ``(n_links, 4, 4)``."""
+    for li, d in zip(links, depth, strict=True):
+        for shape_link, shape, _ in cc.shapes:
+            if shape_link != li:
+                continue
+            centres, r = core_spheres(shape, float(d))
+            if not len(centres):
+                continue
+            s2o = link2obj[li] @ shape.shape2link
+            world = centres @ s2o[:3, :3].T + s2o[:3, 3]
+            if (_brute_distance(cc.cloud, world) <= r).any():
+                return li
+    return -1
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_deep_matches_brute_force(seed):
+    rng = np.random.default_rng(seed)
+    q = draw_postures(HAND, rng, 12)
+    frames = HAND.fk(q).link_frames
+    # The hands moved about a sparse blob of points: some collide (palm or fingers), some not.
+    frames[:, :, :3, 3] += rng.uniform(-0.15, 0.15, (12, 1, 3))
+    cloud = rng.normal(0.0, 0.04, (400, 3))
+    cc = CloudClearance(HAND, cloud)
+    links = np.arange(HAND.n_links)
+    depth = np.where(rng.random(HAND.n_links) < 0.5, 0.001, 0.0)
+    got = cc.deep(frames, links, depth)
+    want = np.array([_deep_reference(cc, f, links, depth) for f in frames])
+    np.testing.assert_array_equal(got, want)
+    assert (want >= 0).any() and (want < 0).any()
+    # A posture found deep really has a cloud point that deep inside that link.
+    clear = cc(frames)
+    for i in np.flatnonzero(got >= 0):
+        assert clear[i, got[i]] < -depth[list(links).index(got[i])]
