@@ -16,7 +16,7 @@ from fgs.hierarchy.core import build_hierarchy
 from fgs.plan.checks import FinalCheck
 from fgs.plan.config import PlanConfig
 from fgs.plan.core import make_space, plan
-from fgs.plan.search import acceptance, hill_climb
+from fgs.plan.search import acceptance, hill_climb, hill_climb_reference
 from fgs.plan.space import Evaluation, LevelSpace
 from fgs.quality.config import QualityConfig
 from fgs.reach.config import ReachConfig
@@ -112,6 +112,42 @@ def test_accepted_move_frequency_matches_eq6(gap):
         freq = moved[mask].mean()
         assert abs(freq - expected) < 4 * np.sqrt(expected * (1 - expected) / n) + 1e-9
     assert not moved[~proposed].any()  # fingers without neighbours never move
+
+
+class _FullTrace:
+    def __init__(self):
+        self.rows = []
+
+    def add(self, level, nodes, ev):
+        self.rows.append((level, nodes.copy(), ev.theta.copy(), ev.q.copy(), ev.r.copy(),
+                          ev.sample.copy()))
+
+
+@pytest.mark.parametrize("temperature", [0.001, 0.05, 10.0])
+@pytest.mark.parametrize("speculate", [1, 3, 8, 64])
+def test_speculative_climb_is_the_step_by_step_chain(sphere, reach_set, hand, temperature,
+                                                     speculate):
+    # Cold chains reject most moves (the look-ahead serves many steps), hot ones accept most
+    # (it is cut short every step): both must give the reference's states, trace and best.
+    space, _ = _setup(sphere, reach_set, hand)
+    rng = np.random.default_rng(5)
+    level = 1
+    n = space.levels[level].size
+    start = np.stack([rng.choice(n, 3, replace=False) for _ in range(9)])
+    u = rng.random((9, 40, 3))
+    ev = space.evaluate(level, start)
+    got_t, want_t = _FullTrace(), _FullTrace()
+    got = hill_climb(space, level, start, ev, u, temperature, got_t, speculate=speculate)
+    want = hill_climb_reference(space, level, start, ev, u, temperature, want_t)
+    np.testing.assert_array_equal(got[0], want[0])
+    for name in ("theta", "q", "r", "sample"):
+        np.testing.assert_array_equal(getattr(got[1], name), getattr(want[1], name))
+    assert len(got_t.rows) == len(want_t.rows) == 40
+    for a, b in zip(got_t.rows, want_t.rows, strict=True):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y)
+    moved = sum((a[1] != b[1]).any() for a, b in zip(want_t.rows[1:], want_t.rows[:-1]))
+    assert moved > 0  # the chains did move
 
 
 def test_acceptance_handles_inadmissible_proposals():

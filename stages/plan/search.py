@@ -109,11 +109,95 @@ def acceptance(theta: np.ndarray, theta_new: np.ndarray, temperature: float) -> 
     return expit(np.where(np.isnan(x), 0.0, x))
 
 
+#: SHC steps proposed ahead per chain and evaluated in one batch (see :func:`hill_climb`)
+SPECULATE = 8
+
+
 def hill_climb(space: SearchSpace, level: int, grasps: np.ndarray, ev: Evaluation,
+               steps: np.ndarray, temperature: float, trace: _Trace,
+               speculate: int = SPECULATE) -> tuple[np.ndarray, Evaluation]:
+    """SHC on ``level`` for B chains: ``grasps (B, 3)``, ``steps (B, n, 3)`` uniforms.
+    Returns the best grasp visited per chain and its evaluation.
+
+    Speculative, and exactly the step-by-step chain (:func:`hill_climb_reference`): a step's
+    proposal depends only on the current state and that step's uniforms, so the next
+    ``speculate`` proposals of each chain are drawn as if every one of them were rejected and
+    evaluated in one batch; the chain then advances to its first accepted proposal (or past all
+    of them), and the proposals after an accepted one are dropped. Near a local optimum most
+    moves are rejected, so one Θ batch serves several steps where the reference spends one per
+    step (Θ's fixed cost per call dominates batches of a few grasps). The proposals dropped are
+    evaluated but never used; their Θ stays cached.
+    """
+    lv = space.levels[level]
+    n_runs, n = len(grasps), steps.shape[1]
+    m = max(1, int(speculate))
+    cur = grasps.copy()
+    state = np.stack([ev.theta, ev.q, ev.r, ev.sample.astype(float)], 1)  # (B, 4)
+    rec_nodes = np.empty((n_runs, n, 3), np.int64)
+    rec_state = np.empty((n_runs, n, 4))
+    pos = np.zeros(n_runs, np.int64)
+    ahead = np.arange(m)
+    while True:
+        live = np.flatnonzero(pos < n)
+        if not live.size:
+            break
+        step = pos[live, None] + ahead  # (L, m)
+        valid = step < n
+        u = steps[live[:, None], np.minimum(step, n - 1)]  # (L, m, 3)
+        finger = np.minimum((u[..., 0] * 3).astype(np.int64), 2)
+        node = cur[live[:, None], finger]
+        count = lv.neighbour_count(node)
+        movable = valid & (count > 0)
+        li, mj = np.nonzero(movable)
+        accept = np.zeros((len(live), m), bool)
+        if li.size:
+            prop = cur[live[li]].copy()
+            pick = lv.neighbours_indptr[node[li, mj]] + np.minimum(
+                (u[li, mj, 1] * count[li, mj]).astype(np.int64), count[li, mj] - 1)
+            prop[np.arange(li.size), finger[li, mj]] = lv.neighbours[pick]
+            new_ev = space.evaluate(level, prop)
+            accept[li, mj] = u[li, mj, 2] < acceptance(state[live[li], 0], new_ev.theta,
+                                                       temperature)
+        taken = accept.any(1)
+        first = np.where(taken, accept.argmax(1), valid.sum(1))  # steps before the move
+        # The steps up to the move (or the whole look-ahead) keep the current state.
+        keep_l, keep_j = np.nonzero(ahead[None, :] < first[:, None])
+        rec_nodes[live[keep_l], pos[live[keep_l]] + keep_j] = cur[live[keep_l]]
+        rec_state[live[keep_l], pos[live[keep_l]] + keep_j] = state[live[keep_l]]
+        if taken.any():
+            moved = np.flatnonzero(taken)
+            # The accepted proposal's row among the evaluated ones.
+            row = np.full((len(live), m), -1)
+            row[li, mj] = np.arange(li.size)
+            k = row[moved, first[moved]]
+            chain = live[moved]
+            cur[chain] = prop[k]
+            state[chain] = np.stack([new_ev.theta[k], new_ev.q[k], new_ev.r[k],
+                                     new_ev.sample[k].astype(float)], 1)
+            at = pos[chain] + first[moved]
+            rec_nodes[chain, at], rec_state[chain, at] = cur[chain], state[chain]
+        pos[live] += np.where(taken, first + 1, first)
+    # The best visited state: the first maximum over the start and the n steps, as a strict
+    # improvement test step by step would keep it.
+    all_state = np.concatenate([np.stack([ev.theta, ev.q, ev.r, ev.sample.astype(float)],
+                                         1)[:, None], rec_state], 1)
+    all_nodes = np.concatenate([grasps[:, None], rec_nodes], 1)
+    pick = all_state[..., 0].argmax(1)
+    rows = np.arange(n_runs)
+    for it in range(n):
+        st = rec_state[:, it]
+        trace.add(level, rec_nodes[:, it], Evaluation(st[:, 0], st[:, 1], st[:, 2],
+                                                      st[:, 3].astype(np.int64)))
+    bs = all_state[rows, pick]
+    return all_nodes[rows, pick].copy(), Evaluation(bs[:, 0].copy(), bs[:, 1].copy(),
+                                                    bs[:, 2].copy(), bs[:, 3].astype(np.int64))
+
+
+def hill_climb_reference(space: SearchSpace, level: int, grasps: np.ndarray, ev: Evaluation,
                steps: np.ndarray, temperature: float, trace: _Trace
                ) -> tuple[np.ndarray, Evaluation]:
-    """SHC on ``level`` for B chains: ``grasps (B, 3)``, ``steps (B, n, 3)`` uniforms.
-    Returns the best grasp visited per chain and its evaluation."""
+    """The step-by-step SHC :func:`hill_climb` must reproduce exactly (the tests compare
+    them): one vectorised evaluation per step for the B chains."""
     lv = space.levels[level]
     n_runs = len(grasps)
     rows = np.arange(n_runs)
@@ -227,4 +311,4 @@ def run_round(space: SearchSpace, method: str, draws: list[RoundDraws], temperat
 
 
 __all__ = ["METHODS", "RoundDraws", "RoundBatch", "draw_round", "run_round", "hill_climb",
-           "extend_children", "acceptance"]
+           "hill_climb_reference", "extend_children", "acceptance", "SPECULATE"]
