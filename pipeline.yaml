@@ -134,6 +134,7 @@ realize:
 hold:
   mass: 0.2
   friction: 0.0          # 0 = quality.friction (the planner's mu)
+  spinning: 0.0          # m, torsional friction of the pad contacts; 0 = point contacts
   torque: 1.0
   squeeze_deg: 10.0
   preopen_deg: 5.0

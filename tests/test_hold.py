@@ -85,6 +85,30 @@ def test_worm_fingers_are_not_pushed_open(realized_box, box_holds):
     assert abs(opened[True]) < 1e-3 and opened[False] > 0.1, opened
 
 
+@pytest.mark.parametrize("spinning", [0.0, 0.002])
+def test_torsional_friction_is_the_objects_and_switched_on(realized_box, box_holds, spinning):
+    """Bullet combines spinning friction as s_a f_b + s_b f_a and adds the torsional row only
+    where the pair's rolling friction is > 0: the object carries s and a negligible rolling
+    friction, the hand s = 0 and f = 1, so the pad contact's torsional coefficient is s."""
+    path, _, urdf, case = realized_box
+    _, cache, _ = box_holds
+    grasps, _ = artifact.read(path)
+    hand = load_hand(grasps.hand)
+    parts = convex_parts(case.vertices, case.faces, cache, RES)
+    cfg = HoldConfig(vhacd_resolution=RES, spinning=spinning)
+    with HoldWorld(urdf, hand.joint_names, parts, grasps.centroid, [], cfg, 0.5) as w:
+        pb = w._pb
+        obj = pb.getDynamicsInfo(w.obj, -1, physicsClientId=w.c)
+        pad = pb.getDynamicsInfo(w.hand, w.joint_ids[hand.fingers[0].distal],
+                                 physicsClientId=w.c)
+    lateral, rolling, spin = obj[1], obj[6], obj[7]
+    assert lateral == pytest.approx(0.5) and spin == pytest.approx(spinning)
+    assert (rolling > 0) == (spinning > 0) and rolling <= 1e-6
+    assert pad[1] == pytest.approx(1.0) and pad[7] == 0.0
+    combined = spin * pad[1] + pad[7] * lateral
+    assert combined == pytest.approx(spinning)
+
+
 def test_decomposition_is_cached_per_mesh(box_holds):
     _, cache, case = box_holds
     files = sorted(cache.glob("*.obj"))

@@ -27,7 +27,8 @@ from fgs.realize.hold import DIRECTIONS, hold_rates
 log = logging.getLogger(__name__)
 
 #: the sensitivity sweep: (hold config key, values); each varied alone around the defaults
-SWEEP = (("friction", (0.3, 0.5, 0.8)), ("torque", (0.5, 1.0, 2.0)), ("mass", (0.1, 0.2, 0.5)),
+SWEEP = (("friction", (0.3, 0.5, 0.8)), ("spinning", (0.0, 0.001, 0.002, 0.004)),
+         ("torque", (0.5, 1.0, 2.0)), ("mass", (0.1, 0.2, 0.5)),
          ("worm", (False, True)), ("preopen_deg", (2.0, 5.0, 10.0)),
          ("squeeze_deg", (5.0, 10.0, 20.0)))
 

@@ -66,11 +66,17 @@ def _setup(res: EvalResult) -> str:
     h = res.meta.get("hold", {}) or {}
     drive = "non-backdrivable (worm gear)" if h.get("worm", False) else "backdrivable"
     return (f"Each stable grasp's hand squeezes a {h.get('mass', '?')} kg object "
-            f"(friction {res.meta.get('friction', '?')}, finger torque bound "
+            f"(friction {res.meta.get('friction', '?')}, "
+            f"{_contact(h.get('spinning', 0.0))}, finger torque bound "
             f"{h.get('torque', '?')} N m, {drive} finger joints), then gravity acts along each "
             f"direction in turn; it holds when the object stays within "
             f"{1e3 * float(h.get('max_shift', float('nan'))):.0f} mm and "
             f"{h.get('max_turn_deg', '?')}° (docs/hold.md).")
+
+
+def _contact(spinning) -> str:
+    s = float(spinning or 0.0)
+    return "point contacts" if s <= 0 else f"pad contacts with {1e3 * s:g} mm torsional friction"
 
 
 def _control_notes(rows: list[dict]) -> list[str]:

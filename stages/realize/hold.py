@@ -31,6 +31,10 @@ class HoldConfig:
     friction: float = param(
         0.0, "friction coefficient between pads and object (the product of the two bodies' "
         "pybullet coefficients); 0 = the planner's quality.friction", ge=0)
+    spinning: float = param(
+        0.0, "torsional friction of a pad contact, m: the largest torque about the contact "
+        "normal per newton of normal force (pybullet spinningFriction; 0 = point contacts, the "
+        "model of Q)", ge=0, le=0.05)
     torque: float = param(1.0, "bound of each finger joint's motor while squeezing, N m", gt=0)
     squeeze_deg: float = param(
         10.0, "each flexion joint's motor target lies this far beyond its realized angle, deg "

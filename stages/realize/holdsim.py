@@ -125,14 +125,23 @@ class HoldWorld:
                                           baseInertialFramePosition=self.com.tolist(),
                                           physicsClientId=c)
             # no collision margin: Bullet's default 1 mm would inflate every hull by 1 mm
+            # Bullet combines a pair's spinning friction as s_a f_b + s_b f_a (not the product
+            # lateral friction uses): with the hand's f = 1 and s = 0 the pair's torsional
+            # coefficient is the object's s. It adds the torsional row only where the pair's
+            # rolling friction is > 0 (btSequentialImpulseConstraintSolver::convertContact), so a
+            # negligible rolling friction (1 µm) switches it on.
+            spin = float(cfg.spinning)
             pb.changeDynamics(self.obj, BASE_LINK, lateralFriction=float(friction),
-                              spinningFriction=0.0, rollingFriction=0.0, collisionMargin=0.0,
+                              spinningFriction=spin, rollingFriction=1e-6 if spin > 0 else 0.0,
+                              collisionMargin=0.0,
                               physicsClientId=c)
             by_name = {}
             for j in range(pb.getNumJoints(self.hand, physicsClientId=c)):
                 by_name[pb.getJointInfo(self.hand, j, physicsClientId=c)[1].decode()] = j
-                pb.changeDynamics(self.hand, j, lateralFriction=1.0, physicsClientId=c)
-            pb.changeDynamics(self.hand, BASE_LINK, lateralFriction=1.0, physicsClientId=c)
+                pb.changeDynamics(self.hand, j, lateralFriction=1.0, spinningFriction=0.0,
+                                  rollingFriction=0.0, physicsClientId=c)
+            pb.changeDynamics(self.hand, BASE_LINK, lateralFriction=1.0, spinningFriction=0.0,
+                              rollingFriction=0.0, physicsClientId=c)
             self.joint_ids = [by_name[n] for n in joint_names]
             self.flexion = set(int(i) for i in flexion)
             self._flex_ids = [self.joint_ids[i] for i in sorted(self.flexion)]
