@@ -66,10 +66,12 @@ class DistanceGrid:
 
     cloud  : (n, 3) float64, m, object frame (n ≥ 1)
     margin : m, the largest radius that will be asked about
-    voxels : the grid's voxel budget; h is the smallest edge (≥ ``h_min``) that keeps within it
+    voxels : the grid's voxel budget; h is the smallest edge (≥ ``h_min``) that keeps within it.
+             2·10⁵ (h ≈ 4 mm on the bunny) is built in ~20 ms and settles about as many tests
+             as 2·10⁶ (~270 ms), which a short plan call would not win back.
     """
 
-    def __init__(self, cloud: np.ndarray, margin: float, voxels: int = 2_000_000,
+    def __init__(self, cloud: np.ndarray, margin: float, voxels: int = 200_000,
                  h_min: float = 0.001) -> None:
         lo = cloud.min(0) - margin
         span = cloud.max(0) + margin - lo
