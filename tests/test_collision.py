@@ -43,7 +43,8 @@ def _deep_reference(cc: CloudClearance, link2obj: np.ndarray, links, depth) -> i
                 continue
             s2o = link2obj[li] @ shape.shape2link
             world = centres @ s2o[:3, :3].T + s2o[:3, 3]
-            if (_brute_distance(cc.cloud, world) <= r).any():
+            d2 = ((world[:, None] - cc.cloud[None]) ** 2).sum(-1)  # the closed ball, squared
+            if (d2 <= r * r).any():
                 return li
     return -1
 
@@ -67,3 +68,50 @@ def test_deep_matches_brute_force(seed):
     clear = cc(frames)
     for i in np.flatnonzero(got >= 0):
         assert clear[i, got[i]] < -depth[list(links).index(got[i])]
+
+
+class _CountingTree:
+    """A kd-tree that counts the points it is asked about."""
+
+    def __init__(self, tree):
+        self.tree, self.asked = tree, 0
+
+    def query(self, x, **kw):
+        self.asked += len(x)
+        return self.tree.query(x, **kw)
+
+
+def test_deep_settles_most_spheres_on_the_grid_and_asks_the_tree_in_the_band():
+    rng = np.random.default_rng(4)
+    q = draw_postures(HAND, rng, 16)
+    frames = HAND.fk(q).link_frames
+    frames[:, :, :3, 3] += rng.uniform(-0.1, 0.1, (16, 1, 3))
+    cloud = rng.normal(0.0, 0.03, (20_000, 3))  # dense: spheres deep inside, outside and between
+    cc = CloudClearance(HAND, cloud)
+    links, depth = np.arange(HAND.n_links), np.zeros(HAND.n_links)
+    grid = cc._distance_grid()
+    tested = []
+    bounds = grid.bounds
+    grid.bounds = lambda pts: (tested.append(len(pts)), bounds(pts))[1]
+    cc.tree = _CountingTree(cc.tree)
+    got = cc.deep(frames, links, depth)
+    want = np.array([_deep_reference(cc, f, links, depth) for f in frames])
+    np.testing.assert_array_equal(got, want)
+    assert (got >= 0).any() and (got < 0).any()
+    assert 0 < cc.tree.asked < 0.5 * sum(tested)
+
+
+def test_deep_counts_a_point_exactly_on_the_sphere():
+    # The closed ball of the count it replaced: a point at distance r is inside.
+    frames = HAND.fk(np.zeros((1, 8))).link_frames
+    li, shape, _ = next(x for x in CloudClearance(HAND, np.zeros((1, 3))).shapes
+                        if len(core_spheres(x[1])[0]))
+    centres, r = core_spheres(shape)
+    s2o = frames[0, li] @ shape.shape2link
+    centre = centres[0] @ s2o[:3, :3].T + s2o[:3, 3]
+    links = np.array([li])
+    for direction in np.eye(3):
+        on = centre + r * direction
+        cc = CloudClearance(HAND, on[None])
+        expected = _deep_reference(cc, frames[0], links, np.zeros(1))
+        assert cc.deep(frames, links, np.zeros(1))[0] == expected

@@ -87,9 +87,9 @@ def test_worm_fingers_are_not_pushed_open(realized_box, box_holds):
 
 @pytest.mark.parametrize("spinning", [0.0, 0.002])
 def test_torsional_friction_is_the_objects_and_switched_on(realized_box, box_holds, spinning):
-    """Bullet combines spinning friction as s_a f_b + s_b f_a and adds the torsional row only
-    where the pair's rolling friction is > 0: the object carries s and a negligible rolling
-    friction, the hand s = 0 and f = 1, so the pad contact's torsional coefficient is s."""
+    """The set-up, not the physics: Bullet combines spinning friction as s_a f_b + s_b f_a, so
+    with the object carrying s (and a negligible rolling friction) and the hand s = 0, f = 1,
+    the pad contact's torsional coefficient is s."""
     path, _, urdf, case = realized_box
     _, cache, _ = box_holds
     grasps, _ = artifact.read(path)

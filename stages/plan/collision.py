@@ -66,7 +66,8 @@ class DistanceGrid:
 
     cloud  : (n, 3) float64, m, object frame (n ≥ 1)
     margin : m, the largest radius that will be asked about
-    voxels : the grid's voxel budget; h is the smallest edge (≥ ``h_min``) that keeps within it.
+    voxels : the grid's voxel budget; h is the smallest edge (≥ ``h_min``) whose box volume is
+             within it (rounding up per axis adds a few per cent).
              2·10⁵ (h ≈ 4 mm on the bunny) is built in ~20 ms and settles about as many tests
              as 2·10⁶ (~270 ms), which a short plan call would not win back.
     """
@@ -117,8 +118,9 @@ class CloudClearance:
 
     def deep(self, link2obj: np.ndarray, links, depth: np.ndarray) -> np.ndarray:
         """``(B,)`` the first link of ``links`` with a cloud point deeper than its ``depth[i]``
-        (m) inside one of its shapes' :func:`core_spheres`, else −1: a collision found by
-        counting points alone (the common case of a hand deep in the object), with no lists."""
+        (m) inside one of its shapes' :func:`core_spheres`, else −1: a collision found from
+        distances to the cloud alone (the common case of a hand deep in the object), with no
+        point lists: the :class:`DistanceGrid` settles most spheres, the kd-tree the rest."""
         frames = np.asarray(link2obj, dtype=float)
         b = len(frames)
         out = np.full(b, -1, np.int64)
@@ -142,11 +144,14 @@ class CloudClearance:
                 hit = upper < r
                 ask = np.flatnonzero(~hit & (lower <= r))
                 if ask.size:
-                    # The band the grid cannot settle: a nearest-neighbour query bounded by r
-                    # (nextafter keeps the ball closed) stops at the first point inside it.
-                    near, _ = self.tree.query(world[ask], k=1,
-                                              distance_upper_bound=np.nextafter(r, np.inf))
-                    hit[ask] = np.isfinite(near)
+                    # The band the grid cannot settle: a nearest-neighbour query bounded just
+                    # above r, then the closed ball |p − c|² ≤ r² on the point it found (the
+                    # tree squares its bound, so its own cut is a float step or two wider).
+                    near, idx = self.tree.query(world[ask], k=1,
+                                                distance_upper_bound=np.nextafter(r, np.inf))
+                    found = np.isfinite(near)
+                    d2 = ((world[ask[found]] - self.cloud[idx[found]]) ** 2).sum(1)
+                    hit[ask[found]] = d2 <= r * r
                 hit = hit.reshape(len(todo), -1).any(1)
                 out[todo[hit]] = li
         return out

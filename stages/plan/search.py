@@ -2,9 +2,9 @@
 
 Every run owns its generator; the random numbers a round needs are drawn from it up front
 (:func:`draw_round`), so a run's result does not depend on which other runs share its batch.
-The runs of a batch then advance together, level by level and step by step, so each stochastic
-hill-climbing step evaluates Θ for all of them in one vectorised call — the only way to make a
-sequential chain of 400 steps cheap in numpy.
+The runs of a batch then advance together, level by level, and each Θ batch of the stochastic
+hill climbing (up to :data:`SPECULATE` steps per run, see :func:`hill_climb`) is one vectorised
+call for all of them — the only way to make a sequential chain of 400 steps cheap in numpy.
 
 Methods on the same budget (L = levels searched, ``maxiter`` steps per level):
 

@@ -127,9 +127,9 @@ class HoldWorld:
             # no collision margin: Bullet's default 1 mm would inflate every hull by 1 mm
             # Bullet combines a pair's spinning friction as s_a f_b + s_b f_a (not the product
             # lateral friction uses): with the hand's f = 1 and s = 0 the pair's torsional
-            # coefficient is the object's s. It adds the torsional row only where the pair's
-            # rolling friction is > 0 (btSequentialImpulseConstraintSolver::convertContact), so a
-            # negligible rolling friction (1 µm) switches it on.
+            # coefficient is the object's s. Both bodies are multibodies, whose contacts get the
+            # torsional row whenever s > 0; the rigid-body solver would also want the pair's
+            # rolling friction > 0, hence the negligible 1 µm.
             spin = float(cfg.spinning)
             pb.changeDynamics(self.obj, BASE_LINK, lateralFriction=float(friction),
                               spinningFriction=spin, rollingFriction=1e-6 if spin > 0 else 0.0,
