@@ -88,6 +88,7 @@ plan:
   final_check: fit
   residual_max: 0.15             # final check (b) with final_check: code only
   round_candidates: 4            # hypotheses per round for the final check (1: the paper; docs/fit.md)
+  assignments: swap              # failing rounds also try F1 and F2 exchanged (docs/plan.md)
   max_rounds: 30
   collision_links: all
   link_clearance: 0.001          # m, non-distal links keep this clear of every cloud point

@@ -129,7 +129,9 @@ def test_speculative_climb_is_the_step_by_step_chain(sphere, reach_set, hand, te
                                                      speculate):
     # Cold chains reject most moves (the look-ahead serves many steps), hot ones accept most
     # (it is cut short every step): both must give the reference's states, trace and best.
+    # Two fresh spaces: the reference must not read Θ the speculative climb cached.
     space, _ = _setup(sphere, reach_set, hand)
+    ref_space, _ = _setup(sphere, reach_set, hand)
     rng = np.random.default_rng(5)
     level = 1
     n = space.levels[level].size
@@ -138,7 +140,7 @@ def test_speculative_climb_is_the_step_by_step_chain(sphere, reach_set, hand, te
     ev = space.evaluate(level, start)
     got_t, want_t = _FullTrace(), _FullTrace()
     got = hill_climb(space, level, start, ev, u, temperature, got_t, speculate=speculate)
-    want = hill_climb_reference(space, level, start, ev, u, temperature, want_t)
+    want = hill_climb_reference(ref_space, level, start, ev, u, temperature, want_t)
     np.testing.assert_array_equal(got[0], want[0])
     for name in ("theta", "q", "r", "sample"):
         np.testing.assert_array_equal(getattr(got[1], name), getattr(want[1], name))
@@ -148,6 +150,102 @@ def test_speculative_climb_is_the_step_by_step_chain(sphere, reach_set, hand, te
             np.testing.assert_array_equal(x, y)
     moved = sum((a[1] != b[1]).any() for a, b in zip(want_t.rows[1:], want_t.rows[:-1]))
     assert moved > 0  # the chains did move
+
+
+class _BlockedSpace(_TwoStateSpace):
+    """The two-state space with node 1 inadmissible (Θ = −inf)."""
+
+    def evaluate(self, level, grasps):
+        ev = super().evaluate(level, grasps)
+        theta = np.where(grasps[:, 0] == 1, -np.inf, ev.theta)
+        return Evaluation(theta, ev.q, ev.r, ev.sample)
+
+
+@pytest.mark.parametrize("space", [_TwoStateSpace(0.01), _BlockedSpace(0.01)],
+                         ids=["two-state", "inadmissible"])
+def test_speculative_climb_without_moves_and_with_inadmissible_states(space):
+    # Fingers 1 and 2 sit on nodes without neighbours (no proposal); on the blocked space every
+    # move to node 1 is inadmissible, and chains that start there have Θ = −inf themselves.
+    rng = np.random.default_rng(2)
+    start = np.tile([0, 2, 3], (50, 1))
+    start[::2, 0] = 1
+    u = rng.random((50, 30, 3))
+    ev = space.evaluate(0, start)
+    got_t, want_t = _FullTrace(), _FullTrace()
+    got = hill_climb(space, 0, start, ev, u, 0.01, got_t, speculate=8)
+    want = hill_climb_reference(space, 0, start, ev, u, 0.01, want_t)
+    np.testing.assert_array_equal(got[0], want[0])
+    np.testing.assert_array_equal(got[1].theta, want[1].theta)
+    for a, b in zip(got_t.rows, want_t.rows, strict=True):
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y)
+
+
+class _OrderCheck:
+    """A final check that passes a hypothesis iff its F1 contact has a larger x than its F2
+    contact, and (with ``thumb``) its F3 contact the smallest x of the three."""
+
+    def __init__(self, thumb=False):
+        self.thumb, self.calls = thumb, 0
+
+    def batch(self, contacts, normals_out, q, r, sample):
+        self.calls += 1
+        x = np.asarray(contacts)[:, :, 0]
+        ok = x[:, 0] > x[:, 1]
+        if self.thumb:
+            ok &= x[:, 2] < x[:, :2].min(1)
+        return [("" if o else "fit", None) for o in ok]
+
+
+@pytest.mark.parametrize("mode", ["swap", "all"])
+def test_a_failing_round_tries_other_finger_assignments(sphere, reach_set, hand, mode):
+    from fgs.plan.core import ASSIGNMENT_STAGES, _reassign
+
+    space, _ = _setup(sphere, reach_set, hand)
+    lv = space.levels[0]
+    rng = np.random.default_rng(3)
+    cands = np.stack([[rng.choice(lv.size, 3, replace=False) for _ in range(2)]
+                      for _ in range(6)])  # (B=6, k=2, 3)
+    ev = space.evaluate(0, cands.reshape(-1, 3))
+    check = _OrderCheck(thumb=mode == "all")
+    checked = check.batch(lv.positions[cands.reshape(-1, 3)], None, None, None, None)
+    passed = np.array([r == "" for r, _ in checked]).reshape(6, 2)
+    got, ev2, checked2, passed2 = _reassign(space, check, cands, ev, checked, passed,
+                                            ASSIGNMENT_STAGES[mode])
+    for b in range(6):
+        if passed[b].any():  # a passing round is left as it was
+            np.testing.assert_array_equal(got[b], cands[b])
+            continue
+        closing = ev.q.reshape(6, 2)[b] > 0
+        # some assignment passes this check, but only contacts with force closure are retried
+        assert passed2[b].any() == closing.any()
+        if not closing.any():
+            continue
+        c = int(passed2[b].argmax())
+        assert closing[c]
+        assert sorted(got[b, c]) == sorted(cands[b, c])  # the same units, re-assigned
+        if mode == "swap":
+            np.testing.assert_array_equal(got[b, c], cands[b, c][[1, 0, 2]])
+        row = b * 2 + c
+        assert checked2[row][0] == ""
+        want = space.evaluate(0, got[b, c][None])
+        assert ev2.r[row] == want.r[0] and ev2.theta[row] == want.theta[0]
+        np.testing.assert_allclose(ev2.q[row], ev.q[row], atol=1e-12)  # Q: a set function
+    retried = ~passed.any(1) & (ev.q.reshape(6, 2) > 0).any(1)
+    assert retried.any()  # the draw had failing rounds to retry
+
+
+def test_the_searchs_assignment_only_skips_the_retry(sphere, reach_set, hand):
+    from fgs.plan.core import ASSIGNMENT_STAGES, _reassign
+
+    space, _ = _setup(sphere, reach_set, hand)
+    cands = np.array([[[0, 1, 2]]])
+    check = _OrderCheck()
+    ev = space.evaluate(0, cands.reshape(-1, 3))
+    passed = np.zeros((1, 1), bool)
+    out = _reassign(space, check, cands, ev, [("fit", None)], passed,
+                    ASSIGNMENT_STAGES["search"])
+    assert check.calls == 0 and not out[3].any()
 
 
 def test_acceptance_handles_inadmissible_proposals():

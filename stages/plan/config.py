@@ -22,6 +22,7 @@ class PlanConfig:
     temperature: float = param(0.01, "T of the acceptance probability 1/(1+exp((Theta-Theta')/T))", gt=0, le=1e6)
     final_check: str = param("fit", "how the final check poses the hand: fit (the kinematic fit of the hand onto the contacts, fgs.hand.fit; checks Q, the fit errors and collision of that posture) or code (the paper's: the nearest reach sample aligned rigidly; checks Q, R and collision)", choices=("fit", "code"))
     residual_max: float = param(0.15, "final check (b) with final_check code: a hypothesis with R above this is rejected", gt=0)
+    assignments: str = param("swap", "finger assignments a round whose hypotheses all fail the final check tries on the same contacts: swap = F1 and F2 exchanged (the two spread fingers are mirror images; the thumb keeps its contact), all = then the thumb on either other contact too, search = only the search's assignment (the paper)", choices=("search", "swap", "all"))
     round_candidates: int = param(4, "hypotheses of one round given to the final check: the round's level-0 result (1: the paper) and the next best distinct grasps its level-0 climb visited; the first that passes ends the run", ge=1, le=64)
     max_rounds: int = param(30, "rounds per run before the run is recorded as failed", ge=1, le=10_000)
     collision_links: str = param("all", "final check (c) tests every link, the distal ones resting on the object (all), every link but the distal ones (non_fingertip), the palm and knuckles (palm), or nothing (none)", choices=("all", "non_fingertip", "palm", "none"))

@@ -23,7 +23,7 @@ from fgs.errors import NoResultError
 from fgs.plan.checks import FinalCheck
 from fgs.plan.config import PlanConfig
 from fgs.plan.search import draw_round, run_round
-from fgs.plan.space import SearchSpace
+from fgs.plan.space import Evaluation, SearchSpace
 from fgs.quality.config import QualityConfig
 from fgs.rng import run_rng
 
@@ -151,6 +151,57 @@ def round_candidates(space: SearchSpace, batch, k: int):
     return out, space.evaluate(0, out.reshape(-1, 3))
 
 
+#: the finger assignments a failing round tries, in stages (each only for the runs still
+#: failing): F1 and F2 exchanged (the thumb keeps its contact), then the thumb on either other
+#: contact
+ASSIGNMENT_STAGES = {"search": [], "swap": [[[1, 0, 2]]],
+                     "all": [[[1, 0, 2]], [[0, 2, 1], [2, 1, 0], [1, 2, 0], [2, 0, 1]]]}
+
+
+def _reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
+              passed: np.ndarray, stages):
+    """Other finger assignments of the round's hypotheses, for the runs none of whose ``k``
+    candidates ``cands (B, k, 3)`` passed: the same contacts with the fingers exchanged, each
+    with its own reach residual and fit (Q is a set function of the contacts, the same). The
+    two spread fingers F1 and F2 are mirror images, so their swap comes first. A run takes the
+    first that passes in (stage, candidate, assignment) order, recorded with its units in the
+    new order. Returns ``(cands, ev, checked, passed)`` with those candidates replaced."""
+    k = cands.shape[1]
+    lv = space.levels[0]
+    cands, passed, checked = cands.copy(), passed.copy(), list(checked)
+    cols = {name: getattr(ev, name).copy() for name in ("theta", "q", "r", "sample")}
+    for perms in stages:
+        retry = np.flatnonzero(~passed.any(1))
+        if not retry.size:
+            break
+        p_n = len(perms)
+        moved = np.stack([cands[retry][:, :, perm] for perm in perms], 2)  # (R, k, P, 3)
+        # Q is the same in every assignment: a candidate without force closure cannot pass.
+        closing = np.repeat(cols["q"].reshape(-1, k)[retry] > 0, p_n, axis=1).reshape(-1)
+        flat = moved.reshape(-1, 3)
+        ev_sw = space.evaluate(0, flat)
+        ok = np.zeros(len(flat), bool)
+        rows = np.flatnonzero(closing)
+        checked_sw: list = [None] * len(flat)
+        if rows.size:
+            for i, res in zip(rows, check.batch(lv.positions[flat[rows]], lv.normals[flat[rows]],
+                                                ev_sw.q[rows], ev_sw.r[rows], ev_sw.sample[rows]),
+                              strict=True):
+                checked_sw[i], ok[i] = res, res[0] == ""
+        ok = ok.reshape(len(retry), k * p_n)
+        for j, b in enumerate(retry):
+            if not ok[j].any():
+                continue
+            first = int(ok[j].argmax())
+            c, a = divmod(first, p_n)
+            row = (j * k + c) * p_n + a
+            cands[b, c], passed[b, c] = moved[j, c, a], True
+            checked[b * k + c] = checked_sw[row]
+            for name, col in cols.items():
+                col[b * k + c] = getattr(ev_sw, name)[row]
+    return cands, Evaluation(**cols), checked, passed
+
+
 def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig,
                cloud: np.ndarray | None = None, scan: bool = False) -> SearchSpace:
     """The hierarchy prepared for the search; one-line error when it has fewer than 3 units.
@@ -221,6 +272,10 @@ def plan(
         checked = check.batch(level0.positions[flat], level0.normals[flat], ev.q, ev.r,
                               ev.sample)
         passed = np.array([reason == "" for reason, _ in checked]).reshape(b_n, k)
+        if cfg.assignments != "search":
+            cands, ev, checked, passed = _reassign(space, check, cands, ev, checked, passed,
+                                                   ASSIGNMENT_STAGES[cfg.assignments])
+            flat = cands.reshape(-1, 3)
         # The first passing candidate, in order of Θ (the level-0 result first), else that one.
         pick = np.where(passed.any(1), passed.argmax(1), 0)
         outcomes = []
