@@ -7,7 +7,8 @@ section's settings (:mod:`fgs.realize.hold`). A backed-off hand whose three fing
 the object after the squeeze grips it elsewhere on the same faces (pads along a box side or a
 mug's body): the row gives that share and, as the control proper, the hold share of the
 backed-off tests where fewer than three fingers touch. With ``sweep``, the hold share is measured again
-with one of friction, finger torque and object mass changed at a time.
+with one setting of :data:`SWEEP` changed at a time (friction, torsional friction, finger torque,
+object mass, drive, pre-open, squeeze).
 """
 
 from __future__ import annotations
