@@ -53,6 +53,7 @@ def _bounding_radius(shape) -> float:
 #: the finger (see CloudClearance.touch_angle)
 BACK_FACE_COS = -1e-9
 
+
 class DistanceGrid:
     """Bounds on the distance of any query point to a cloud, from one voxel grid.
 
@@ -68,8 +69,9 @@ class DistanceGrid:
     margin : m, the largest radius that will be asked about
     voxels : the grid's voxel budget; h is the smallest edge (≥ ``h_min``) whose box volume is
              within it (rounding up per axis adds a few per cent).
-             2·10⁵ (h ≈ 4 mm on the bunny) is built in ~20 ms and settles about as many tests
-             as 2·10⁶ (~270 ms), which a short plan call would not win back.
+             2·10⁵ (h ≈ 4 mm on the bunny) is built in ~20 ms, and the bunny's fit batch ran
+             as fast with it as with 2·10⁶ (~270 ms to build, which a short plan call would
+             not win back).
     """
 
     def __init__(self, cloud: np.ndarray, margin: float, voxels: int = 200_000,
@@ -158,7 +160,8 @@ class CloudClearance:
 
     def _distance_grid(self) -> DistanceGrid:
         if self._grid is None:
-            # The largest core sphere of the hand bounds every radius deep() asks about.
+            # A core sphere lies inside its shape, so the largest bounding radius bounds
+            # every radius deep() asks about.
             margin = max(r for _, s, r in self.shapes)
             self._grid = DistanceGrid(self.cloud, margin)
         return self._grid

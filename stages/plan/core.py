@@ -179,26 +179,27 @@ def _reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
         # Q is the same in every assignment: a candidate without force closure cannot pass.
         closing = np.repeat(cols["q"].reshape(-1, k)[retry] > 0, p_n, axis=1).reshape(-1)
         flat = moved.reshape(-1, 3)
-        ev_sw = space.evaluate(0, flat)
-        ok = np.zeros(len(flat), bool)
         rows = np.flatnonzero(closing)
-        checked_sw: list = [None] * len(flat)
-        if rows.size:
-            for i, res in zip(rows, check.batch(lv.positions[flat[rows]], lv.normals[flat[rows]],
-                                                ev_sw.q[rows], ev_sw.r[rows], ev_sw.sample[rows]),
-                              strict=True):
-                checked_sw[i], ok[i] = res, res[0] == ""
+        if not rows.size:
+            continue
+        ev_sw = space.evaluate(0, flat[rows])  # indexed like rows
+        checked_sw = check.batch(lv.positions[flat[rows]], lv.normals[flat[rows]], ev_sw.q,
+                                 ev_sw.r, ev_sw.sample)
+        ok = np.zeros(len(flat), bool)
+        ok[rows] = [reason == "" for reason, _ in checked_sw]
+        slot = np.full(len(flat), -1)
+        slot[rows] = np.arange(rows.size)
         ok = ok.reshape(len(retry), k * p_n)
         for j, b in enumerate(retry):
             if not ok[j].any():
                 continue
             first = int(ok[j].argmax())
             c, a = divmod(first, p_n)
-            row = (j * k + c) * p_n + a
+            i = slot[(j * k + c) * p_n + a]
             cands[b, c], passed[b, c] = moved[j, c, a], True
-            checked[b * k + c] = checked_sw[row]
+            checked[b * k + c] = checked_sw[i]
             for name, col in cols.items():
-                col[b * k + c] = getattr(ev_sw, name)[row]
+                col[b * k + c] = getattr(ev_sw, name)[i]
     return cands, Evaluation(**cols), checked, passed
 
 

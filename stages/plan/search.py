@@ -113,6 +113,15 @@ def acceptance(theta: np.ndarray, theta_new: np.ndarray, temperature: float) -> 
 SPECULATE = 8
 
 
+def _pack(ev: Evaluation) -> np.ndarray:
+    """``(B, 4)`` columns θ, q, r, sample of an Evaluation (sample ids are exact in float64)."""
+    return np.stack([ev.theta, ev.q, ev.r, ev.sample.astype(float)], 1)
+
+
+def _unpack(a: np.ndarray) -> Evaluation:
+    return Evaluation(a[:, 0].copy(), a[:, 1].copy(), a[:, 2].copy(), a[:, 3].astype(np.int64))
+
+
 def hill_climb(space: SearchSpace, level: int, grasps: np.ndarray, ev: Evaluation,
                steps: np.ndarray, temperature: float, trace: _Trace,
                speculate: int = SPECULATE) -> tuple[np.ndarray, Evaluation]:
@@ -132,7 +141,8 @@ def hill_climb(space: SearchSpace, level: int, grasps: np.ndarray, ev: Evaluatio
     n_runs, n = len(grasps), steps.shape[1]
     m = max(1, int(speculate))
     cur = grasps.copy()
-    state = np.stack([ev.theta, ev.q, ev.r, ev.sample.astype(float)], 1)  # (B, 4)
+    start = _pack(ev)
+    state = start.copy()  # (B, 4)
     rec_nodes = np.empty((n_runs, n, 3), np.int64)
     rec_state = np.empty((n_runs, n, 4))
     pos = np.zeros(n_runs, np.int64)
@@ -172,25 +182,19 @@ def hill_climb(space: SearchSpace, level: int, grasps: np.ndarray, ev: Evaluatio
             k = row[moved, first[moved]]
             chain = live[moved]
             cur[chain] = prop[k]
-            state[chain] = np.stack([new_ev.theta[k], new_ev.q[k], new_ev.r[k],
-                                     new_ev.sample[k].astype(float)], 1)
+            state[chain] = _pack(new_ev)[k]
             at = pos[chain] + first[moved]
             rec_nodes[chain, at], rec_state[chain, at] = cur[chain], state[chain]
         pos[live] += np.where(taken, first + 1, first)
     # The best visited state: the first maximum over the start and the n steps, as a strict
     # improvement test step by step would keep it.
-    all_state = np.concatenate([np.stack([ev.theta, ev.q, ev.r, ev.sample.astype(float)],
-                                         1)[:, None], rec_state], 1)
+    all_state = np.concatenate([start[:, None], rec_state], 1)
     all_nodes = np.concatenate([grasps[:, None], rec_nodes], 1)
     pick = all_state[..., 0].argmax(1)
     rows = np.arange(n_runs)
     for it in range(n):
-        st = rec_state[:, it]
-        trace.add(level, rec_nodes[:, it], Evaluation(st[:, 0], st[:, 1], st[:, 2],
-                                                      st[:, 3].astype(np.int64)))
-    bs = all_state[rows, pick]
-    return all_nodes[rows, pick].copy(), Evaluation(bs[:, 0].copy(), bs[:, 1].copy(),
-                                                    bs[:, 2].copy(), bs[:, 3].astype(np.int64))
+        trace.add(level, rec_nodes[:, it], _unpack(rec_state[:, it]))
+    return all_nodes[rows, pick].copy(), _unpack(all_state[rows, pick])
 
 
 def hill_climb_reference(space: SearchSpace, level: int, grasps: np.ndarray, ev: Evaluation,
