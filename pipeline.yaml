@@ -92,6 +92,7 @@ plan:
   max_rounds: 30
   collision_links: all
   link_clearance: 0.001          # m, non-distal links keep this clear of every cloud point
+  clearance_surface: true        # ... and of the surface between the points (tangent discs of the cloud's spacing)
   pad_penetration: 0.001         # m, distal links sink no deeper
   touch_distance: 0.0006         # m, where a distal link touches the cloud (standoff + 0.1 mm)
   touch_normal_max_deg: 60.0     # a distal link touches only surface facing like its contact (faces turned away: the far side of a thin part, not counted)

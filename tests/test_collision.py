@@ -115,3 +115,72 @@ def test_deep_counts_a_point_exactly_on_the_sphere():
         cc = CloudClearance(HAND, on[None])
         expected = _deep_reference(cc, frames[0], links, np.zeros(1))
         assert cc.deep(frames, links, np.zeros(1))[0] == expected
+
+
+# --- the clearance to the surface between the points (tangent discs) ----------------------------
+def _shapes_of_each_type():
+    from fgs.hand.model import Shape
+
+    rng = np.random.default_rng(3)
+    rot = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = rot, [0.01, -0.02, 0.03]
+    return [Shape("box", pose, size=(0.02, 0.05, 0.008)),
+            Shape("cylinder", pose, radius=0.007, length=0.04),
+            Shape("sphere", pose, radius=0.009)]
+
+
+def test_support_matches_the_farthest_surface_point():
+    from fgs.hand.shapes import support
+
+    rng = np.random.default_rng(4)
+    u = rng.normal(size=(50, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    box, cyl, sph = _shapes_of_each_type()
+    corners = np.stack(np.meshgrid(*[[-s / 2, s / 2] for s in box.size], indexing="ij"),
+                       -1).reshape(-1, 3)
+    np.testing.assert_allclose(support(box, u), (u @ corners.T).max(1), atol=1e-12)
+    t = np.linspace(0, 2 * np.pi, 20001)
+    rims = np.concatenate([np.stack([cyl.radius * np.cos(t), cyl.radius * np.sin(t),
+                                     np.full_like(t, z)], 1) for z in (-cyl.length / 2, cyl.length / 2)])
+    np.testing.assert_allclose(support(cyl, u), (u @ rims.T).max(1), atol=1e-6)
+    np.testing.assert_allclose(support(sph, u), sph.radius)
+
+
+def test_patch_clearance_sees_a_face_between_its_points():
+    # A sparse grid (4 mm) of the plane z = 0, normals +z, and one link: a cylinder (r 5 mm)
+    # lying along x with its lowest line 0.9 mm above the plane, halfway between two rows of
+    # points. Every point is more than 1 mm from it (1.23 mm), but the plane is 0.9 mm away,
+    # and the points' tangent discs (radius = the spacing) say so.
+    from types import SimpleNamespace
+
+    from fgs.hand.model import Shape
+    from fgs.plan.collision import clearance_reference, cloud_spacing
+
+    g = np.arange(-0.1, 0.1, 0.004)
+    plane = np.stack(np.meshgrid(g, g, [0.0]), -1).reshape(-1, 3)
+    normals = np.tile([0.0, 0.0, 1.0], (len(plane), 1))
+    along_x = np.eye(4)
+    along_x[:3, :3] = [[0, 0, 1], [0, 1, 0], [-1, 0, 0]]  # the shape's z axis along x
+    hand = SimpleNamespace(n_links=1, links=[SimpleNamespace(
+        shapes=[Shape("cylinder", along_x, radius=0.005, length=0.04)])])
+    posed = np.eye(4)[None]
+    posed[0, :3, 3] = [0.0, 0.002, 0.0059]
+    spacing = cloud_spacing(plane)
+    assert spacing == pytest.approx(0.004)
+    pts_only = CloudClearance(hand, plane, reach=0.003)(posed[None])[0]
+    cc = CloudClearance(hand, plane, reach=0.003, normals=normals, patch=spacing)
+    disc = cc(posed[None])[0]
+    assert pts_only[0] == pytest.approx(np.hypot(0.002, 0.0059) - 0.005, abs=1e-12)
+    assert disc[0] == pytest.approx(0.0009, abs=1e-12)
+    # never farther than the points, never nearer than the points less the radius
+    tilted = posed.copy()
+    tilted[0, :3, :3] = np.linalg.qr(np.random.default_rng(5).normal(size=(3, 3)))[0]
+    for frames in (posed, tilted):
+        a = CloudClearance(hand, plane, reach=0.01)(frames[None])[0]
+        b = CloudClearance(hand, plane, reach=0.01, normals=normals, patch=spacing)(frames[None])[0]
+        assert a[0] - spacing - 1e-12 <= b[0] <= a[0] + 1e-12
+        np.testing.assert_allclose(b, clearance_reference(hand, plane, frames, normals, spacing),
+                                   atol=1e-12)
+    # the links it is told to measure to the points stay as they were
+    np.testing.assert_array_equal(cc(posed[None], surface=[])[0], pts_only)

@@ -52,6 +52,17 @@ def sd_sphere(p: np.ndarray, radius: float) -> np.ndarray:
     return np.linalg.norm(p, axis=-1) - radius
 
 
+def support(shape: Shape, u_shape: np.ndarray) -> np.ndarray:
+    """``(...,)`` m: the support function max_x x·u of a centred shape over unit directions
+    ``u_shape (..., 3)`` in its frame (the shapes are symmetric, so min_x x·u = −support)."""
+    u = np.asarray(u_shape, float)
+    if shape.type == "box":
+        return np.abs(u) @ (np.asarray(shape.size, float) / 2)
+    if shape.type == "cylinder":
+        return shape.radius * np.hypot(u[..., 0], u[..., 1]) + shape.length / 2 * np.abs(u[..., 2])
+    return np.full(u.shape[:-1], float(shape.radius))
+
+
 def sd_shape(shape: Shape, p_shape: np.ndarray) -> np.ndarray:
     if shape.type == "box":
         return sd_box(p_shape, np.asarray(shape.size))

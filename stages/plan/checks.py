@@ -8,7 +8,8 @@
 - (b) ``fit``: every finger's surface point within ``fit_position_max`` of its contact and its
   surface normal within ``fit_normal_max_deg`` of the inward object normal;
 - (c) ``collision``: the fitted posture against the **whole** cloud (:class:`CloudClearance`):
-  every checked link but the distal ones keeps ``link_clearance`` from every cloud point (the
+  every checked link but the distal ones keeps ``link_clearance`` from every cloud point, and
+  with ``clearance_surface`` from the surface between them, each point's tangent disc (the
   simulator counts a link within its contact distance as touching), and the distal links, which
   rest on the object, sink no deeper than ``pad_penetration`` anywhere;
 - (d) ``touch`` (with the cloud's normals): every cloud point a distal link comes within
@@ -36,7 +37,7 @@ import numpy as np
 
 from fgs.geometry.transforms import fit_rigid
 from fgs.hand.fit import fit_hand, surface_of
-from fgs.plan.collision import CloudClearance
+from fgs.plan.collision import CloudClearance, cloud_spacing
 from fgs.quality.core import cone_wrenches, epsilon
 
 REASONS = ("", "no_force_closure", "residual", "fit", "collision", "touch", "unseen")
@@ -137,7 +138,7 @@ class FinalCheck:
                  friction: float = 0.5,
                  cone_edges: int = 8, index=None, normals: np.ndarray | None = None,
                  unseen=None, unseen_links: str = "non_fingertip",
-                 one_sided: bool | None = None) -> None:
+                 one_sided: bool | None = None, clearance_surface: bool = True) -> None:
         if mode not in ("fit", "code"):
             raise ValueError(f"unknown final check {mode!r} (fit, code)")
         self.reach_set, self.hand, self.mode = reach_set, hand, mode
@@ -183,7 +184,12 @@ class FinalCheck:
         # how deep a cloud point must be inside a checked link to violate (c) for certain
         self.deep_depth = np.where(self.pad_mask, self.pad_penetration, 0.0)
         reach = max(self.link_clearance, 0.0) + 1e-3
-        self.clearance = CloudClearance(hand, pts, reach=reach, normals=normals)
+        # Non-distal links keep their clearance from the surface between the points too
+        # (CloudClearance ``patch``: each point's tangent disc, of the cloud's spacing); the
+        # pads are left to the points, as a disc would reach past an edge they overhang.
+        patch = cloud_spacing(pts) if clearance_surface and normals is not None else 0.0
+        self.clearance = CloudClearance(hand, pts, reach=reach, normals=normals, patch=patch)
+        self._surface_links = self.checked[~self.pad_mask]
         self.touch_normal_max = float(touch_normal_max)
         self.touch_distance = float(touch_distance) + slack
         if index is None and mode == "fit":
@@ -216,7 +222,8 @@ class FinalCheck:
                    touch_normal_max=np.radians(cfg.touch_normal_max_deg),
                    touch_distance=cfg.touch_distance, index=index,
                    normals=normals, unseen=unseen if cfg.unseen_space else None,
-                   unseen_links=cfg.unseen_links, one_sided=one_sided, **qkw)
+                   unseen_links=cfg.unseen_links, one_sided=one_sided,
+                   clearance_surface=cfg.clearance_surface, **qkw)
 
     # --- the pieces -------------------------------------------------------------------------
     def quality(self, points: np.ndarray, normals_out: np.ndarray) -> np.ndarray:
@@ -274,7 +281,7 @@ class FinalCheck:
 
     def _exact_violation(self, link2obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         b = len(link2obj)
-        clear = self.clearance(link2obj, self.checked)[:, self.checked]  # (B, c)
+        clear = self.clearance(link2obj, self.checked, self._surface_links)[:, self.checked]
         limit = np.where(self.pad_mask, -self.pad_penetration, self.link_clearance)
         excess = limit - clear  # > 0: violated
         worst = excess.argmax(1)

@@ -17,7 +17,7 @@ from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
 
 from fgs.hand.model import HandModel
-from fgs.hand.shapes import sd_shape
+from fgs.hand.shapes import sd_shape, support
 
 
 def core_spheres(shape, depth: float = 0.0) -> tuple[np.ndarray, float]:
@@ -98,21 +98,50 @@ class DistanceGrid:
         return lower, d + self.slack
 
 
+def cloud_spacing(cloud: np.ndarray, sample: int = 2000) -> float:
+    """m: the median distance from a cloud point to its nearest neighbour (on an even subsample
+    of at most ``sample`` points; 0 for fewer than two points)."""
+    pts = np.asarray(cloud, float).reshape(-1, 3)
+    if len(pts) < 2:
+        return 0.0
+    some = pts[np.linspace(0, len(pts) - 1, min(sample, len(pts))).astype(np.int64)]
+    d, _ = cKDTree(pts).query(some, k=2)
+    return float(np.median(d[:, 1]))
+
+
+def _patch_distance(shape, local: np.ndarray, normal_local: np.ndarray, d_point: np.ndarray,
+                    patch: float) -> np.ndarray:
+    """A lower bound on the distance of a shape to the disc of radius ``patch`` around each
+    cloud point (``local (k, 3)`` in the shape frame, outward ``normal_local (k, 3)``) in its
+    tangent plane: the larger of the plane's distance to the shape and the point's, less the
+    radius. So it is never below ``d_point − patch`` and never above ``d_point``."""
+    d_plane = -np.einsum("ki,ki->k", local, normal_local) - support(shape, normal_local)
+    return np.minimum(np.maximum(d_plane, d_point - patch), d_point)
+
+
 class CloudClearance:
     """Per-link clearance of hand postures against a fixed cloud.
 
-    hand  : the :class:`fgs.hand.HandModel` whose collision shapes are tested
-    cloud : (n, 3) float64, m, object frame
-    reach : m, clearances larger than this are reported as ``+inf``
+    hand    : the :class:`fgs.hand.HandModel` whose collision shapes are tested
+    cloud   : (n, 3) float64, m, object frame
+    reach   : m, clearances larger than this are reported as ``+inf``
+    normals : (n, 3) outward unit normals of the cloud (for :meth:`touch_angle` and ``patch``)
+    patch   : m; > 0 with ``normals``: the clearance (of the links ``__call__`` is told) is taken
+              to the surface the cloud samples,
+              each point standing for the disc of this radius in its tangent plane
+              (:func:`_patch_distance`), not to the points alone — between the points of a
+              flat face a link parallel to it is nearer the face than any point (2 mm spacing
+              leaves a link 0.9 mm from a face ≥ 1.2 mm from its points)
     """
 
     def __init__(self, hand: HandModel, cloud: np.ndarray, reach: float = 0.005,
-                 normals: np.ndarray | None = None) -> None:
+                 normals: np.ndarray | None = None, patch: float = 0.0) -> None:
         self.hand = hand
         self.cloud = np.asarray(cloud, dtype=float).reshape(-1, 3)
         self.normals = None if normals is None else np.asarray(normals, float).reshape(-1, 3)
         self.tree = cKDTree(self.cloud) if len(self.cloud) else None
         self.reach = float(reach)
+        self.patch = float(patch) if self.normals is not None else 0.0
         self.shapes = [(li, s, _bounding_radius(s)) for li, link in enumerate(hand.links)
                        for s in link.shapes]
         self._cores: dict[float, list] = {}
@@ -166,12 +195,13 @@ class CloudClearance:
             self._grid = DistanceGrid(self.cloud, margin)
         return self._grid
 
-    def _near(self, frames: np.ndarray, li: int, shape, radius: float):
+    def _near(self, frames: np.ndarray, li: int, shape, radius: float, patch: float = 0.0):
         """Cloud points near one shape of link ``li`` in each of B postures: ``(owner (k,),
-        point index (k,), signed distance (k,))``, or None."""
+        point index (k,), signed distance (k,))``, or None; with ``patch`` > 0 the distance is
+        to each point's tangent disc (:func:`_patch_distance`)."""
         b = len(frames)
         shape2obj = frames[:, li] @ shape.shape2link  # (B, 4, 4)
-        lists = self.tree.query_ball_point(shape2obj[:, :3, 3], radius + self.reach)
+        lists = self.tree.query_ball_point(shape2obj[:, :3, 3], radius + self.reach + patch)
         counts = np.fromiter((len(x) for x in lists), dtype=np.int64, count=b)
         if not counts.any():
             return None
@@ -179,21 +209,29 @@ class CloudClearance:
         owner = np.repeat(np.arange(b), counts)
         r = shape2obj[owner, :3, :3]
         local = np.einsum("kji,kj->ki", r, self.cloud[idx] - shape2obj[owner, :3, 3])
-        return owner, idx, sd_shape(shape, local)
+        d = sd_shape(shape, local)
+        if patch > 0:
+            d = _patch_distance(shape, local, np.einsum("kji,kj->ki", r, self.normals[idx]), d,
+                                patch)
+        return owner, idx, d
 
-    def __call__(self, link2obj: np.ndarray, links: np.ndarray | None = None) -> np.ndarray:
+    def __call__(self, link2obj: np.ndarray, links: np.ndarray | None = None,
+                 surface: np.ndarray | None = None) -> np.ndarray:
         """``(B, n_links)`` clearance, m, of postures ``link2obj (B, n_links, 4, 4)``; links not
-        in ``links`` (indices; None = all) and links without shapes get ``+inf``."""
+        in ``links`` (indices; None = all) and links without shapes get ``+inf``. Links in
+        ``surface`` (indices; None = all) are measured to the points' tangent discs when the
+        clearance has a ``patch``, the others to the points."""
         frames = np.asarray(link2obj, dtype=float)
         b = len(frames)
         out = np.full((b, self.hand.n_links), np.inf)
         if self.tree is None or b == 0:
             return out
         wanted = set(range(self.hand.n_links)) if links is None else {int(i) for i in links}
+        disc = wanted if surface is None else {int(i) for i in surface}
         for li, shape, radius in self.shapes:
             if li not in wanted:
                 continue
-            near = self._near(frames, li, shape, radius)
+            near = self._near(frames, li, shape, radius, self.patch if li in disc else 0.0)
             if near is None:
                 continue
             owner, _, d = near
@@ -239,16 +277,25 @@ class CloudClearance:
         return out
 
 
-def clearance_reference(hand: HandModel, cloud: np.ndarray, link2obj: np.ndarray) -> np.ndarray:
-    """Scalar reference of :class:`CloudClearance` for ONE posture ``(n_links, 4, 4)``: the
-    signed distance of every cloud point to every link, minimised (no tree, no cut-off)."""
+def clearance_reference(hand: HandModel, cloud: np.ndarray, link2obj: np.ndarray,
+                        normals: np.ndarray | None = None, patch: float = 0.0) -> np.ndarray:
+    """Reference of :class:`CloudClearance` for ONE posture ``(n_links, 4, 4)``: the signed
+    distance of every cloud point (with ``normals`` and ``patch``: of its tangent disc, the
+    plane's distance from the shape's support function) to every link, minimised (no tree,
+    no cut-off)."""
+    pts = np.asarray(cloud, float)
     out = np.full(hand.n_links, np.inf)
     for li, link in enumerate(hand.links):
         for shape in link.shapes:
             s2o = link2obj[li] @ shape.shape2link
-            local = (np.asarray(cloud, float) - s2o[:3, 3]) @ s2o[:3, :3]
-            out[li] = min(out[li], float(sd_shape(shape, local).min()))
+            local = (pts - s2o[:3, 3]) @ s2o[:3, :3]
+            d = sd_shape(shape, local)
+            if normals is not None and patch > 0:
+                n = np.asarray(normals, float) @ s2o[:3, :3]
+                plane = -(local * n).sum(1) - support(shape, n)
+                d = np.minimum(np.maximum(plane, d - patch), d)
+            out[li] = min(out[li], float(d.min()))
     return out
 
 
-__all__ = ["CloudClearance", "DistanceGrid", "clearance_reference"]
+__all__ = ["CloudClearance", "DistanceGrid", "clearance_reference", "cloud_spacing"]
