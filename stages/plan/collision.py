@@ -126,12 +126,11 @@ class CloudClearance:
     cloud   : (n, 3) float64, m, object frame
     reach   : m, clearances larger than this are reported as ``+inf``
     normals : (n, 3) outward unit normals of the cloud (for :meth:`touch_angle` and ``patch``)
-    patch   : m; > 0 with ``normals``: the clearance (of the links ``__call__`` is told) is taken
-              to the surface the cloud samples,
-              each point standing for the disc of this radius in its tangent plane
-              (:func:`_patch_distance`), not to the points alone — between the points of a
-              flat face a link parallel to it is nearer the face than any point (2 mm spacing
-              leaves a link 0.9 mm from a face ≥ 1.2 mm from its points)
+    patch   : m; > 0 with ``normals``: the clearance of the links ``__call__`` is told is taken
+              to the surface the cloud samples, each point standing for the disc of this
+              radius in its tangent plane (:func:`_patch_distance`), not to the points alone:
+              between the points of a flat face a link parallel to it is nearer the face than
+              any point (2 mm spacing leaves a link 0.9 mm from a face ≥ 1.2 mm from them)
     """
 
     def __init__(self, hand: HandModel, cloud: np.ndarray, reach: float = 0.005,
