@@ -184,3 +184,75 @@ def test_patch_clearance_sees_a_face_between_its_points():
                                    atol=1e-12)
     # the links it is told to measure to the points stay as they were
     np.testing.assert_array_equal(cc(posed[None], surface=[])[0], pts_only)
+
+
+def _one_link_hand(shape):
+    from types import SimpleNamespace
+
+    return SimpleNamespace(n_links=1, links=[SimpleNamespace(shapes=[shape])])
+
+
+def test_patch_clearance_of_a_sphere_between_sparse_points():
+    # A sphere (r 5 mm) 0.5 mm above a 4 mm grid, over the middle of a cell: its nearest points
+    # lie 2.83 mm aside, farther than radius + reach from its centre; the discs around them are
+    # 0.5 mm away. The tree must gather points out to radius + reach + patch to see that.
+    from fgs.hand.model import Shape
+
+    g = np.arange(-0.04, 0.04, 0.004)
+    plane = np.stack(np.meshgrid(g, g, [0.0]), -1).reshape(-1, 3)
+    normals = np.tile([0.0, 0.0, 1.0], (len(plane), 1))
+    hand = _one_link_hand(Shape("sphere", np.eye(4), radius=0.005))
+    posed = np.eye(4)[None, None].copy()
+    posed[0, 0, :3, 3] = [0.002, 0.002, 0.0055]
+    assert np.isinf(CloudClearance(hand, plane, reach=0.001)(posed)[0, 0])
+    disc = CloudClearance(hand, plane, reach=0.001, normals=normals, patch=0.004)(posed)[0, 0]
+    assert disc == pytest.approx(0.0005, abs=1e-12)
+
+
+def test_patch_clearance_sees_the_near_face_of_a_thin_plate_only():
+    # A plate 1 mm thick (faces z = 0, normals +z, and z = -1 mm, normals -z), 2 mm spacing; a
+    # cylinder lying 1.5 mm above the top face is 2.5 mm from the bottom face's plane, not
+    # nearer: the far face's discs do not pull the clearance below the near face's 1.5 mm.
+    from fgs.hand.model import Shape
+
+    g = np.arange(-0.05, 0.05, 0.002)
+    top = np.stack(np.meshgrid(g, g, [0.0]), -1).reshape(-1, 3)
+    cloud = np.concatenate([top, top - [0.0, 0.0, 0.001]])
+    normals = np.concatenate([np.tile([0.0, 0.0, 1.0], (len(top), 1)),
+                              np.tile([0.0, 0.0, -1.0], (len(top), 1))])
+    along_x = np.eye(4)
+    along_x[:3, :3] = [[0, 0, 1], [0, 1, 0], [-1, 0, 0]]
+    hand = _one_link_hand(Shape("cylinder", along_x, radius=0.005, length=0.04))
+    posed = np.eye(4)[None, None].copy()
+    posed[0, 0, :3, 3] = [0.0, 0.001, 0.0065]
+    disc = CloudClearance(hand, cloud, reach=0.003, normals=normals, patch=0.002)(posed)[0, 0]
+    assert disc == pytest.approx(0.0015, abs=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["box", "cylinder", "sphere"])
+def test_patch_distance_is_a_lower_bound_on_a_densely_sampled_disc(kind):
+    from fgs.hand.shapes import sd_shape
+    from fgs.plan.collision import _patch_distance
+
+    box, cyl, sph = _shapes_of_each_type()
+    shape = {"box": box, "cylinder": cyl, "sphere": sph}[kind]
+    rng = np.random.default_rng(7)
+    patch = 0.003
+    r_disc = np.sqrt(rng.random(400)) * patch
+    t = rng.random(400) * 2 * np.pi
+    s2o = shape.shape2link  # the shape posed at its link frame = the object frame
+
+    def to_local(p):
+        return (p - s2o[:3, 3]) @ s2o[:3, :3]
+
+    for _ in range(60):
+        c = rng.normal(0, 0.02, 3)
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        e1 = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(n, e1)
+        disc = c + r_disc[:, None] * (np.cos(t)[:, None] * e1 + np.sin(t)[:, None] * e2)
+        local, n_local = to_local(c[None]), (n @ s2o[:3, :3])[None]
+        bound = _patch_distance(shape, local, n_local, sd_shape(shape, local), patch)[0]
+        assert bound <= sd_shape(shape, to_local(disc)).min() + 1e-12

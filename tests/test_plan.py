@@ -148,7 +148,7 @@ def test_speculative_climb_is_the_step_by_step_chain(sphere, reach_set, hand, te
     for a, b in zip(got_t.rows, want_t.rows, strict=True):
         for x, y in zip(a, b, strict=True):
             np.testing.assert_array_equal(x, y)
-    moved = sum((a[1] != b[1]).any() for a, b in zip(want_t.rows[1:], want_t.rows[:-1]))
+    moved = sum((a[1] != b[1]).any() for a, b in zip(want_t.rows[1:], want_t.rows[:-1], strict=True))
     assert moved > 0  # the chains did move
 
 

@@ -30,7 +30,8 @@ TARGET_S = 0.1
 
 
 def build_spaces(cfg: PipelineConfig, objects, sizes):
-    """``{(object, size): (hierarchy, cloud points)}`` built with the cores (skips failures)."""
+    """``{(object, size): (hierarchy, cloud points, their normals)}`` built with the cores
+    (skips failures)."""
     from fgs.extract.pipeline import run_extract
 
     out = {}
@@ -44,7 +45,7 @@ def build_spaces(cfg: PipelineConfig, objects, sizes):
                 continue
             tree = build_hierarchy(space.unit_positions, space.unit_normals, space.centroid,
                                    space.object_radius, cfg.hierarchy)
-            out[(name, size)] = (tree, space.points)
+            out[(name, size)] = (tree, space.points, space.normals)
     return out
 
 
@@ -55,11 +56,14 @@ def build_reach(cfg: PipelineConfig, samples: int):
     return hand, reach_set, ReachIndex(reach_set)
 
 
-def plan_space(cfg: PipelineConfig, tree, points, hand, reach_set, index, method: str,
+def plan_space(cfg: PipelineConfig, tree, points, normals, hand, reach_set, index, method: str,
                runs: int, **changes):
     pc = dataclasses.replace(cfg.plan, runs=runs, **changes)
     space = make_space(tree, index, pc, cfg.quality, points)
-    check = FinalCheck.from_config(reach_set, hand, points, pc, cfg.quality, index=index)
+    # with the cloud's normals, as `fgs plan` builds it: the touch check and the surface
+    # clearance of check (c) need them
+    check = FinalCheck.from_config(reach_set, hand, points, pc, cfg.quality, index=index,
+                                   normals=normals)
     t0 = time.perf_counter()
     result = plan(space, check, pc, cfg.seed, method=method)
     return result, time.perf_counter() - t0
@@ -74,13 +78,14 @@ def fit_rows(cfg: PipelineConfig, spaces, hand, reach_set, index, quick: bool) -
     key = ("bunny", "r1") if ("bunny", "r1") in spaces else next(iter(spaces), None)
     if key is None:
         return []
-    tree, points = spaces[key]
-    result, _ = plan_space(cfg, tree, points, hand, reach_set, index, "multilevel",
+    tree, points, normals = spaces[key]
+    result, _ = plan_space(cfg, tree, points, normals, hand, reach_set, index, "multilevel",
                            4 if quick else 20, max_rounds=10)
     hyps = [h for r in result.runs for h in r.rounds]
     contacts = np.array([h.contacts for h in hyps])
     normals = np.array([h.contact_normals for h in hyps])
-    check = FinalCheck.from_config(reach_set, hand, points, cfg.plan, cfg.quality, index=index)
+    check = FinalCheck.from_config(reach_set, hand, points, cfg.plan, cfg.quality, index=index,
+                                   normals=normals)
     t0 = time.perf_counter()
     fit = check.fit(contacts, normals)
     ms = 1e3 * (time.perf_counter() - t0) / len(hyps)
@@ -111,10 +116,10 @@ def run(quick: bool = False) -> list[dict]:
     spaces = build_spaces(cfg, objects, sizes)
     rows: list[dict] = []
     per_round: dict[str, list[float]] = {m: [] for m in METHODS}
-    for (name, size), (tree, points) in spaces.items():
+    for (name, size), (tree, points, normals) in spaces.items():
         for method in METHODS:
-            result, wall = plan_space(cfg, tree, points, hand, reach_set, index, method, runs,
-                                      max_rounds=max_rounds)
+            result, wall = plan_space(cfg, tree, points, normals, hand, reach_set, index, method,
+                                      runs, max_rounds=max_rounds)
             per_round[method].append(result.time_per_round_s)
             log.info("plan bench %s %s %s: %.3f s/round, success %.2f, rounds %.2f (%.1f s)",
                      name, size, method, result.time_per_round_s, result.success_rate,

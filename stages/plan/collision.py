@@ -111,12 +111,15 @@ def cloud_spacing(cloud: np.ndarray, sample: int = 2000) -> float:
 
 def _patch_distance(shape, local: np.ndarray, normal_local: np.ndarray, d_point: np.ndarray,
                     patch: float) -> np.ndarray:
-    """A lower bound on the distance of a shape to the disc of radius ``patch`` around each
-    cloud point (``local (k, 3)`` in the shape frame, outward ``normal_local (k, 3)``) in its
-    tangent plane: the larger of the plane's distance to the shape and the point's, less the
-    radius. So it is never below ``d_point − patch`` and never above ``d_point``."""
-    d_plane = -np.einsum("ki,ki->k", local, normal_local) - support(shape, normal_local)
-    return np.minimum(np.maximum(d_plane, d_point - patch), d_point)
+    """``(k,)`` m: a lower bound on the distance of a shape to the disc of radius ``patch``
+    around each cloud point (``local (k, 3)`` in the shape frame, its unit normal
+    ``normal_local (k, 3)``) in its tangent plane; ``d_point (k,)`` the point's own signed
+    distance. The larger of the plane's unsigned distance to the shape (negative when the shape
+    crosses the plane) and the point's distance less the radius, capped by the point's: never
+    below ``d_point − patch``, never above ``d_point``. Unsigned, so a link on the far side of
+    a thin part, or facing a flipped normal, is measured to the plane as well."""
+    height = np.abs(np.einsum("ki,ki->k", local, normal_local)) - support(shape, normal_local)
+    return np.minimum(np.maximum(height, d_point - patch), d_point)
 
 
 class CloudClearance:
@@ -130,7 +133,8 @@ class CloudClearance:
               to the surface the cloud samples, each point standing for the disc of this
               radius in its tangent plane (:func:`_patch_distance`), not to the points alone:
               between the points of a flat face a link parallel to it is nearer the face than
-              any point (2 mm spacing leaves a link 0.9 mm from a face ≥ 1.2 mm from them)
+              any point (a 4 mm grid leaves a cylinder of radius 5 mm, 0.9 mm above the face
+              and halfway between two rows, 1.23 mm from every point)
     """
 
     def __init__(self, hand: HandModel, cloud: np.ndarray, reach: float = 0.005,
@@ -291,7 +295,7 @@ def clearance_reference(hand: HandModel, cloud: np.ndarray, link2obj: np.ndarray
             d = sd_shape(shape, local)
             if normals is not None and patch > 0:
                 n = np.asarray(normals, float) @ s2o[:3, :3]
-                plane = -(local * n).sum(1) - support(shape, n)
+                plane = np.abs((local * n).sum(1)) - support(shape, n)
                 d = np.minimum(np.maximum(plane, d - patch), d)
             out[li] = min(out[li], float(d.min()))
     return out
