@@ -29,6 +29,9 @@ finger order F1, F2, F3 (F3 the opposing thumb). R runs, N rounds in all, T trac
 ``rounds/palm2obj``         (N, 4, 4)     float64  the final check's palm pose (the fit's)
 ``rounds/joints``           (N, 8)        float64  its joints, rad (fgs.hand.JOINT_NAMES)
 ``rounds/penetration``      (N,)          float64  deepest cloud point inside a checked link, m
+                                                   (a link measured to the surface between the
+                                                   points: its deepest overlap with a point's
+                                                   tangent disc, up to the cloud's spacing)
 ``rounds/reason``           (N,)          str      '' passed, else ``no_force_closure``,
                                                    ``residual``, ``fit`` or ``collision``
 ``rounds/fit_position_error`` (N, 3)      float64  per finger, posed surface point to contact, m

@@ -38,7 +38,8 @@ class Hypothesis:
     theta, q, r: Θ, Q = ε, R; sample: nearest reachability sample (−1 if none);
     palm2obj (4, 4) the final check's palm pose; joints (8,) rad (the fitted posture, or the
     sample's with ``plan.final_check: code``); penetration: m, the deepest cloud point inside a
-    checked link (0 when not checked); reason: '' = passed, else one of
+    checked link (0 when not checked; with ``plan.clearance_surface``, for the non-distal links
+    the deepest overlap with a point's tangent disc); reason: '' = passed, else one of
     ``fgs.plan.checks.REASONS``; time_s: the round's share of wall time, s;
     fit_position_error (3,) m, fit_normal_error (3,) rad: per finger, how far the posed finger
     surface is from its contact; local_points, local_normals (3, 3): where each finger touches,
