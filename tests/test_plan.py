@@ -415,3 +415,25 @@ def test_closure_first_ranks_every_force_closure_grasp_above_the_rest(sphere, re
     scan = make_space(tree, ReachIndex(reach_set),
                       dataclasses.replace(FAST, closure_first=True), QualityConfig(), scan=True)
     np.testing.assert_array_equal(scan.evaluate(0, g).theta, a.theta)
+
+
+def test_check_c_measures_non_distal_links_to_the_surface_when_asked(reach_set, hand, box):
+    from fgs.plan.collision import cloud_spacing
+
+    _, pts = box
+    # the box's outward normals: along the axis whose face the point lies on
+    half = np.array([0.035, 0.035, 0.0975])
+    k = np.argmax(np.abs(pts) / half, axis=1)
+    normals = np.zeros_like(pts)
+    normals[np.arange(len(pts)), k] = np.sign(pts[np.arange(len(pts)), k])
+    on = FinalCheck.from_config(reach_set, hand, pts, PlanConfig(), QualityConfig(), normals=normals)
+    assert on.clearance.patch == pytest.approx(cloud_spacing(pts)) and on.clearance.patch > 0
+    # the distal links (the pads) are left to the points; every other checked link is not
+    pads = set(hand.pad_links)
+    assert not set(on._surface_links.tolist()) & pads
+    assert set(on._surface_links.tolist()) | pads >= set(on.checked.tolist())
+    off = FinalCheck.from_config(reach_set, hand, pts, PlanConfig(clearance_surface=False),
+                                 QualityConfig(), normals=normals)
+    assert off.clearance.patch == 0.0
+    no_normals = FinalCheck.from_config(reach_set, hand, pts, PlanConfig(), QualityConfig())
+    assert no_normals.clearance.patch == 0.0
