@@ -83,11 +83,11 @@ def fit_rows(cfg: PipelineConfig, spaces, hand, reach_set, index, quick: bool) -
                            4 if quick else 20, max_rounds=10)
     hyps = [h for r in result.runs for h in r.rounds]
     contacts = np.array([h.contacts for h in hyps])
-    normals = np.array([h.contact_normals for h in hyps])
+    contact_normals = np.array([h.contact_normals for h in hyps])
     check = FinalCheck.from_config(reach_set, hand, points, cfg.plan, cfg.quality, index=index,
                                    normals=normals)
     t0 = time.perf_counter()
-    fit = check.fit(contacts, normals)
+    fit = check.fit(contacts, contact_normals)
     ms = 1e3 * (time.perf_counter() - t0) / len(hyps)
     passed = np.array([h.passed for h in hyps])
     name = f"{key[0]} {key[1]}"

@@ -37,7 +37,7 @@ import numpy as np
 
 from fgs.geometry.transforms import fit_rigid
 from fgs.hand.fit import fit_hand, surface_of
-from fgs.plan.collision import CloudClearance, cloud_spacing
+from fgs.plan.collision import CloudClearance
 from fgs.quality.core import cone_wrenches, epsilon
 
 REASONS = ("", "no_force_closure", "residual", "fit", "collision", "touch", "unseen")
@@ -187,8 +187,8 @@ class FinalCheck:
         # Non-distal links keep their clearance from the surface between the points too
         # (CloudClearance ``patch``: each point's tangent disc, of the cloud's spacing); the
         # pads are left to the points, as a disc would reach past an edge they overhang.
-        patch = cloud_spacing(pts) if clearance_surface and normals is not None else 0.0
-        self.clearance = CloudClearance(hand, pts, reach=reach, normals=normals, patch=patch)
+        self.clearance = CloudClearance(hand, pts, reach=reach, normals=normals,
+                                        patch="spacing" if clearance_surface else 0.0)
         self._surface_links = self.checked[~self.pad_mask]
         self.touch_normal_max = float(touch_normal_max)
         self.touch_distance = float(touch_distance) + slack

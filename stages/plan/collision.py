@@ -98,14 +98,15 @@ class DistanceGrid:
         return lower, d + self.slack
 
 
-def cloud_spacing(cloud: np.ndarray, sample: int = 2000) -> float:
+def cloud_spacing(cloud: np.ndarray, sample: int = 2000, tree: cKDTree | None = None) -> float:
     """m: the median distance from a cloud point to its nearest neighbour (on an even subsample
-    of at most ``sample`` points; 0 for fewer than two points)."""
+    of at most ``sample`` points; 0 for fewer than two points); ``tree``: the cloud's kd-tree,
+    when one is at hand."""
     pts = np.asarray(cloud, float).reshape(-1, 3)
     if len(pts) < 2:
         return 0.0
     some = pts[np.linspace(0, len(pts) - 1, min(sample, len(pts))).astype(np.int64)]
-    d, _ = cKDTree(pts).query(some, k=2)
+    d, _ = (cKDTree(pts) if tree is None else tree).query(some, k=2)
     return float(np.median(d[:, 1]))
 
 
@@ -129,7 +130,8 @@ class CloudClearance:
     cloud   : (n, 3) float64, m, object frame
     reach   : m, clearances larger than this are reported as ``+inf``
     normals : (n, 3) outward unit normals of the cloud (for :meth:`touch_angle` and ``patch``)
-    patch   : m; > 0 with ``normals``: the clearance of the links ``__call__`` is told is taken
+    patch   : m, or ``"spacing"`` for :func:`cloud_spacing` of the cloud; > 0 with ``normals``:
+              the clearance of the links ``__call__`` is told is taken
               to the surface the cloud samples, each point standing for the disc of this
               radius in its tangent plane (:func:`_patch_distance`), not to the points alone:
               between the points of a flat face a link parallel to it is nearer the face than
@@ -138,13 +140,18 @@ class CloudClearance:
     """
 
     def __init__(self, hand: HandModel, cloud: np.ndarray, reach: float = 0.005,
-                 normals: np.ndarray | None = None, patch: float = 0.0) -> None:
+                 normals: np.ndarray | None = None, patch: float | str = 0.0) -> None:
         self.hand = hand
         self.cloud = np.asarray(cloud, dtype=float).reshape(-1, 3)
         self.normals = None if normals is None else np.asarray(normals, float).reshape(-1, 3)
         self.tree = cKDTree(self.cloud) if len(self.cloud) else None
         self.reach = float(reach)
-        self.patch = float(patch) if self.normals is not None else 0.0
+        if self.normals is None:
+            self.patch = 0.0
+        elif patch == "spacing":
+            self.patch = cloud_spacing(self.cloud, tree=self.tree)
+        else:
+            self.patch = float(patch)
         self.shapes = [(li, s, _bounding_radius(s)) for li, link in enumerate(hand.links)
                        for s in link.shapes]
         self._cores: dict[float, list] = {}
@@ -283,9 +290,9 @@ class CloudClearance:
 def clearance_reference(hand: HandModel, cloud: np.ndarray, link2obj: np.ndarray,
                         normals: np.ndarray | None = None, patch: float = 0.0) -> np.ndarray:
     """Reference of :class:`CloudClearance` for ONE posture ``(n_links, 4, 4)``: the signed
-    distance of every cloud point (with ``normals`` and ``patch``: of its tangent disc, the
-    plane's distance from the shape's support function) to every link, minimised (no tree,
-    no cut-off)."""
+    distance of every cloud point (with ``normals`` and ``patch``: of its tangent disc,
+    :func:`_patch_distance`, whose geometry tests/test_collision.py checks against sampled
+    discs) to every link, minimised (no tree, no cut-off, no gathering radius)."""
     pts = np.asarray(cloud, float)
     out = np.full(hand.n_links, np.inf)
     for li, link in enumerate(hand.links):
@@ -294,9 +301,8 @@ def clearance_reference(hand: HandModel, cloud: np.ndarray, link2obj: np.ndarray
             local = (pts - s2o[:3, 3]) @ s2o[:3, :3]
             d = sd_shape(shape, local)
             if normals is not None and patch > 0:
-                n = np.asarray(normals, float) @ s2o[:3, :3]
-                plane = np.abs((local * n).sum(1)) - support(shape, n)
-                d = np.minimum(np.maximum(plane, d - patch), d)
+                d = _patch_distance(shape, local, np.asarray(normals, float) @ s2o[:3, :3], d,
+                                    patch)
             out[li] = min(out[li], float(d.min()))
     return out
 
