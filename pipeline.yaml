@@ -127,6 +127,8 @@ realize:
   descent_tolerance: 0.0005
   contact_distance: 0.001
   max_penetration: 0.001
+  pad_open_depth: 0.000001      # a pad this deep (m) in the object opens its finger; any other link at once
+  contact_normal: simulator     # the triangle's normal, the simulator's on creases (docs/realize.md)
   align_backoff: 0.02
   contact_point: sampled        # the fitted finger points stay on the contacts (docs/fit.md)
   keep_closed: true             # a descent that loses the grasp falls back to the closed hand (docs/fit.md)

@@ -104,6 +104,22 @@ def test_sphere_grasp_realizes(hand, urdf, spec, joint_error):
     assert (np.einsum("ij,ij->i", res.normals, radial) > 0.98).all()
 
 
+def test_a_pad_on_a_crease_pushes_along_its_own_normal(hand, urdf, spec):
+    """Pads resting on the edges of a rhombic prism: Q is computed with the simulator's
+    contact normal (the pad's, ±y), not with either face's of the edge (outside the friction
+    cone); ``contact_normal: mesh`` reads a face's."""
+    case = synthetic.crease_case(hand)
+    res = _run(case, urdf, spec)
+    assert res.ok and res.stable, res.reason
+    assert set(res.touching) == set(spec.pad_links)
+    # the pads touch along the edges (z = 0), a few mm from the pad centres
+    np.testing.assert_allclose(res.contacts[:, 2], 0.0, atol=1e-4)
+    np.testing.assert_allclose(np.abs(res.normals[:, 1]), 1.0, atol=1e-3)
+    mesh = _run(case, urdf, spec, RealizeConfig(contact_normal="mesh"))
+    assert (np.abs(mesh.normals[:, 1]) < 0.9).all()
+    assert not mesh.stable
+
+
 def test_intersecting_hypothesis_is_rejected(hand, urdf, spec):
     case = synthetic.intersecting_case(hand)
     res = _run(case, urdf, spec)

@@ -16,6 +16,7 @@ class RealizeConfig:
         "joint", "how a colliding finger opens: drive = the motor runs back (distal follows at the "
         "coupling ratio, closing retraces the plan's posture); joint = both joints scale to 0",
         choices=("drive", "joint"))
+    pad_open_depth: float = param(1e-6, "step 2 opens a finger whose pad (distal link) lies deeper than this (m) in the object, or any of whose other links penetrates at all", ge=1e-6, le=0.01)
     close_step_deg: float = param(1.0, "proximal increment per closing step, degrees (>= 0.01: a closing sweep stays under ~20 000 steps)", ge=0.01, le=45)
     descent_iters: int = param(50, "gradient-descent iterations on palm pose and joints", ge=0, le=100_000)
     descent_step: float = param(0.5, "initial gradient-descent step size (x -= step * grad, unitless)", gt=0)
@@ -33,6 +34,14 @@ class RealizeConfig:
     # fitted finger points on the contacts instead of moving a flush pad's patch centre there
     # (milk box r2, 20 runs: 75 -> 100 % stable; docs/fit.md).
     keep_closed: bool = param(True, "when the descent ends in a grasp that is not stable but the closed hand (step 3) was, keep the closed hand (the descent refines a grasp and may not lose it)")
+    contact_normal: str = param(
+        "simulator", "the object normal Q of a realized grasp is computed with: mesh = the "
+        "outward normal of the mesh triangle closest to the contact (either face's where a pad "
+        "rests on an edge of the mesh); simulator = that normal, except where the simulator's "
+        "direction of closest approach between pad and object, along which the contact pushes, "
+        "is more than 10 deg from it (a crease, a corner, a triangle wound the wrong way): there "
+        "the simulator's",
+        choices=("simulator", "mesh"))
     contact_point: str = param(
         "sampled", "what the descent brings onto each synthesized contact: touch = wherever the "
         "distal link touches the object; sampled = also the finger point the plan's final "

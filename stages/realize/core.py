@@ -152,13 +152,41 @@ def _palm_rows(world, spec: HandSpec) -> list[int]:
     return [i for i, n in enumerate(world.link_names) if n not in finger]
 
 
+#: the simulator's closest-point normal is a few degrees off a flush face contact (2.3° measured
+#: on the synthetic box at zero distance); a mesh normal farther than this from it belongs to
+#: another face than the one the pad pushes on
+CREASE_DEG = 10.0
+
+
+def crease_normals(mesh_normals: np.ndarray, sim_normals: np.ndarray) -> np.ndarray:
+    """``(n, 3)`` the contact normals Q is computed with: each contact's closest-triangle
+    normal, except where the simulator's direction of closest approach (finite rows of
+    ``sim_normals``) is more than :data:`CREASE_DEG` from it — a contact on a crease or a
+    corner of the mesh, whose closest triangle may be either face's, or on a triangle wound
+    the wrong way — where the contact pushes along the simulator's direction."""
+    m = np.asarray(mesh_normals, float)
+    s = np.asarray(sim_normals, float)
+    ok = np.isfinite(s).all(1)
+    cos = np.einsum("ij,ij->i", np.where(ok[:, None], s, 0.0), np.nan_to_num(m))
+    off = ok & (cos < np.cos(np.radians(CREASE_DEG)))
+    return np.where(off[:, None], s, m)
+
+
 def _open_fingers(world, spec, palm2obj, q0, rows, cfg) -> tuple[np.ndarray, np.ndarray, str]:
     """Step 2: proportional opening of penetrating fingers. Returns (joints, opened, reason)."""
     q = q0.copy()
     opened = np.zeros(len(spec.fingers))
     world.set_state(palm2obj, q)
     d = world.distances(cfg.contact_distance).distance
-    colliding = [bool((d[r] < -COLLIDE_EPS).any()) for r in rows]
+    pads = [world.link_index(f.pad_link) for f in spec.fingers]
+
+    def collide(d):
+        # A pad may rest up to pad_open_depth in the surface (the final judgment allows
+        # max_penetration); any other link of the finger opens it at the first micrometre.
+        return [bool(any(d[x] < -(cfg.pad_open_depth if x == p else COLLIDE_EPS) for x in r))
+                for r, p in zip(rows, pads, strict=True)]
+
+    colliding = collide(d)
     for k in range(1, cfg.open_steps + 1):
         if not any(colliding):
             break
@@ -178,7 +206,7 @@ def _open_fingers(world, spec, palm2obj, q0, rows, cfg) -> tuple[np.ndarray, np.
                 opened[i] = frac
         world.set_state(palm2obj, q)
         d = world.distances(cfg.contact_distance).distance
-        colliding = [bool((d[r] < -COLLIDE_EPS).any()) for r in rows]
+        colliding = collide(d)
     if any(colliding):
         names = ", ".join(f.name for f, c in zip(spec.fingers, colliding, strict=True) if c)
         return q, opened, f"{REASONS[1]}: {names} collide(s) even fully open"
@@ -275,6 +303,8 @@ def realize_hypothesis(
         pads_on = np.isfinite(contacts).all()
         if pads_on:
             normals = surface_normals(contacts)
+            if cfg.contact_normal == "simulator":
+                normals = crease_normals(normals, ev.normals)
         q_val = float(quality(contacts, normals)) if pads_on else 0.0
         pad_set = set(spec.pad_links)
         only_pads = set(ev.touching) <= pad_set

@@ -23,7 +23,7 @@ recorded per iteration is the mean |c_i - s_i| (paper Fig. 13 right).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -55,12 +55,15 @@ FLUSH_PROBES = 3
 class StateEval:
     """contacts (3,3) m: the object point closest to each pad centre when the pad touches (NaN
     if not); pad_distance (3,) m signed (pad link to object); touching: link names within
-    ``contact_distance``; max_penetration m >= 0."""
+    ``contact_distance``; max_penetration m >= 0; normals (3,3) unit, object frame: the
+    simulator's contact normal at each touching pad's closest point, outward from the object
+    (the direction of closest approach; NaN where the pad does not touch)."""
 
     contacts: np.ndarray
     pad_distance: np.ndarray
     touching: tuple[str, ...]
     max_penetration: float
+    normals: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))
 
 
 def pad_centres(world, spec: HandSpec, pad_rows: list[int]) -> np.ndarray:
@@ -123,7 +126,10 @@ def evaluate_state(world, spec: HandSpec, palm2obj, joints, cfg: RealizeConfig) 
     touching = tuple(world.link_names[r] for r in np.flatnonzero(d.distance <= cfg.contact_distance))
     finite = d.distance[np.isfinite(d.distance)]
     pen = float(max(0.0, -finite.min())) if finite.size else 0.0
-    return StateEval(contacts, d.distance[pad_rows], touching, pen)
+    n = np.asarray(d.normal, float)[pad_rows]
+    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
+    normals = np.where(touch[:, None] & np.isfinite(n).all(1, keepdims=True), n, np.nan)
+    return StateEval(contacts, d.distance[pad_rows], touching, pen, normals)
 
 
 def actuated(spec: HandSpec, joints: np.ndarray) -> np.ndarray:

@@ -78,6 +78,20 @@ def box_case(hand, *, depth: float = 0.06, height: float = 0.03, joint_error: fl
     return Case("box", np.asarray(box.vertices), np.asarray(box.faces), hyp, q, palm2obj)
 
 
+def crease_case(hand) -> Case:
+    """The posture and contacts of :func:`box_case` on a prism along x whose cross-section is
+    a rhombus with corners at the pads (y = ±gap/2) and at z = ±height/2, so each pad rests on
+    an edge of it (a crease of the mesh) instead of a face: the contact normal there is the
+    pad's (±y), while either face of the edge is far off it."""
+    case = box_case(hand)
+    half = np.ptp(case.vertices, axis=0) / 2
+    yz = np.array([[half[1], 0.0], [0.0, half[2]], [-half[1], 0.0], [0.0, -half[2]]])
+    pts = np.array([[x, y, z] for x in (-half[0], half[0]) for y, z in yz])
+    prism = trimesh.convex.convex_hull(pts)
+    return Case("crease", np.asarray(prism.vertices), np.asarray(prism.faces), case.hypothesis,
+                case.joints, case.palm2obj)
+
+
 #: A drive-reachable posture (spread, F1 prox/dist, F2 prox/dist, F3 prox/dist; rad) whose three
 #: distal links touch a 47.4 mm sphere clear of every other link, with Q > 0. Found by random
 #: search (see docs/realize.md: the *flat* pad faces of this hand cannot hold a sphere clear of
