@@ -88,12 +88,13 @@ plan:
   final_check: fit
   residual_max: 0.15             # final check (b) with final_check: code only
   round_candidates: 4            # hypotheses per round for the final check (1: the paper; docs/fit.md)
+  start_samples: 1               # a round climbs from the best of this many random starts (1: the paper; docs/plan.md)
   assignments: swap              # failing rounds also try F1 and F2 exchanged (docs/plan.md)
   max_rounds: 30
   collision_links: all
   link_clearance: 0.001          # m, non-distal links keep this clear of every cloud point
   clearance_surface: true        # ... and of the surface between the points (tangent discs of the cloud's spacing)
-  pad_penetration: 0.001         # m, distal links sink no deeper
+  pad_penetration: 0.0005        # m, distal links sink no deeper (= fit_standoff; docs/fit.md)
   touch_distance: 0.0006         # m, where a distal link touches the cloud (standoff + 0.1 mm)
   touch_normal_max_deg: 60.0     # a distal link touches only surface facing like its contact (faces turned away: the far side of a thin part, not counted)
   unseen_space: true             # scans: links but the distal ones stay out of the space behind the observed surface

@@ -323,6 +323,26 @@ def test_determinism_and_independence_from_the_batch(sphere, reach_set, hand):
                for x, y in zip(a.runs, c.runs, strict=True))
 
 
+def test_a_round_starts_from_the_best_of_its_start_samples(sphere, reach_set, hand):
+    """start_samples S: the climb starts from the best (by Θ) of S random top-level triples,
+    the first of which is the single start of S = 1; the steps are the same draws."""
+    from fgs.plan.search import draw_round, run_round
+
+    space, _ = _setup(sphere, reach_set, hand)
+    top = space.start_level()
+    one = draw_round(np.random.default_rng(5), space, "multilevel", 30, 512)
+    many = draw_round(np.random.default_rng(5), space, "multilevel", 30, 512, start_samples=64)
+    assert many.start.shape == (64, 3)
+    np.testing.assert_array_equal(many.start[0], one.start)
+    np.testing.assert_array_equal(many.steps, one.steps)
+    assert all(len(set(t.tolist())) == 3 for t in many.start)
+    theta = space.evaluate(top, many.start).theta
+    batch = run_round(space, "multilevel", [many], 0.01)
+    assert batch.trace_nodes[0, 0].tolist() == many.start[np.argmax(theta)].tolist()
+    assert batch.trace_theta[0, 0] == pytest.approx(theta.max())
+    assert theta.max() >= space.evaluate(top, one.start[None]).theta[0]
+
+
 def test_children_extension_takes_the_best_combination(sphere, reach_set, hand):
     from fgs.plan.search import extend_children
 

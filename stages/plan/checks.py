@@ -129,7 +129,7 @@ class FinalCheck:
 
     def __init__(self, reach_set, hand, cloud: np.ndarray, *, mode: str = "fit",
                  residual_max: float = 0.15, link_clearance: float = 0.001,
-                 pad_penetration: float = 0.001, links: str = "all", fit_seeds: int = 16,
+                 pad_penetration: float = 0.0005, links: str = "all", fit_seeds: int = 16,
                  fit_iterations: int = 40, fit_keep: int = 3, fit_pool: int = 4,
                  fit_normal_weight: float = 0.001 / np.radians(10),
                  fit_standoff: float = 0.0005, fit_across_max: float = 0.00575,

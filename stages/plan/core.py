@@ -265,7 +265,8 @@ def plan(
         if not active:
             break
         t0 = time.perf_counter()
-        draws = [draw_round(rngs[i], space, method, cfg.maxiter, cfg.children_cap)
+        draws = [draw_round(rngs[i], space, method, cfg.maxiter, cfg.children_cap,
+                            cfg.start_samples)
                  for i in active]
         batch = run_round(space, method, draws, cfg.temperature)
         cands, ev = round_candidates(space, batch, cfg.round_candidates)  # (B, k, 3), (B*k,)

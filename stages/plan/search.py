@@ -35,7 +35,7 @@ METHODS = ("multilevel", "flat", "random")
 class RoundDraws:
     """The random numbers of one run's round (all in [0, 1) unless said)."""
 
-    start: np.ndarray       # (3,) int64 distinct node ids on the start level
+    start: np.ndarray       # (3,) or (S, 3) int64 distinct node ids on the start level
     steps: np.ndarray       # (n_levels, maxiter, 3): finger, neighbour, acceptance
     children: np.ndarray    # (n_levels, cap, 3): sampled children combinations
     triples: np.ndarray     # (E, 3) int64 random unit triples (method random)
@@ -61,8 +61,9 @@ class RoundBatch:
 
 
 def draw_round(rng: np.random.Generator, space: SearchSpace, method: str, maxiter: int,
-               children_cap: int) -> RoundDraws:
-    """Draw everything one round of ``method`` needs from ``rng``."""
+               children_cap: int, start_samples: int = 1) -> RoundDraws:
+    """Draw everything one round of ``method`` needs from ``rng``; ``start_samples`` > 1
+    draws that many candidate starts (the first is the one a single start would be)."""
     levels = space.start_level() + 1
     start_level = space.start_level() if method == "multilevel" else 0
     start = rng.choice(space.levels[start_level].size, size=3, replace=False).astype(np.int64)
@@ -73,6 +74,11 @@ def draw_round(rng: np.random.Generator, space: SearchSpace, method: str, maxite
         triples = rng.integers(0, space.levels[0].size, size=(levels * maxiter + 1, 3))
     else:
         triples = np.zeros((0, 3), dtype=np.int64)
+    if start_samples > 1 and method != "random":
+        # Drawn after the rest, so the steps of a round do not depend on the number of starts.
+        more = [rng.choice(space.levels[start_level].size, size=3, replace=False)
+                for _ in range(start_samples - 1)]
+        start = np.vstack([start[None]] + [m[None] for m in more]).astype(np.int64)
     return RoundDraws(start=start, steps=steps, children=children, triples=triples)
 
 
@@ -259,6 +265,13 @@ def extend_children(space: SearchSpace, level: int, grasps: np.ndarray, draws: n
     return allc[pick], Evaluation(ev.theta[pick], ev.q[pick], ev.r[pick], ev.sample[pick])
 
 
+def _best_start(space: SearchSpace, level: int, starts: np.ndarray) -> np.ndarray:
+    """``(B, 3)`` the best (by Θ, the first of equals) of each run's ``starts (B, S, 3)``."""
+    b, k = starts.shape[:2]
+    theta = space.evaluate(level, starts.reshape(-1, 3)).theta.reshape(b, k)
+    return starts[np.arange(b), np.argmax(theta, axis=1)]
+
+
 def run_round(space: SearchSpace, method: str, draws: list[RoundDraws], temperature: float
               ) -> RoundBatch:
     """One round of ``method`` for every run in ``draws`` (one entry per run)."""
@@ -268,6 +281,8 @@ def run_round(space: SearchSpace, method: str, draws: list[RoundDraws], temperat
     evals0 = space.evaluations
     trace = _Trace(n_runs)
     start = np.stack([d.start for d in draws])
+    if start.ndim == 3:
+        start = _best_start(space, space.start_level() if method == "multilevel" else 0, start)
     steps = np.stack([d.steps for d in draws])          # (B, L, maxiter, 3)
     levels = steps.shape[1]
     if method == "multilevel":
