@@ -256,3 +256,37 @@ def test_patch_distance_is_a_lower_bound_on_a_densely_sampled_disc(kind):
         local, n_local = to_local(c[None]), (n @ s2o[:3, :3])[None]
         bound = _patch_distance(shape, local, n_local, sd_shape(shape, local), patch)[0]
         assert bound <= sd_shape(shape, to_local(disc)).min() + 1e-12
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_touch_points_are_the_nearest_cloud_points_to_each_distal_link(seed):
+    """Per posture and distal link: the cloud point with the smallest signed distance to the
+    link's shapes among those within the touch distance, and its normal (brute force)."""
+    from fgs.plan.collision import sd_shape
+
+    rng = np.random.default_rng(seed)
+    q = draw_postures(HAND, rng, 10)
+    frames = HAND.fk(q).link_frames
+    frames[:, :, :3, 3] += rng.uniform(-0.1, 0.1, (10, 1, 3))
+    cloud = rng.normal(0.0, 0.04, (3000, 3))
+    normals = rng.normal(size=(3000, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    cc = CloudClearance(HAND, cloud, normals=normals)
+    touch = 0.004
+    pts, nrm = cc.touch_points(frames, HAND.pad_links, touch)
+    found = 0
+    for b in range(len(frames)):
+        for f, li in enumerate(HAND.pad_links):
+            d = np.full(len(cloud), np.inf)
+            for shape in HAND.links[li].shapes:
+                s2o = frames[b, li] @ shape.shape2link
+                local = (cloud - s2o[:3, 3]) @ s2o[:3, :3]
+                d = np.minimum(d, sd_shape(shape, local))
+            if d.min() > touch:
+                assert np.isnan(pts[b, f]).all() and np.isnan(nrm[b, f]).all()
+                continue
+            found += 1
+            i = int(np.argmin(d))
+            np.testing.assert_allclose(pts[b, f], cloud[i])
+            np.testing.assert_allclose(nrm[b, f], normals[i])
+    assert found > 0

@@ -135,6 +135,7 @@ class FinalCheck:
                  fit_standoff: float = 0.0005, fit_across_max: float = 0.00575,
                  fit_position_max: float = 0.002, fit_normal_max: float = np.radians(20.0),
                  touch_normal_max: float = np.radians(60.0), touch_distance: float = 0.001,
+                 touch_quality: bool = True,
                  friction: float = 0.5,
                  cone_edges: int = 8, index=None, normals: np.ndarray | None = None,
                  unseen=None, unseen_links: str = "non_fingertip",
@@ -192,6 +193,7 @@ class FinalCheck:
         self._surface_links = self.checked[~self.pad_mask]
         self.touch_normal_max = float(touch_normal_max)
         self.touch_distance = float(touch_distance) + slack
+        self.touch_quality = bool(touch_quality)
         if index is None and mode == "fit":
             from fgs.reach.query import ReachIndex
 
@@ -220,7 +222,8 @@ class FinalCheck:
                    fit_position_max=cfg.fit_position_max,
                    fit_normal_max=np.radians(cfg.fit_normal_max_deg),
                    touch_normal_max=np.radians(cfg.touch_normal_max_deg),
-                   touch_distance=cfg.touch_distance, index=index,
+                   touch_distance=cfg.touch_distance, touch_quality=cfg.touch_quality,
+                   index=index,
                    normals=normals, unseen=unseen if cfg.unseen_space else None,
                    unseen_links=cfg.unseen_links, one_sided=one_sided,
                    clearance_surface=cfg.clearance_surface, **qkw)
@@ -393,6 +396,8 @@ class FinalCheck:
             ang = self.clearance.touch_angle(frames, self.hand.pad_links, m_rep,
                                              self.touch_distance, back_faces=self.one_sided)
             elsewhere[todo] = ang.max(1) > self.touch_normal_max
+            if self.touch_quality:
+                elsewhere[todo] |= ~(self._touch_q(frames, fits.points[todo], m_rep) > 0)
         free = feas & (link.reshape(b, s_n) < 0) & ~elsewhere.reshape(b, s_n) \
             & (hidden.reshape(b, s_n) < 0)
         cost = fits.cost.reshape(b, s_n)
@@ -411,6 +416,16 @@ class FinalCheck:
         return self._records(reason, f.palm2obj, f.joints, pen[pick], link_out,
                              f.position_error, f.normal_error, f.local_points, f.local_normals,
                              f.on_tip, q_fit, self.observed(f.points))
+
+    def _touch_q(self, frames: np.ndarray, points: np.ndarray, normals_out: np.ndarray
+                 ) -> np.ndarray:
+        """``(n,)`` Q at the cloud points where each posture's distal links will touch: per
+        finger the point nearest to the link (:meth:`CloudClearance.touch_points`) and its
+        normal, or the fitted contact where no point is within the touch distance."""
+        tp, tn = self.clearance.touch_points(frames, self.hand.pad_links, self.touch_distance)
+        found = np.isfinite(tp).all(-1, keepdims=True) & np.isfinite(tn).all(-1, keepdims=True)
+        fitted = points - self.fit_kw["standoff"] * normals_out
+        return self.quality(np.where(found, tp, fitted), np.where(found, tn, normals_out))
 
     def __call__(self, contacts: np.ndarray, normals_out: np.ndarray, q: float, r: float,
                  sample: int) -> tuple[str, Alignment]:

@@ -287,6 +287,41 @@ class CloudClearance:
         return out
 
 
+    def touch_points(self, link2obj: np.ndarray, links, touch: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """``(points (B, F, 3), normals (B, F, 3))``: for each link ``links[f]`` the cloud
+        point nearest to it (signed: the deepest inside it) among those within ``touch`` (m),
+        with its normal: where the simulator, which takes a link's closest point to the object
+        as its contact, will find the finger touching; NaN where no point is that close (needs
+        the cloud's normals)."""
+        frames = np.asarray(link2obj, dtype=float)
+        b, f_n = len(frames), len(links)
+        pts = np.full((b, f_n, 3), np.nan)
+        nrm = np.full((b, f_n, 3), np.nan)
+        if self.tree is None or self.normals is None or b == 0:
+            return pts, nrm
+        for f, li in enumerate(links):
+            best = np.full(b, np.inf)
+            for shape_link, shape, radius in self.shapes:
+                if shape_link != li:
+                    continue
+                near = self._near(frames, li, shape, radius)
+                if near is None:
+                    continue
+                owner, idx, d = near
+                keep = d <= touch
+                owner, idx, d = owner[keep], idx[keep], d[keep]
+                # the smallest distance per owner: sort by (owner, d), first of each owner
+                order = np.lexsort((d, owner))
+                first = order[np.r_[True, owner[order][1:] != owner[order][:-1]]] \
+                    if order.size else order
+                better = d[first] < best[owner[first]]
+                hit, who = first[better], owner[first][better]
+                best[who] = d[hit]
+                pts[who, f], nrm[who, f] = self.cloud[idx[hit]], self.normals[idx[hit]]
+        return pts, nrm
+
+
 def clearance_reference(hand: HandModel, cloud: np.ndarray, link2obj: np.ndarray,
                         normals: np.ndarray | None = None, patch: float = 0.0) -> np.ndarray:
     """Reference of :class:`CloudClearance` for ONE posture ``(n_links, 4, 4)``: the signed
