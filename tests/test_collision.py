@@ -27,8 +27,9 @@ def test_distance_grid_brackets_the_true_distance(seed):
     assert (lower <= true).all() and (true <= upper).all()
     outside = ~((q >= grid.lo) & (q < grid.lo + grid.dims * grid.h)).all(1)
     assert outside.any() and (true[outside] > grid.margin).all()
-    # The band is the promised width inside the grid.
-    np.testing.assert_allclose((upper - lower)[~outside], 2 * grid.slack)
+    # The band is at most the promised width inside the grid, and narrower near voxel centres.
+    width = (upper - lower)[~outside]
+    assert (width <= 2 * grid.slack + 1e-12).all() and width.min() < 1.5 * grid.slack
 
 
 def _deep_reference(cc: CloudClearance, link2obj: np.ndarray, links, depth) -> int:

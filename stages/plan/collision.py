@@ -41,6 +41,46 @@ def core_spheres(shape, depth: float = 0.0) -> tuple[np.ndarray, float]:
     return grid, r
 
 
+#: a shape with more core spheres than this is culled by groups of at most half as many first
+GROUP_ABOVE = 32
+
+
+def _groups(centres: np.ndarray, size: int) -> list[np.ndarray]:
+    """Indices of ``centres (m, 3)`` in groups of at most ``size`` neighbours (halved at the
+    median of the longest extent until small enough)."""
+    if len(centres) <= size:
+        return [np.arange(len(centres))]
+    axis = np.ptp(centres, 0).argmax()
+    order = np.argsort(centres[:, axis], kind="stable")
+    half = len(order) // 2
+    return [order[part][sub] for part in (slice(None, half), slice(half, None))
+            for sub in _groups(centres[order[part]], size)]
+
+
+def _core_groups(shape, depth: float):
+    """:func:`core_spheres` ``(centres, r)`` and, for a shape with more than ``GROUP_ABOVE``
+    spheres, ``(group centres (g, 3), group radii (g,), group of each sphere (m,))``: every
+    sphere of a group lies inside the group's sphere (else None)."""
+    centres, r = core_spheres(shape, depth)
+    if len(centres) <= GROUP_ABOVE:
+        return centres, r, None
+    parts = _groups(centres, GROUP_ABOVE // 2)
+    member = np.empty(len(centres), np.int64)
+    g_centre = np.empty((len(parts), 3))
+    g_radius = np.empty(len(parts))
+    for k, idx in enumerate(parts):
+        member[idx] = k
+        g_centre[k] = centres[idx].mean(0)
+        g_radius[k] = np.linalg.norm(centres[idx] - g_centre[k], axis=1).max() + r
+    return centres, r, (g_centre, g_radius, member)
+
+
+def g_radius_bound(g_radius: np.ndarray, b: int) -> np.ndarray:
+    """``(b * g,)``: the group radii per posture, grown by 1 nm for the rounding of placing the
+    groups (a group is skipped only when the grid proves it clear by more than that)."""
+    return np.tile(g_radius + 1e-9, b)
+
+
 def _bounding_radius(shape) -> float:
     if shape.type == "box":
         return float(np.linalg.norm(shape.size) / 2)
@@ -58,12 +98,13 @@ class DistanceGrid:
     """Bounds on the distance of any query point to a cloud, from one voxel grid.
 
     The cloud's occupied voxels (edge ``h``) and the exact Euclidean distance transform of
-    their centres give, at the voxel of a query point q, a distance D with
-    ``D − h√3 ≤ d(q) ≤ D + h√3`` (q and every cloud point lie within h√3/2 of their voxel
-    centres). The grid covers the cloud's bounding box grown by ``margin``, so a query outside it
-    is farther than ``margin`` from every point. :meth:`CloudClearance.deep` settles most of its
-    sphere tests on these bounds and asks the kd-tree only inside the ±h√3 band: same answer,
-    a fraction of the queries.
+    their centres give, at the voxel of a query point q (centre c), a distance D with
+    ``D − h√3/2 − |q − c| ≤ d(q) ≤ D + h√3/2 + |q − c|`` (every cloud point lies within h√3/2
+    of its voxel's centre, and the distance moves by at most |q − c| from c to q), a band of at
+    most ±h√3. The grid covers the cloud's bounding box grown by ``margin``; a query outside it
+    is at least its distance to the cloud's bounding box (> ``margin``) from every point.
+    :meth:`CloudClearance.deep` settles most of its sphere tests on these bounds and asks the
+    kd-tree only inside the band: same answer, a fraction of the queries.
 
     cloud  : (n, 3) float64, m, object frame (n ≥ 1)
     margin : m, the largest radius that will be asked about
@@ -83,19 +124,30 @@ class DistanceGrid:
         occupied = np.zeros(dims, bool)
         occupied[tuple(np.floor((cloud - lo) / h).astype(int).T)] = True
         self.lo, self.h, self.dims, self.margin = lo, h, dims, float(margin)
+        self.box = (cloud.min(0), cloud.max(0))
         self.dist = (distance_transform_edt(~occupied) * h).astype(np.float32)
         self.flat = self.dist.reshape(-1)
         # + 1 µm covers the float32 rounding of the stored distances
-        self.slack = h * np.sqrt(3.0) + 1e-6
+        self.half = h * np.sqrt(3.0) / 2 + 1e-6
+        self.slack = h * np.sqrt(3.0) + 1e-6  # the widest the half-band gets
 
     def bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(lower, upper)`` (k,) m: bounds on the distance of ``q (k, 3)`` to the cloud."""
-        idx = np.floor((q - self.lo) / self.h).astype(np.int64)
+        u = (q - self.lo) / self.h
+        cell = np.floor(u)
+        off = self.h * np.sqrt(((u - cell - 0.5) ** 2).sum(1))  # |q − voxel centre|
+        idx = cell.astype(np.int64)
         inside = ((idx >= 0) & (idx < self.dims)).all(1)
         flat = (idx[:, 0] * self.dims[1] + idx[:, 1]) * self.dims[2] + idx[:, 2]
         d = np.where(inside, self.flat.take(np.where(inside, flat, 0)), np.inf)
-        lower = np.where(inside, d - self.slack, self.margin)
-        return lower, d + self.slack
+        half = self.half + off
+        lower = d - half
+        out = np.flatnonzero(~inside)
+        if out.size:
+            lo, hi = self.box
+            p = q[out]
+            lower[out] = np.sqrt((np.maximum(np.maximum(lo - p, p - hi), 0.0) ** 2).sum(1))
+        return lower, d + half
 
 
 def cloud_spacing(cloud: np.ndarray, sample: int = 2000, tree: cKDTree | None = None) -> float:
@@ -154,43 +206,63 @@ class CloudClearance:
             self.patch = float(patch)
         self.shapes = [(li, s, _bounding_radius(s)) for li, link in enumerate(hand.links)
                        for s in link.shapes]
-        self._cores: dict[float, list] = {}
+        self._core_sets: dict[tuple, tuple] = {}
         self._grid: DistanceGrid | None = None
 
     def deep(self, link2obj: np.ndarray, links, depth: np.ndarray) -> np.ndarray:
         """``(B,)`` the first link of ``links`` with a cloud point deeper than its ``depth[i]``
         (m) inside one of its shapes' :func:`core_spheres`, else −1: a collision found from
         distances to the cloud alone (the common case of a hand deep in the object), with no
-        point lists: the :class:`DistanceGrid` settles most spheres, the kd-tree the rest."""
+        point lists: the :class:`DistanceGrid` settles most spheres, the kd-tree the rest.
+
+        A shape with many spheres (a thin plate has hundreds) is first tested by groups of
+        neighbouring spheres: a group whose bounding sphere the grid puts clear of the cloud
+        holds no point in any of its spheres, so only the spheres of the other groups are
+        tested, and only for the postures that have such a group. The spheres that are tested
+        are placed with the same arithmetic as before, so the answer is the same."""
         frames = np.asarray(link2obj, dtype=float)
         b = len(frames)
         out = np.full(b, -1, np.int64)
         if self.tree is None or b == 0:
             return out
+        grid = self._distance_grid()
         for li, d in zip(links, depth, strict=True):
             for shape_link, shape, _ in self.shapes:
                 if shape_link != li:
                     continue
                 key = (id(shape), float(d))
-                if key not in self._cores:
-                    self._cores[key] = core_spheres(shape, float(d))
-                centres, r = self._cores[key]
+                if key not in self._core_sets:
+                    self._core_sets[key] = _core_groups(shape, float(d))
+                centres, r, groups = self._core_sets[key]
                 todo = np.flatnonzero(out < 0)
                 if not len(centres) or not todo.size:
                     continue
                 s2o = frames[todo, li] @ shape.shape2link
+                test = None
+                if groups is not None:
+                    g_centre, g_radius, member = groups
+                    around = g_centre @ s2o[:, :3, :3].transpose(0, 2, 1) + s2o[:, None, :3, 3]
+                    near = (grid.bounds(around.reshape(-1, 3))[0] <= g_radius_bound(
+                        g_radius, len(todo))).reshape(len(todo), -1)
+                    some = near.any(1)
+                    todo, s2o = todo[some], s2o[some]
+                    if not todo.size:
+                        continue
+                    test = near[some][:, member].reshape(-1)  # (postures x spheres)
                 world = centres @ s2o[:, :3, :3].transpose(0, 2, 1) + s2o[:, None, :3, 3]
                 world = world.reshape(-1, 3)
-                lower, upper = self._distance_grid().bounds(world)
-                hit = upper < r
-                ask = np.flatnonzero(~hit & (lower <= r))
+                hit = np.zeros(len(world), bool)
+                rows = np.arange(len(world)) if test is None else np.flatnonzero(test)
+                lower, upper = grid.bounds(world[rows])
+                hit[rows[upper < r]] = True
+                ask = rows[(upper >= r) & (lower <= r)]
                 if ask.size:
                     # The band the grid cannot settle: a nearest-neighbour query bounded just
                     # above r, then the closed ball |p − c|² ≤ r² on the point it found (the
                     # tree squares its bound, so its own cut is a float step or two wider).
-                    near, idx = self.tree.query(world[ask], k=1,
-                                                distance_upper_bound=np.nextafter(r, np.inf))
-                    found = np.isfinite(near)
+                    near_d, idx = self.tree.query(world[ask], k=1,
+                                                  distance_upper_bound=np.nextafter(r, np.inf))
+                    found = np.isfinite(near_d)
                     d2 = ((world[ask[found]] - self.cloud[idx[found]]) ** 2).sum(1)
                     hit[ask[found]] = d2 <= r * r
                 hit = hit.reshape(len(todo), -1).any(1)
