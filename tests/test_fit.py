@@ -8,6 +8,7 @@ import pytest
 
 from fgs.geometry.transforms import apply, make_transform, random_rotation
 from fgs.hand import fit as F
+from fgs.hand import fit_model as M
 from fgs.hand import load_hand
 from fgs.hand.coupling import reachable_by_drive
 from fgs.plan.collision import CloudClearance, clearance_reference
@@ -22,14 +23,14 @@ STANDOFF = 0.0005
 def _touching(rng, b):
     """B drive-reachable postures (palm = object frame), surface coordinates, and the contacts
     they touch (finger point minus the standoff along the outward object normal)."""
-    h = F._Hand(HAND, 0.00575)
+    h = M.FitHand(HAND, 0.00575)
     q = draw_postures(HAND, rng, b)
     surf = rng.uniform(0.0, h.s_max, (b, 3))
-    x = F._state_from_joints(h, q, surf)
-    x[:, F._AC] = rng.uniform(-0.005, 0.005, (b, 3))
-    geo = F._geometry(h, x, np.repeat(np.eye(3)[None], b, 0), np.zeros((b, 3)))
-    normals_out = -geo[1]
-    contacts = geo[0] - STANDOFF * normals_out
+    x = M.state_from_joints(h, q, surf)
+    x[:, M.AC] = rng.uniform(-0.005, 0.005, (b, 3))
+    geo = M.geometry(h, x, np.repeat(np.eye(3)[None], b, 0), np.zeros((b, 3)))
+    normals_out = -geo.nrm
+    contacts = geo.pts - STANDOFF * normals_out
     return h, x, geo, contacts, normals_out
 
 
@@ -41,11 +42,11 @@ def test_residual_matches_the_scalar_reference():
     rot, trans = np.repeat(palm[None, :3, :3], b, 0), np.repeat(palm[None, :3, 3], b, 0)
     x = x + np.r_[np.zeros(6), rng.normal(0, 0.05, 13)]
     x = h.project(x)
-    geo = F._geometry(h, x, rot, trans)
-    res = F._residual(geo[0], geo[1], contacts + STANDOFF * m, m, WN)
+    geo = M.geometry(h, x, rot, trans)
+    res = M.residual(geo.pts, geo.nrm, contacts + STANDOFF * m, m, WN).reshape(b, 18)
     q = h.joints(x)
     for i in range(b):
-        ref = F.residual_reference(HAND, contacts[i], m[i], palm, q[i], x[i, F._S], x[i, F._AC],
+        ref = F.residual_reference(HAND, contacts[i], m[i], palm, q[i], x[i, M.S], x[i, M.AC],
                                    normal_weight=WN, standoff=STANDOFF)
         np.testing.assert_allclose(res[i], ref, atol=1e-12)
 
@@ -55,24 +56,24 @@ def test_analytic_jacobian_matches_central_differences():
     h, x, _, contacts, m = _touching(rng, 8)
     b = len(x)
     # Keep s off the face/tip seam, where the line's curvature jumps.
-    x[:, F._S] = np.where(np.abs(x[:, F._S] - h.length) < 2e-3, h.length - 5e-3, x[:, F._S])
+    x[:, M.S] = np.where(np.abs(x[:, M.S] - h.length) < 2e-3, h.length - 5e-3, x[:, M.S])
     rot, trans = np.repeat(np.eye(3)[None], b, 0), rng.normal(0, 0.02, (b, 3))
     target = contacts + STANDOFF * m
     pivot = target.mean(1)
-    jac = F._jacobian(h, F._geometry(h, x, rot, trans), pivot, WN)
+    jac = M.jacobian(h, M.geometry(h, x, rot, trans), pivot, WN)
     eps = 1e-6
-    for k in range(F.N_VARS):
-        d = np.zeros(F.N_VARS)
+    for k in range(M.N_VARS):
+        d = np.zeros(M.N_VARS)
         d[k] = eps
         r = []
         for sign in (1, -1):
             dk = sign * d
-            rr = F._rotvec(np.repeat(dk[None, :3], b, 0))
+            rr = M.rotvec(np.repeat(dk[None, :3], b, 0))
             t2 = np.einsum("nij,nj->ni", rr, trans - pivot) + pivot + dk[3:6]
             xx = x.copy()
             xx[:, 6:] += dk[6:]
-            g = F._geometry(h, xx, rr @ rot, t2)
-            r.append(F._residual(g[0], g[1], target, m, WN))
+            g = M.geometry(h, xx, rr @ rot, t2)
+            r.append(M.residual(g.pts, g.nrm, target, m, WN).reshape(b, 18))
         np.testing.assert_allclose(jac[:, :, k], (r[0] - r[1]) / (2 * eps), atol=2e-6)
 
 
@@ -84,10 +85,10 @@ def test_fit_recovers_known_postures_from_perturbed_seeds():
     seeds_p = np.zeros((b, s, 4, 4))
     for i in range(b):
         for j in range(s):
-            seeds_p[i, j] = make_transform(F._rotvec(rng.normal(0, 0.1, (1, 3)))[0],
+            seeds_p[i, j] = make_transform(M.rotvec(rng.normal(0, 0.1, (1, 3)))[0],
                                            rng.normal(0, 0.01, 3))
     seeds_q = q_true[:, None] + rng.normal(0, 0.1, (b, s, 8))
-    fit = F.fit_hand(HAND, contacts, m, seeds_p, seeds_q, np.repeat(x[:, None, F._S], s, 1),
+    fit = F.fit_hand(HAND, contacts, m, seeds_p, seeds_q, np.repeat(x[:, None, M.S], s, 1),
                      normal_weight=WN, standoff=STANDOFF)
     ok = fit.feasible(0.001, np.radians(2.0))
     assert ok.mean() >= 0.9
@@ -131,7 +132,7 @@ def test_unreachable_contacts_give_large_errors_not_a_crash():
 
 
 def test_surface_of_inverts_the_contact_line():
-    h = F._Hand(HAND, 0.00575)
+    h = M.FitHand(HAND, 0.00575)
     s = np.linspace(0, h.s_max, 25)
     lp, *_ = h.line(s, np.zeros_like(s))
     np.testing.assert_allclose(F.surface_of(HAND, lp), s, atol=1e-12)

@@ -1,0 +1,254 @@
+"""The kinematic fit's model (:mod:`fgs.hand.fit`): its 19 variables, the hand's finger chains
+in the object frame, the residual and its Jacobian.
+
+Every function is vectorised over N problems; frames are the object frame unless stated, lengths
+in m, angles in rad. The Jacobian is kept in blocks (:func:`blocks`): each finger's 6 residuals
+depend on the palm's 6 variables and the spread, and on its own proximal, extra, ``s`` and
+``w`` only, so the other 8 of its 19 columns are zero and never stored.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fgs.hand.model import HandModel
+
+#: columns of the 19 variables
+W, T, SP, PR, EX, S, AC = slice(0, 3), slice(3, 6), 6, slice(7, 10), slice(10, 13), \
+    slice(13, 16), slice(16, 19)
+N_VARS = 19
+
+
+class FitHand:
+    """The constants of one hand the solver needs (indices, limits, the contact line, and each
+    finger's chain to its distal link as three levels: knuckle, proximal, distal)."""
+
+    def __init__(self, hand: HandModel, across_max: float) -> None:
+        self.hand = hand
+        f = hand.fingers
+        self.prox = np.array([x.proximal for x in f])
+        self.dist = np.array([x.distal for x in f])
+        self.spread = [x.spread for x in f]
+        self.dlink = np.array([x.distal_link for x in f])
+        self.ratio = hand.distal_ratio
+        self.lo, self.hi = hand.lower, hand.upper
+        sj = hand.spread_joints[0]
+        self.s_lo, self.s_hi = self.lo[sj], self.hi[sj]
+        pad = hand.pad
+        self.length, self.offset = pad.length, pad.offset
+        self.s_max = pad.length + pad.offset * np.pi / 2
+        self.across_max = min(float(across_max), pad.width / 2)
+        self.face = pad.face2link[:3, :3]
+        self.has_spread = np.array([sp >= 0 for sp in self.spread])
+        # The bounds of x[:, 6:] (spread, proximal, extra, s, w); extra's upper bound depends
+        # on the proximal angle and is applied after the clip.
+        self.x_lo = np.r_[self.s_lo, self.lo[self.prox], np.zeros(3), np.zeros(3),
+                          np.full(3, -self.across_max)]
+        self.x_hi = np.r_[self.s_hi, self.hi[self.prox], np.full(3, np.inf),
+                          np.full(3, self.s_max), np.full(3, self.across_max)]
+        self.levels = [self._level(hand, [sp if sp >= 0 else None for sp in self.spread]),
+                       self._level(hand, list(self.prox)), self._level(hand, list(self.dist))]
+
+    @staticmethod
+    def _level(hand: HandModel, joints: list):
+        """One level of the three finger chains: origins (3,3,4) in the parent link (rotation,
+        translation), axes (3,3) in the child link, and the axes' z sign (3,) when
+        every axis is +-z (None otherwise). A finger without a joint at this level (F3 has no
+        spread) gets the identity at angle 0, which reproduces its parent frame exactly."""
+        rot, trans, axis = np.tile(np.eye(3), (3, 1, 1)), np.zeros((3, 3)), np.tile(
+            [0.0, 0.0, 1.0], (3, 1))
+        for f, j in enumerate(joints):
+            if j is not None:
+                rot[f], trans[f] = hand.joints[j].origin[:3, :3], hand.joints[j].origin[:3, 3]
+                axis[f] = hand.joints[j].axis
+        z = np.abs(np.abs(axis[:, 2]) - 1.0) < 1e-12
+        return np.concatenate([rot, trans[:, :, None]], 2), axis, \
+            (np.sign(axis[:, 2]) if z.all() else None)
+
+    def joints(self, x: np.ndarray) -> np.ndarray:
+        q = np.zeros((len(x), 8))
+        for j in self.hand.spread_joints:
+            q[:, j] = x[:, SP]
+        q[:, self.prox] = x[:, PR]
+        q[:, self.dist] = self.ratio * x[:, PR] + x[:, EX]
+        return q
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """``x (N, 19)`` with the joint and surface variables clipped to their bounds (a copy)."""
+        x = x.copy()
+        self.project_(x)
+        return x
+
+    def project_(self, x: np.ndarray) -> None:
+        """:meth:`project` in place."""
+        np.clip(x[:, 6:], self.x_lo, self.x_hi, out=x[:, 6:])
+        # extra is already >= 0, so capping it is the clip to [0, ex_hi]
+        ex_hi = np.maximum(self.hi[self.dist] - self.ratio * x[:, PR], 0.0)
+        np.minimum(x[:, EX], ex_hi, out=x[:, EX])
+
+    def line_terms(self, s: np.ndarray):
+        """Face coordinates of the contact line at arc length ``s (N,3)``: ``u, v`` (m), the
+        normal's ``(sin, cos) = (nu, nv)`` and ``on_face``; dp/ds is ``(nv, -nu)`` and dn/ds
+        that over the offset on the tip round (0 on the face). On the face beta clips to 0, so
+        (sin, cos) = (0, 1) exactly."""
+        beta = np.clip((s - self.length) / self.offset, 0.0, np.pi / 2)
+        on_face = s <= self.length
+        sb, cb = np.sin(beta), np.cos(beta)
+        u = np.where(on_face, s, self.length + self.offset * sb)
+        return u, self.offset * cb, sb, cb, on_face
+
+    def line(self, s: np.ndarray, w: np.ndarray):
+        """Local (distal link frame) point, normal, dp/ds, dn/ds of surface coordinates (N,3)."""
+        u, v, sb, cb, on_face = self.line_terms(s)
+        z = np.zeros_like(s)
+        k = np.where(on_face, 0.0, 1.0 / self.offset)
+        r = self.face
+        return (np.stack([u, v, w], -1) @ r.T, np.stack([sb, cb, z], -1) @ r.T,
+                np.stack([cb, -sb, z], -1) @ r.T, np.stack([cb * k, -sb * k, z], -1) @ r.T)
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) cross-product matrices of ``v (..., 3)``."""
+    z = np.zeros(v.shape[:-1])
+    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
+                     np.stack([v[..., 2], z, -v[..., 0]], -1),
+                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+
+
+def turn(b: np.ndarray, axis: np.ndarray, zsign, q: np.ndarray) -> np.ndarray:
+    """``b @ rot(axis_f, q)`` for frames ``b (N,3,3,3)`` (finger axis 1), angles ``q (N,3)``."""
+    if zsign is None:  # a general axis: Rodrigues, as fgs.hand.kinematics
+        k = skew(axis)  # (3, 3, 3)
+        s, c = np.sin(q)[..., None, None], np.cos(q)[..., None, None]
+        return b @ (np.eye(3) + s * k + (1.0 - c) * (k @ k))
+    # About +-z only the first two columns mix: elementwise, no matmul.
+    ang = q * zsign
+    c, s = np.cos(ang)[..., None], np.sin(ang)[..., None]
+    out = np.empty_like(b)
+    out[..., 0] = c * b[..., 0] + s * b[..., 1]
+    out[..., 1] = c * b[..., 1] - s * b[..., 0]
+    out[..., 2] = b[..., 2]
+    return out
+
+
+@dataclass(frozen=True)
+class Geo:
+    """The fit's geometry at N states, object frame, per finger (axis 1):
+    pts, nrm (N,3,3) the surface point and its normal; dps, dns (N,3,3) their derivatives in s;
+    dpw (N,3,3) the point's derivative in w; axes, origins (N,3,3,3): the finger's spread
+    (F3: a placeholder), proximal and distal joint axis and origin (axis 2)."""
+
+    pts: np.ndarray
+    nrm: np.ndarray
+    dps: np.ndarray
+    dns: np.ndarray
+    dpw: np.ndarray
+    axes: np.ndarray
+    origins: np.ndarray
+
+
+def geometry(h: FitHand, x: np.ndarray, rot: np.ndarray, trans: np.ndarray) -> Geo:
+    """:class:`Geo` of states ``x (N,19)`` with palm2obj ``rot (N,3,3)``, ``trans (N,3)``.
+
+    The chains start from the palm pose, so every frame comes out in the object frame (the
+    links the fit never touches are not computed)."""
+    r = rot[:, None]  # (N, 1, 3, 3): broadcast over the fingers
+    t = trans[:, None]
+    q = (np.where(h.has_spread, x[:, SP, None], 0.0), x[:, PR],
+         h.ratio * x[:, PR] + x[:, EX])
+    axes, origins = [], []
+    for (origin, axis, zsign), ql in zip(h.levels, q, strict=True):
+        moved = r @ origin  # (N, 3, 3, 4): the origin's rotation and translation in one matmul
+        t = t + moved[..., 3]
+        r = turn(moved[..., :3], axis, zsign, ql)
+        axes.append(r[..., 2] * zsign[:, None] if zsign is not None else
+                    (r @ axis[:, :, None])[..., 0])
+        origins.append(t)
+    face = r @ h.face  # (N, 3, 3, 3): face2obj rotation per finger
+    u, v, sb, cb, on_face = h.line_terms(x[:, S])
+    f0, f1, f2 = face[..., 0], face[..., 1], face[..., 2]
+    e = lambda a: a[..., None]  # noqa: E731  (N,3) -> (N,3,1)
+    pts = f0 * e(u) + f1 * e(v) + f2 * e(x[:, AC]) + t
+    dps = f0 * e(cb) - f1 * e(sb)
+    return Geo(pts, f0 * e(sb) + f1 * e(cb), dps,
+                np.where(e(on_face), 0.0, dps / h.offset), f2,
+                np.stack(axes, 2), np.stack(origins, 2))
+
+
+def residual(pts, nrm, target, target_n, wn):
+    """(N,3,6) per finger: point − target (m), wn × (normal + object normal)."""
+    return np.concatenate([pts - target, wn * (nrm + target_n)], -1)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a × b`` over the last axis (broadcast), without np.cross's axis handling."""
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], -1)
+
+
+#: the finger's own variables, in the order of the blocks (columns of x per finger f: + f)
+FINGER_COLS = np.array([7, 10, 13, 16])
+#: rows 0-2 of a block, e_k × v for v = p − pivot (position columns 0-2) and wn·n (normal
+#: columns 3-5), gathered from [v_p, v_n, 0] (index 6 is the zero) with these signs
+_SK_SRC = np.array([[6, 2, 1, 6, 5, 4], [2, 6, 0, 5, 6, 3], [1, 0, 6, 4, 3, 6]])
+_SK_SIGN = np.array([[1.0, -1.0, 1.0, 1.0, -1.0, 1.0], [1.0, 1.0, -1.0, 1.0, 1.0, -1.0],
+                     [-1.0, 1.0, 1.0, -1.0, 1.0, 1.0]])
+#: rows 3-5: the palm's translation moves the point alone
+_T_ROWS = np.eye(3, 6)
+
+
+def blocks(h: FitHand, geo: Geo, pivot: np.ndarray, wn: float) -> np.ndarray:
+    """(N, 3, 11, 6): each finger's Jacobian, transposed. The finger's 6 residuals depend on the
+    7 shared variables (rotation, translation, spread) and its own 4 (proximal, extra, s, w):
+    rows 0–6 and 7–10 of the block; the columns are its position and normal residuals. Every
+    other entry of the 18 × 19 Jacobian is zero (:func:`jacobian` assembles it)."""
+    n = len(geo.pts)
+    wnrm = wn * geo.nrm
+    # A rotation about axis a through o moves the point by a × (p − o) and the normal by a × n;
+    # the palm's rotation is about the unit axes through the pivot.
+    lever = geo.pts[:, :, None] - geo.origins  # (N, 3, 3 joints, 3)
+    moved = cross(geo.axes[:, :, :, None], np.stack(
+        [lever, np.broadcast_to(wnrm[:, :, None], lever.shape)], 3)).reshape(n, 3, 3, 6)
+    v = np.concatenate([geo.pts - pivot[:, None], wnrm, np.zeros((n, 3, 1))], -1)
+    zero = np.zeros((n, 3, 3))
+    return np.concatenate([
+        v[:, :, _SK_SRC] * _SK_SIGN, np.broadcast_to(_T_ROWS, (n, 3, 3, 6)),
+        (moved[:, :, 0] * h.has_spread[:, None])[:, :, None],
+        (moved[:, :, 1] + h.ratio * moved[:, :, 2])[:, :, None],  # distal = ratio·proximal + extra
+        moved[:, :, 2, None],
+        np.concatenate([geo.dps, wn * geo.dns], -1)[:, :, None],
+        np.concatenate([geo.dpw, zero], -1)[:, :, None]], 2)
+
+
+def jacobian(h: FitHand, geo: Geo, pivot: np.ndarray, wn: float) -> np.ndarray:
+    """(N, 18, 19) the dense Jacobian of the residual (finger-major rows, as
+    ``residual(...).reshape(N, 18)``), assembled from :func:`blocks` (the tests check it
+    against finite differences)."""
+    jt = blocks(h, geo, pivot, wn)
+    jac = np.zeros((len(jt), 18, N_VARS))
+    for f in range(3):
+        jac[:, 6 * f:6 * f + 6, :7] = jt[:, f, :7].transpose(0, 2, 1)
+        jac[:, 6 * f:6 * f + 6, FINGER_COLS + f] = jt[:, f, 7:].transpose(0, 2, 1)
+    return jac
+
+
+def state_from_joints(h: FitHand, joints: np.ndarray, surface: np.ndarray) -> np.ndarray:
+    x = np.zeros((len(joints), N_VARS))
+    x[:, SP] = joints[:, h.hand.spread_joints[0]]
+    x[:, PR] = joints[:, h.prox]
+    x[:, EX] = joints[:, h.dist] - h.ratio * joints[:, h.prox]
+    x[:, S] = surface
+    return h.project(x)
+
+
+def rotvec(w: np.ndarray) -> np.ndarray:
+    """(N,3,3) rotations of rotation vectors ``w (N,3)`` (Rodrigues, safe at 0)."""
+    th = np.linalg.norm(w, axis=1)
+    k = skew(w / np.maximum(th, 1e-300)[:, None])
+    s, c = np.sin(th)[:, None, None], np.cos(th)[:, None, None]
+    return np.eye(3) + s * k + (1 - c) * (k @ k)
+
+

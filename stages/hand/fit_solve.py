@@ -1,0 +1,102 @@
+"""The kinematic fit's linear algebra (:mod:`fgs.hand.fit`): the normal equations of the
+block-sparse Jacobian (:func:`fgs.hand.fit_model.blocks`) and the damped Gauss–Newton step, by
+eliminating each finger's 4 own variables (a 4 x 4 Cholesky written out per entry) and solving
+the 7 x 7 Schur complement of the shared ones. Vectorised over N problems.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fgs.hand.fit_model import T, W
+
+
+def chol4(a: np.ndarray, diag: np.ndarray):
+    """Cholesky factors of SPD 4 x 4 matrices: ``a (..., 4, 4)`` (only the strict lower
+    triangle is read) with the diagonal ``diag (..., 4)``. Returns ``(l, inv)``: ``l[i][j]``
+    (i > j) the factor's entries, ``inv[i]`` the reciprocals of its diagonal, each ``(...)``.
+    Written out per entry: numpy's batched LAPACK calls cost more than the arithmetic at 4 x 4."""
+    l = [[None] * 4 for _ in range(4)]
+    inv = [None] * 4
+    for j in range(4):
+        d = diag[..., j]
+        for k in range(j):
+            d = d - l[j][k] * l[j][k]
+        inv[j] = 1.0 / np.sqrt(d)
+        for i in range(j + 1, 4):
+            t = a[..., i, j]
+            for k in range(j):
+                t = t - l[i][k] * l[j][k]
+            l[i][j] = t * inv[j]
+    return l, inv
+
+
+def forward4(chol, b: np.ndarray) -> np.ndarray:
+    """``L⁻¹ b`` for ``b (..., 4, m)`` (``chol`` from :func:`chol4`)."""
+    l, inv = chol
+    y = []
+    for i in range(4):
+        t = b[..., i, :]
+        for k in range(i):
+            t = t - l[i][k][..., None] * y[k]
+        y.append(t * inv[i][..., None])
+    return np.stack(y, -2)
+
+
+def backward4(chol, y: np.ndarray) -> np.ndarray:
+    """``L⁻ᵀ y`` for ``y (..., 4)``."""
+    l, inv = chol
+    x = [None] * 4
+    for i in range(3, -1, -1):
+        t = y[..., i]
+        for k in range(i + 1, 4):
+            t = t - l[k][i] * x[k]
+        x[i] = t * inv[i]
+    return np.stack(x, -1)
+
+
+_I7 = np.arange(7)
+_I4 = np.arange(7, 11)
+
+
+def normal_equations(jt: np.ndarray, res: np.ndarray):
+    """The pieces of JᵀJ and Jᵀr from the blocks ``jt (N,3,11,6)`` and residuals
+    ``res (N,3,6)``: ``(a (N,7,7), g (N,7))`` of the shared variables (the fingers' sum) and
+    ``(mat (N,3,4,11), grad (N,3,4))``: each finger's own rows (coupling to the shared
+    variables in columns 0–6, its 4 x 4 block in 7–10)."""
+    n = len(jt)
+    shared = jt[:, :, :7].transpose(0, 2, 1, 3).reshape(n, 7, 18)
+    own = jt[:, :, 7:]
+    r = res.reshape(n, 18, 1)
+    return (shared @ shared.transpose(0, 2, 1), (shared @ r)[..., 0],
+            own @ jt.swapaxes(-1, -2), (own @ res[..., None])[..., 0])
+
+
+def lm_step(a: np.ndarray, g: np.ndarray, mat: np.ndarray, grad: np.ndarray,
+             lam: np.ndarray) -> np.ndarray:
+    """(N, 19) the damped Gauss–Newton step ``−(JᵀJ + λ(diag + 10⁻⁹)I)⁻¹ Jᵀr`` from
+    :func:`normal_equations`' pieces and ``lam (N,)``.
+
+    JᵀJ is an arrow: the 7 shared variables couple to everything, each finger's 4 only to
+    themselves. Eliminating the fingers' 4 x 4 blocks (Cholesky, L⁻¹ applied to their coupling
+    and gradient) leaves the 7 x 7 Schur complement, solved by LAPACK: the same system as the
+    dense 19 x 19 solve, for a fraction of its cost."""
+    n = len(a)
+    d = a[:, _I7, _I7]
+    # Isotropic damping of the rotation and translation blocks keeps the fit equivariant
+    # under a rigid motion of the object (Marquardt's per-axis scaling would not be).
+    d[:, W] = d[:, W].mean(1, keepdims=True)
+    d[:, T] = d[:, T].mean(1, keepdims=True)
+    a = a.copy()
+    a[:, _I7, _I7] += lam[:, None] * (d + 1e-9)
+    df = mat[:, :, _I4 - 7, _I4]  # (N, 3, 4)
+    chol = chol4(mat[:, :, :, 7:], df + lam[:, None, None] * (df + 1e-9))
+    w = forward4(chol, np.concatenate([mat[:, :, :, :7], grad[..., None]], -1))
+    w = w.reshape(n, 12, 8)
+    z = w.transpose(0, 2, 1) @ w  # (N, 8, 8): the fingers' sum of WᵀW
+    dg = np.linalg.solve(a - z[:, :7, :7], (g - z[:, :7, 7])[..., None])
+    w = w.reshape(n, 3, 4, 8)
+    dfin = backward4(chol, w[..., 7] - (w[..., :7] @ dg[:, None])[..., 0])  # (N, 3, 4)
+    return -np.concatenate([dg[..., 0], dfin.transpose(0, 2, 1).reshape(n, 12)], 1)
+
+
