@@ -126,8 +126,9 @@ def fit_hand(
     seed_surface  : (B, S, 3) float64 m initial ``s`` per finger (None: the pad centre)
     keep          : after a quarter of the iterations only the ``keep`` best seeds of each
                     hypothesis are iterated further: lowest cost, after those that
-                    ``prune_penalty(palm2obj (n,4,4), joints (n,8)) -> (n,)`` (> 0: worse, e.g. a
-                    posture already deep in the object) ranks last
+                    ``prune_penalty(palm2obj (n,4,4), joints (n,8)) -> (n,)`` (≥ 0; > 0: worse,
+                    e.g. a posture already deep in the object) ranks last; it is asked only
+                    about the seeds that may be kept (:func:`_prune_scores`)
     """
     h = FitHand(hand, across_max)
     wn = normal_weight
@@ -163,11 +164,10 @@ def fit_hand(
             # By now the seeds' costs tell the basins apart: only the best ``keep`` seeds of
             # each hypothesis go on (the others keep their partial fits, ranked below).
             leave(slice(None))
-            score = cost.copy()
-            if prune_penalty is not None:
-                score = score + 1e6 * np.asarray(prune_penalty(_palm(rot, trans), h.joints(x)),
-                                                 float)
-            rank = np.argsort(np.argsort(score.reshape(b, s_n), axis=1), axis=1).reshape(-1)
+            score = cost.reshape(b, s_n) if prune_penalty is None else _prune_scores(
+                cost.reshape(b, s_n), keep,
+                lambda i: prune_penalty(_palm(rot[i], trans[i]), h.joints(x[i])))
+            rank = np.argsort(np.argsort(score, axis=1), axis=1).reshape(-1)
             going = rank[act["idx"]] < keep
             act = {k: v[going] for k, v in act.items()}
         if act["idx"].size == 0:
@@ -208,6 +208,34 @@ def _palm(rot: np.ndarray, trans: np.ndarray) -> np.ndarray:
     palm = np.zeros((len(rot), 4, 4))
     palm[:, :3, :3], palm[:, :3, 3], palm[:, 3, 3] = rot, trans, 1.0
     return palm
+
+
+def _prune_scores(cost: np.ndarray, keep: int, penalty) -> np.ndarray:
+    """(B, S) the pruning scores ``cost + 10⁶ · penalty`` of seeds with costs ``cost (B, S)``,
+    as far as they decide which ``keep`` seeds of each hypothesis rank first; +inf for the
+    seeds whose penalty it did not need. ``penalty(rows (k,)) -> (k,)`` (≥ 0) is asked about
+    flat rows ``b * S + s``.
+
+    A seed's score is at least its cost, so the penalties are asked about in order of cost,
+    ``keep`` seeds of each hypothesis at a time, until the ``keep`` lowest scores known are
+    below the cost of every seed not asked about: those then rank first whatever the other
+    penalties are (the costly penalty, a collision test, is mostly spent on the few seeds
+    that can be kept)."""
+    b, s_n = cost.shape
+    order = np.argsort(cost, axis=1, kind="stable")
+    score = np.full((b, s_n), np.inf)
+    todo = np.arange(b)
+    for start in range(0, s_n, keep):
+        cols = order[todo, start:start + keep]
+        rows = (todo[:, None] * s_n + cols).reshape(-1)
+        score.flat[rows] = cost.flat[rows] + 1e6 * np.asarray(penalty(rows), float)
+        if start + keep >= s_n:
+            break
+        kth = np.partition(score[todo], keep - 1, axis=1)[:, keep - 1]
+        todo = todo[kth >= cost[todo, order[todo, start + keep]]]
+        if not todo.size:
+            break
+    return score
 
 
 def _result(h, x, rot, trans, target, target_n, cost, seed) -> FitResult:
