@@ -191,7 +191,8 @@ def fit_hand(
             np.copyto(act[k], new, where=ok.reshape((-1,) + (1,) * (new.ndim - 1)))
         gain = act["cost"] - cost_new
         act["cost"] = np.where(ok, cost_new, act["cost"])
-        lam = act["lam"] = np.clip(np.where(ok, act["lam"] * 0.3, act["lam"] * 10.0), 1e-9, 1e9)
+        lam = act["lam"] = np.minimum(np.maximum(
+            np.where(ok, act["lam"] * 0.3, act["lam"] * 10.0), 1e-9), 1e9)
         done = (act["cost"] < 1e-12) | (lam > 1e6) | (ok & (gain < 1e-6 * act["cost"]))
         if done.any():
             leave(done)

@@ -15,6 +15,8 @@ import numpy as np
 
 from fgs.hand.model import HandModel
 
+_EYE3 = np.eye(3)
+
 #: columns of the 19 variables
 W, T, SP, PR, EX, S, AC = slice(0, 3), slice(3, 6), 6, slice(7, 10), slice(10, 13), \
     slice(13, 16), slice(16, 19)
@@ -42,11 +44,12 @@ class FitHand:
         self.across_max = min(float(across_max), pad.width / 2)
         self.face = pad.face2link[:3, :3]
         self.has_spread = np.array([sp >= 0 for sp in self.spread])
-        # The bounds of x[:, 6:] (spread, proximal, extra, s, w); extra's upper bound depends
-        # on the proximal angle and is applied after the clip.
-        self.x_lo = np.r_[self.s_lo, self.lo[self.prox], np.zeros(3), np.zeros(3),
-                          np.full(3, -self.across_max)]
-        self.x_hi = np.r_[self.s_hi, self.hi[self.prox], np.full(3, np.inf),
+        # The bounds of x (the palm's 6 columns are always 0 and unbounded; spread, proximal,
+        # extra, s, w); extra's upper bound depends on the proximal angle and is applied after
+        # the clip.
+        self.x_lo = np.r_[np.full(6, -np.inf), self.s_lo, self.lo[self.prox], np.zeros(3),
+                          np.zeros(3), np.full(3, -self.across_max)]
+        self.x_hi = np.r_[np.full(6, np.inf), self.s_hi, self.hi[self.prox], np.full(3, np.inf),
                           np.full(3, self.s_max), np.full(3, self.across_max)]
         self.levels = [self._level(hand, [sp if sp >= 0 else None for sp in self.spread]),
                        self._level(hand, list(self.prox)), self._level(hand, list(self.dist))]
@@ -83,7 +86,8 @@ class FitHand:
 
     def project_(self, x: np.ndarray) -> None:
         """:meth:`project` in place."""
-        np.clip(x[:, 6:], self.x_lo, self.x_hi, out=x[:, 6:])
+        # np.clip's value, without its per-call overhead
+        np.minimum(np.maximum(x, self.x_lo, out=x), self.x_hi, out=x)
         # extra is already >= 0, so capping it is the clip to [0, ex_hi]
         ex_hi = np.maximum(self.hi[self.dist] - self.ratio * x[:, PR], 0.0)
         np.minimum(x[:, EX], ex_hi, out=x[:, EX])
@@ -249,6 +253,6 @@ def rotvec(w: np.ndarray) -> np.ndarray:
     th = np.linalg.norm(w, axis=1)
     k = skew(w / np.maximum(th, 1e-300)[:, None])
     s, c = np.sin(th)[:, None, None], np.cos(th)[:, None, None]
-    return np.eye(3) + s * k + (1 - c) * (k @ k)
+    return _EYE3 + s * k + (1 - c) * (k @ k)
 
 

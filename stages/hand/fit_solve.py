@@ -85,8 +85,8 @@ def lm_step(a: np.ndarray, g: np.ndarray, mat: np.ndarray, grad: np.ndarray,
     d = a[:, _I7, _I7]
     # Isotropic damping of the rotation and translation blocks keeps the fit equivariant
     # under a rigid motion of the object (Marquardt's per-axis scaling would not be).
-    d[:, W] = d[:, W].mean(1, keepdims=True)
-    d[:, T] = d[:, T].mean(1, keepdims=True)
+    d[:, W] = d[:, W].sum(1, keepdims=True) / 3  # the mean, without np.mean's overhead
+    d[:, T] = d[:, T].sum(1, keepdims=True) / 3
     a = a.copy()
     a[:, _I7, _I7] += lam[:, None] * (d + 1e-9)
     df = mat[:, :, _I4 - 7, _I4]  # (N, 3, 4)
