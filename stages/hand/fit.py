@@ -217,23 +217,23 @@ def _prune_scores(cost: np.ndarray, keep: int, penalty) -> np.ndarray:
     seeds whose penalty it did not need. ``penalty(rows (k,)) -> (k,)`` (≥ 0) is asked about
     flat rows ``b * S + s``.
 
-    A seed's score is at least its cost, so the penalties are asked about in order of cost,
-    ``keep`` seeds of each hypothesis at a time, until the ``keep`` lowest scores known are
-    below the cost of every seed not asked about: those then rank first whatever the other
-    penalties are (the costly penalty, a collision test, is mostly spent on the few seeds
-    that can be kept)."""
+    A seed's score is at least its cost, so the penalties are asked about in order of cost:
+    first ``2 · keep`` seeds of each hypothesis, then, for the hypotheses where the ``keep``
+    lowest scores known are not all below the cost of every seed not asked about, all the rest
+    (two calls: each call of the collision test costs ~1.5 ms before its first posture). The
+    ``keep`` lowest scores then rank first whatever the other penalties are."""
     b, s_n = cost.shape
     order = np.argsort(cost, axis=1, kind="stable")
     score = np.full((b, s_n), np.inf)
-    todo = np.arange(b)
-    for start in range(0, s_n, keep):
-        cols = order[todo, start:start + keep]
+    todo, start = np.arange(b), 0
+    for stop in (min(2 * keep, s_n), s_n):
+        cols = order[todo, start:stop]
         rows = (todo[:, None] * s_n + cols).reshape(-1)
         score.flat[rows] = cost.flat[rows] + 1e6 * np.asarray(penalty(rows), float)
-        if start + keep >= s_n:
+        if stop == s_n:
             break
         kth = np.partition(score[todo], keep - 1, axis=1)[:, keep - 1]
-        todo = todo[kth >= cost[todo, order[todo, start + keep]]]
+        todo, start = todo[kth >= cost[todo, order[todo, stop]]], stop
         if not todo.size:
             break
     return score
