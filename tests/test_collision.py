@@ -65,6 +65,12 @@ def test_deep_matches_brute_force(seed):
     want = np.array([_deep_reference(cc, f, links, depth) for f in frames])
     np.testing.assert_array_equal(got, want)
     assert (want >= 0).any() and (want < 0).any()
+    # Without the first link (plates last) the same postures are found, each at a deep link.
+    some = cc.deep(frames, links, depth, first=False)
+    np.testing.assert_array_equal(some >= 0, want >= 0)
+    for i in np.flatnonzero(some >= 0):
+        k = list(links).index(some[i])
+        assert _deep_reference(cc, frames[i], links[k:k + 1], depth[k:k + 1]) == some[i]
     # A posture found deep really has a cloud point that deep inside that link.
     clear = cc(frames)
     for i in np.flatnonzero(got >= 0):

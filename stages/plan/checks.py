@@ -260,7 +260,7 @@ class FinalCheck:
         if len(self.checked) == 0:
             return np.zeros(len(joints))
         deep = self.clearance.deep(self._link2obj(palm2obj, joints), self.checked,
-                                   self.deep_depth)
+                                   self.deep_depth, first=False)
         return (deep >= 0).astype(float)
 
     def _link2obj(self, palm2obj: np.ndarray, joints: np.ndarray) -> np.ndarray:

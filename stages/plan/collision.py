@@ -209,11 +209,15 @@ class CloudClearance:
         self._core_sets: dict[tuple, tuple] = {}
         self._grid: DistanceGrid | None = None
 
-    def deep(self, link2obj: np.ndarray, links, depth: np.ndarray) -> np.ndarray:
+    def deep(self, link2obj: np.ndarray, links, depth: np.ndarray,
+             first: bool = True) -> np.ndarray:
         """``(B,)`` the first link of ``links`` with a cloud point deeper than its ``depth[i]``
         (m) inside one of its shapes' :func:`core_spheres`, else −1: a collision found from
         distances to the cloud alone (the common case of a hand deep in the object), with no
         point lists: the :class:`DistanceGrid` settles most spheres, the kd-tree the rest.
+        ``first=False``: some such link, not necessarily the first (the same postures are
+        found): the shapes with many spheres (the plates) are tested last, so a posture found
+        by another shape skips them.
 
         A shape with many spheres (a thin plate has hundreds) is first tested by groups of
         neighbouring spheres: a group whose bounding sphere the grid puts clear of the cloud
@@ -226,6 +230,7 @@ class CloudClearance:
         if self.tree is None or b == 0:
             return out
         grid = self._distance_grid()
+        tests = []
         for li, d in zip(links, depth, strict=True):
             for shape_link, shape, _ in self.shapes:
                 if shape_link != li:
@@ -233,40 +238,43 @@ class CloudClearance:
                 key = (id(shape), float(d))
                 if key not in self._core_sets:
                     self._core_sets[key] = _core_groups(shape, float(d))
-                centres, r, groups = self._core_sets[key]
-                todo = np.flatnonzero(out < 0)
-                if not len(centres) or not todo.size:
+                tests.append((li, shape, *self._core_sets[key]))
+        if not first:
+            tests.sort(key=lambda t: t[4] is not None)  # stable: else the links' order
+        for li, shape, centres, r, groups in tests:
+            todo = np.flatnonzero(out < 0)
+            if not len(centres) or not todo.size:
+                continue
+            s2o = frames[todo, li] @ shape.shape2link
+            test = None
+            if groups is not None:
+                g_centre, g_radius, member = groups
+                around = g_centre @ s2o[:, :3, :3].transpose(0, 2, 1) + s2o[:, None, :3, 3]
+                near = (grid.bounds(around.reshape(-1, 3))[0] <= g_radius_bound(
+                    g_radius, len(todo))).reshape(len(todo), -1)
+                some = near.any(1)
+                todo, s2o = todo[some], s2o[some]
+                if not todo.size:
                     continue
-                s2o = frames[todo, li] @ shape.shape2link
-                test = None
-                if groups is not None:
-                    g_centre, g_radius, member = groups
-                    around = g_centre @ s2o[:, :3, :3].transpose(0, 2, 1) + s2o[:, None, :3, 3]
-                    near = (grid.bounds(around.reshape(-1, 3))[0] <= g_radius_bound(
-                        g_radius, len(todo))).reshape(len(todo), -1)
-                    some = near.any(1)
-                    todo, s2o = todo[some], s2o[some]
-                    if not todo.size:
-                        continue
-                    test = near[some][:, member].reshape(-1)  # (postures x spheres)
-                world = centres @ s2o[:, :3, :3].transpose(0, 2, 1) + s2o[:, None, :3, 3]
-                world = world.reshape(-1, 3)
-                hit = np.zeros(len(world), bool)
-                rows = np.arange(len(world)) if test is None else np.flatnonzero(test)
-                lower, upper = grid.bounds(world[rows])
-                hit[rows[upper < r]] = True
-                ask = rows[(upper >= r) & (lower <= r)]
-                if ask.size:
-                    # The band the grid cannot settle: a nearest-neighbour query bounded just
-                    # above r, then the closed ball |p − c|² ≤ r² on the point it found (the
-                    # tree squares its bound, so its own cut is a float step or two wider).
-                    near_d, idx = self.tree.query(world[ask], k=1,
-                                                  distance_upper_bound=np.nextafter(r, np.inf))
-                    found = np.isfinite(near_d)
-                    d2 = ((world[ask[found]] - self.cloud[idx[found]]) ** 2).sum(1)
-                    hit[ask[found]] = d2 <= r * r
-                hit = hit.reshape(len(todo), -1).any(1)
-                out[todo[hit]] = li
+                test = near[some][:, member].reshape(-1)  # (postures x spheres)
+            world = centres @ s2o[:, :3, :3].transpose(0, 2, 1) + s2o[:, None, :3, 3]
+            world = world.reshape(-1, 3)
+            hit = np.zeros(len(world), bool)
+            rows = np.arange(len(world)) if test is None else np.flatnonzero(test)
+            lower, upper = grid.bounds(world[rows])
+            hit[rows[upper < r]] = True
+            ask = rows[(upper >= r) & (lower <= r)]
+            if ask.size:
+                # The band the grid cannot settle: a nearest-neighbour query bounded just
+                # above r, then the closed ball |p − c|² ≤ r² on the point it found (the
+                # tree squares its bound, so its own cut is a float step or two wider).
+                near_d, idx = self.tree.query(world[ask], k=1,
+                                              distance_upper_bound=np.nextafter(r, np.inf))
+                found = np.isfinite(near_d)
+                d2 = ((world[ask[found]] - self.cloud[idx[found]]) ** 2).sum(1)
+                hit[ask[found]] = d2 <= r * r
+            hit = hit.reshape(len(todo), -1).any(1)
+            out[todo[hit]] = li
         return out
 
     def _distance_grid(self) -> DistanceGrid:
