@@ -57,13 +57,21 @@ def build_reach(cfg: PipelineConfig, samples: int):
 
 
 def plan_space(cfg: PipelineConfig, tree, points, normals, hand, reach_set, index, method: str,
-               runs: int, **changes):
+               runs: int, calls: list | None = None, **changes):
     pc = dataclasses.replace(cfg.plan, runs=runs, **changes)
     space = make_space(tree, index, pc, cfg.quality, points)
     # with the cloud's normals, as `fgs plan` builds it: the touch check and the surface
     # clearance of check (c) need them
     check = FinalCheck.from_config(reach_set, hand, points, pc, cfg.quality, index=index,
                                    normals=normals)
+    if calls is not None:  # record the batches the planner hands the fit
+        fit = check.fit
+
+        def recording(contacts, normals_out, best=True):
+            calls.append((np.array(contacts), np.array(normals_out)))
+            return fit(contacts, normals_out, best=best)
+
+        check.fit = recording
     t0 = time.perf_counter()
     result = plan(space, check, pc, cfg.seed, method=method)
     return result, time.perf_counter() - t0
@@ -73,14 +81,16 @@ FIT_TARGET_MS = 2.0
 
 
 def fit_rows(cfg: PipelineConfig, spaces, hand, reach_set, index, quick: bool) -> list[dict]:
-    """The kinematic fit alone: time per hypothesis, batched as the planner calls it (every
-    round's hypothesis of 20 runs on the bunny, or the first space), and its errors."""
+    """The kinematic fit alone: time per hypothesis on the first batch the planner handed it
+    (20 runs' round candidates on the bunny, or the first space), and on the hypotheses the
+    runs' rounds ended with (a smaller batch), and its errors."""
     key = ("bunny", "r1") if ("bunny", "r1") in spaces else next(iter(spaces), None)
     if key is None:
         return []
     tree, points, normals = spaces[key]
+    calls: list = []
     result, _ = plan_space(cfg, tree, points, normals, hand, reach_set, index, "multilevel",
-                           4 if quick else 20, max_rounds=10)
+                           4 if quick else 20, calls=calls, max_rounds=10)
     hyps = [h for r in result.runs for h in r.rounds]
     contacts = np.array([h.contacts for h in hyps])
     contact_normals = np.array([h.contact_normals for h in hyps])
@@ -91,9 +101,18 @@ def fit_rows(cfg: PipelineConfig, spaces, hand, reach_set, index, quick: bool) -
     ms = 1e3 * (time.perf_counter() - t0) / len(hyps)
     passed = np.array([h.passed for h in hyps])
     name = f"{key[0]} {key[1]}"
-    rows = [{"name": f"fit: time per hypothesis ({cfg.plan.fit_seeds} seeds, batch of "
-                     f"{len(hyps)}, {name})", "value": round(ms, 3), "unit": "ms",
-             "target": f"<= {FIT_TARGET_MS}", "ok": ms <= FIT_TARGET_MS}]
+    # The planner's own first batch: every run's round candidates at once.
+    first_c, first_n = calls[0]
+    t0 = time.perf_counter()
+    check.fit(first_c, first_n, best=False)
+    ms_first = 1e3 * (time.perf_counter() - t0) / len(first_c)
+    rows = [{"name": f"fit: time per hypothesis ({cfg.plan.fit_seeds} seeds, the planner's "
+                     f"first batch: {len(first_c)} hypotheses, {name})",
+             "value": round(ms_first, 3), "unit": "ms", "target": f"<= {FIT_TARGET_MS}",
+             "ok": ms_first <= FIT_TARGET_MS},
+            {"name": f"fit: time per hypothesis ({cfg.plan.fit_seeds} seeds, the {len(hyps)} "
+                     f"hypotheses the runs ended their rounds with, {name})",
+             "value": round(ms, 3), "unit": "ms"}]
     if passed.any():
         rows += [
             {"name": f"fit: median worst-finger position error of passing hypotheses ({name})",

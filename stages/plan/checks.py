@@ -422,7 +422,8 @@ class FinalCheck:
         """``(n,)`` Q at the cloud points where each posture's distal links will touch: per
         finger the point nearest to the link (:meth:`CloudClearance.touch_points`) and its
         normal, or the fitted contact where no point is within the touch distance."""
-        tp, tn = self.clearance.touch_points(frames, self.hand.pad_links, self.touch_distance)
+        tp, tn = self.clearance.touch_points(frames, self.hand.pad_links, self.touch_distance,
+                                             normals_out, back_faces=self.one_sided)
         found = np.isfinite(tp).all(-1, keepdims=True) & np.isfinite(tn).all(-1, keepdims=True)
         fitted = points - self.fit_kw["standoff"] * normals_out
         return self.quality(np.where(found, tp, fitted), np.where(found, tn, normals_out))

@@ -367,13 +367,16 @@ class CloudClearance:
         return out
 
 
-    def touch_points(self, link2obj: np.ndarray, links, touch: float
+    def touch_points(self, link2obj: np.ndarray, links, touch: float,
+                     normals_out: np.ndarray | None = None, back_faces: bool = False
                      ) -> tuple[np.ndarray, np.ndarray]:
         """``(points (B, F, 3), normals (B, F, 3))``: for each link ``links[f]`` the cloud
         point nearest to it (signed: the deepest inside it) among those within ``touch`` (m),
         with its normal: where the simulator, which takes a link's closest point to the object
         as its contact, will find the finger touching; NaN where no point is that close (needs
-        the cloud's normals)."""
+        the cloud's normals). With ``normals_out (B, F, 3)`` (each finger's contact normal)
+        points facing away from it do not count, as in :meth:`touch_angle`, unless
+        ``back_faces``."""
         frames = np.asarray(link2obj, dtype=float)
         b, f_n = len(frames), len(links)
         pts = np.full((b, f_n, 3), np.nan)
@@ -390,6 +393,9 @@ class CloudClearance:
                     continue
                 owner, idx, d = near
                 keep = d <= touch
+                if normals_out is not None and not back_faces:
+                    keep &= np.einsum("ki,ki->k", self.normals[idx],
+                                      normals_out[owner, f]) > BACK_FACE_COS
                 owner, idx, d = owner[keep], idx[keep], d[keep]
                 # the smallest distance per owner: sort by (owner, d), first of each owner
                 order = np.lexsort((d, owner))
