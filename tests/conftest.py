@@ -23,7 +23,9 @@ from fgs.cli import main
 _COMMON = {"deadline": None, "suppress_health_check": [HealthCheck.function_scoped_fixture,
                                                       HealthCheck.too_slow,
                                                       HealthCheck.data_too_large]}
-settings.register_profile("quick", max_examples=25, **_COMMON)
+# `make test` draws the same cases every run (a random byte flip once made HDF5 itself loop on a
+# corrupted file, 2026-12-15); `make fuzz` keeps drawing new ones.
+settings.register_profile("quick", max_examples=25, derandomize=True, **_COMMON)
 settings.register_profile("fuzz", max_examples=300, **_COMMON)
 settings.load_profile("quick")
 
