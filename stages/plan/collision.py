@@ -349,6 +349,17 @@ class CloudClearance:
         out = np.zeros((b, len(links)))
         if self.tree is None or self.normals is None or b == 0:
             return out
+        for f, owner, idx, _ in self._touching(frames, links, touch, normals_out, back_faces):
+            cos = np.einsum("ki,ki->k", self.normals[idx], normals_out[owner, f])
+            worst = np.full(b, 1.0)
+            np.minimum.at(worst, owner, cos)
+            out[:, f] = np.maximum(out[:, f], np.arccos(np.clip(worst, -1.0, 1.0)))
+        return out
+
+    def _touching(self, frames: np.ndarray, links, touch: float, normals_out, back_faces: bool):
+        """Per link ``links[f]`` and shape: ``(f, owner, point index, signed distance)`` of the
+        cloud points within ``touch`` (m) of it, leaving out, with ``normals_out (B, F, 3)`` and
+        not ``back_faces``, those whose normal faces away from the finger's contact normal."""
         for f, li in enumerate(links):
             for shape_link, shape, radius in self.shapes:
                 if shape_link != li:
@@ -357,15 +368,11 @@ class CloudClearance:
                 if near is None:
                     continue
                 owner, idx, d = near
-                hit = d <= touch
-                cos = np.einsum("ki,ki->k", self.normals[idx[hit]], normals_out[owner[hit], f])
-                front = np.ones(len(cos), bool) if back_faces else cos > BACK_FACE_COS
-                owner, cos = owner[hit][front], cos[front]
-                worst = np.full(b, 1.0)
-                np.minimum.at(worst, owner, cos)
-                out[:, f] = np.maximum(out[:, f], np.arccos(np.clip(worst, -1.0, 1.0)))
-        return out
-
+                keep = d <= touch
+                if normals_out is not None and not back_faces:
+                    keep &= np.einsum("ki,ki->k", self.normals[idx],
+                                      normals_out[owner, f]) > BACK_FACE_COS
+                yield f, owner[keep], idx[keep], d[keep]
 
     def touch_points(self, link2obj: np.ndarray, links, touch: float,
                      normals_out: np.ndarray | None = None, back_faces: bool = False
@@ -383,28 +390,16 @@ class CloudClearance:
         nrm = np.full((b, f_n, 3), np.nan)
         if self.tree is None or self.normals is None or b == 0:
             return pts, nrm
-        for f, li in enumerate(links):
-            best = np.full(b, np.inf)
-            for shape_link, shape, radius in self.shapes:
-                if shape_link != li:
-                    continue
-                near = self._near(frames, li, shape, radius)
-                if near is None:
-                    continue
-                owner, idx, d = near
-                keep = d <= touch
-                if normals_out is not None and not back_faces:
-                    keep &= np.einsum("ki,ki->k", self.normals[idx],
-                                      normals_out[owner, f]) > BACK_FACE_COS
-                owner, idx, d = owner[keep], idx[keep], d[keep]
-                # the smallest distance per owner: sort by (owner, d), first of each owner
-                order = np.lexsort((d, owner))
-                first = order[np.r_[True, owner[order][1:] != owner[order][:-1]]] \
-                    if order.size else order
-                better = d[first] < best[owner[first]]
-                hit, who = first[better], owner[first][better]
-                best[who] = d[hit]
-                pts[who, f], nrm[who, f] = self.cloud[idx[hit]], self.normals[idx[hit]]
+        best = np.full((b, f_n), np.inf)
+        for f, owner, idx, d in self._touching(frames, links, touch, normals_out, back_faces):
+            # the smallest distance per owner: sort by (owner, d), first of each owner
+            order = np.lexsort((d, owner))
+            first = order[np.r_[True, owner[order][1:] != owner[order][:-1]]] \
+                if order.size else order
+            better = d[first] < best[owner[first], f]
+            hit, who = first[better], owner[first][better]
+            best[who, f] = d[hit]
+            pts[who, f], nrm[who, f] = self.cloud[idx[hit]], self.normals[idx[hit]]
         return pts, nrm
 
 
