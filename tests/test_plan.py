@@ -457,3 +457,55 @@ def test_check_c_measures_non_distal_links_to_the_surface_when_asked(reach_set, 
     assert off.clearance.patch == 0.0
     no_normals = FinalCheck.from_config(reach_set, hand, pts, PlanConfig(), QualityConfig())
     assert no_normals.clearance.patch == 0.0
+
+
+def _box_normals(pts):
+    half = np.array([0.035, 0.035, 0.0975])
+    k = np.argmax(np.abs(pts) / half, axis=1)
+    normals = np.zeros_like(pts)
+    normals[np.arange(len(pts)), k] = np.sign(pts[np.arange(len(pts)), k])
+    return normals
+
+
+def test_touch_quality_judges_q_where_the_pads_will_touch(reach_set, hand, box):
+    """plan.touch_quality: a grasp that passes is rejected once the surface where its pads will
+    touch (the cloud points nearest each distal link) faces another way, within the 60° of the
+    angle rule; without the rule it still passes."""
+    tree, pts = box
+    normals = _box_normals(pts)
+    cfg = PlanConfig(runs=4, maxiter=100)
+    space = make_space(tree, ReachIndex(reach_set), cfg, QualityConfig())
+    base = FinalCheck.from_config(reach_set, hand, pts, cfg, QualityConfig(), normals=normals)
+    res = plan(space, base, cfg, seed=5)
+    h = next(run.chosen for run in res.runs if run.success)
+    args = (h.contacts[None], h.contact_normals[None], np.array([h.q]), np.array([h.r]),
+            np.array([h.sample]))
+    assert base.batch(*args)[0][0] == ""
+    frames = base._link2obj(h.palm2obj[None], h.joints[None])
+    tp, _ = base.clearance.touch_points(frames, hand.pad_links, base.touch_distance,
+                                        h.contact_normals[None])
+    # Turn the surface under every pad by 50° towards the grasp's centre: each contact then
+    # pushes the object sideways away from the others (outside the friction cones).
+    centre = h.contacts.mean(0)
+    turned = normals.copy()
+    for f in range(3):
+        near = np.linalg.norm(pts - tp[0, f], axis=1) < 0.004
+        n = h.contact_normals[f]
+        side = (centre - h.contacts[f]) - ((centre - h.contacts[f]) @ n) * n
+        side /= np.linalg.norm(side)
+        turned[near] = np.cos(np.radians(50)) * n + np.sin(np.radians(50)) * side
+    with_rule = FinalCheck.from_config(reach_set, hand, pts, cfg, QualityConfig(),
+                                       normals=turned)
+    without = FinalCheck.from_config(reach_set, hand, pts,
+                                     dataclasses.replace(cfg, touch_quality=False),
+                                     QualityConfig(), normals=turned)
+    reason, al = without.batch(*args)[0]
+    assert reason == ""
+    # the posture that passes without the rule is not in force closure where its pads touch
+    # (and was on the unturned surface); with the rule no seed passes
+    frames = without._link2obj(al.palm2obj[None], al.joints[None])
+    pads = frames[0, list(hand.pad_links)]
+    points = (np.einsum("fij,fj->fi", pads[:, :3, :3], al.local_points) + pads[:, :3, 3])[None]
+    assert not with_rule._touch_q(frames, points, h.contact_normals[None])[0] > 0
+    assert base._touch_q(frames, points, h.contact_normals[None])[0] > 0
+    assert with_rule.batch(*args)[0][0] != ""
