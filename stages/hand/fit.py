@@ -243,8 +243,7 @@ def _result(h, x, rot, trans, target, target_n, cost, seed) -> FitResult:
     geo = geometry(h, x, rot, trans)
     pts, nrm = geo.pts, geo.nrm
     lp, ln, _, _ = h.line(x[:, S], x[:, AC])
-    palm = np.zeros((len(x), 4, 4))
-    palm[:, :3, :3], palm[:, :3, 3], palm[:, 3, 3] = rot, trans, 1.0
+    palm = _palm(rot, trans)
     cosang = np.clip(-np.einsum("bfi,bfi->bf", nrm, target_n), -1.0, 1.0)
     s = x[:, S]
     return FitResult(

@@ -424,7 +424,7 @@ class FinalCheck:
         normal, or the fitted contact where no point is within the touch distance."""
         tp, tn = self.clearance.touch_points(frames, self.hand.pad_links, self.touch_distance,
                                              normals_out, back_faces=self.one_sided)
-        found = np.isfinite(tp).all(-1, keepdims=True) & np.isfinite(tn).all(-1, keepdims=True)
+        found = np.isfinite(tp).all(-1, keepdims=True)  # a point and its normal, or neither
         fitted = points - self.fit_kw["standoff"] * normals_out
         return self.quality(np.where(found, tp, fitted), np.where(found, tn, normals_out))
 

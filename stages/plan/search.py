@@ -78,7 +78,7 @@ def draw_round(rng: np.random.Generator, space: SearchSpace, method: str, maxite
         # Drawn after the rest, so the steps of a round do not depend on the number of starts.
         more = [rng.choice(space.levels[start_level].size, size=3, replace=False)
                 for _ in range(start_samples - 1)]
-        start = np.vstack([start[None]] + [m[None] for m in more]).astype(np.int64)
+        start = np.vstack([start, *more]).astype(np.int64)
     return RoundDraws(start=start, steps=steps, children=children, triples=triples)
 
 
