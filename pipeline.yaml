@@ -87,7 +87,7 @@ plan:
   # final check on the kinematic fit of the hand (docs/plan.md, "final checks")
   final_check: fit
   residual_max: 0.15             # final check (b) with final_check: code only
-  round_candidates: 4            # hypotheses per round for the final check (1: the paper; docs/fit.md)
+  round_candidates: 8            # hypotheses per round for the final check (1: the paper; docs/fit.md)
   start_samples: 1               # a round climbs from the best of this many random starts (1: the paper; docs/plan.md)
   assignments: swap              # failing rounds also try F1 and F2 exchanged (docs/plan.md)
   max_rounds: 30

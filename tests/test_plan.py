@@ -414,6 +414,47 @@ def test_round_candidates_start_with_the_paper_hypothesis(box, reach_set, hand):
         assert {tuple(g) for g in cands[b]} <= visited | {tuple(batch.units[b])}
 
 
+def test_round_neighbours_fill_the_free_places_with_one_contact_moved(box, reach_set, hand):
+    from fgs.plan.core import round_candidates
+    from fgs.plan.search import draw_round, run_round
+
+    cfg = PlanConfig(runs=3, maxiter=30, max_rounds=1)
+    space, _ = _setup(box, reach_set, hand, cfg)
+    rngs = [np.random.default_rng(i) for i in range(3)]
+    batch = run_round(space, "multilevel",
+                      [draw_round(r, space, "multilevel", cfg.maxiter, cfg.children_cap)
+                       for r in rngs], cfg.temperature)
+    k = 24
+    plain, _ = round_candidates(space, batch, k)
+    cands, ev = round_candidates(space, batch, k, neighbours=True)
+    lv = space.levels[0]
+    lvl0 = np.asarray(batch.trace_level) == 0
+    filled = 0
+    for b in range(3):
+        visited = {tuple(g) for g in batch.trace_nodes[b][lvl0]} | {tuple(batch.units[b])}
+        rows = [tuple(g) for g in cands[b]]
+        # the climb's own candidates come first, unchanged
+        n_own = len({tuple(g) for g in plain[b]})
+        assert rows[:n_own] == [tuple(g) for g in plain[b][:n_own]]
+        new = [g for g in rows[n_own:] if g not in visited]
+        assert len(set(new)) == len(new)  # no grasp twice
+        theta = ev.theta.reshape(3, k)[b]
+        q = ev.q.reshape(3, k)[b]
+        for j, g in enumerate(rows[n_own:], start=n_own):
+            if g in visited:
+                continue
+            filled += 1
+            moved = [i for i in range(3) if g[i] != batch.units[b][i]]
+            assert len(moved) == 1
+            i = moved[0]
+            u = int(batch.units[b][i])
+            assert g[i] in lv.neighbours[lv.neighbours_indptr[u]:lv.neighbours_indptr[u + 1]]
+            assert q[j] > 0 and np.isfinite(theta[j])
+        th_new = [theta[j] for j, g in enumerate(rows) if j >= n_own and g not in visited]
+        assert th_new == sorted(th_new, reverse=True)
+    assert filled > 0
+
+
 def test_closure_first_ranks_every_force_closure_grasp_above_the_rest(sphere, reach_set, hand):
     tree, _ = sphere
     paper = make_space(tree, ReachIndex(reach_set),

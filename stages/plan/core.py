@@ -126,11 +126,13 @@ class PlanResult:
         return sum(r.time_s for r in self.runs) / n if n else float("nan")
 
 
-def round_candidates(space: SearchSpace, batch, k: int):
+def round_candidates(space: SearchSpace, batch, k: int, neighbours: bool = False):
     """The hypotheses a round offers the final check: ``(units (B, k, 3) int64, their
     Evaluation over the B·k rows)``. Candidate 0 is the round's level-0 result (the paper's
     hypothesis); with ``k`` > 1 the next are the best other distinct grasps the level-0 climb
-    visited (by Θ, force closure first); a run with fewer repeats its result."""
+    visited (by Θ, force closure first); with ``neighbours`` the places still free go to the
+    result with one contact moved to a neighbouring unit (force closure only, by Θ); a run with
+    fewer repeats its result."""
     final = batch.units
     b_n = len(final)
     out = np.repeat(final[:, None], k, axis=1)
@@ -138,18 +140,49 @@ def round_candidates(space: SearchSpace, batch, k: int):
         lvl0 = np.asarray(batch.trace_level) == 0
         for b in range(b_n):
             nodes = batch.trace_nodes[b][lvl0]
-            if not len(nodes):
-                continue
-            uniq, first = np.unique(nodes, axis=0, return_index=True)
-            theta = batch.trace_theta[b][lvl0][first]
-            q = batch.trace_q[b][lvl0][first]
-            order = np.lexsort((-theta, ~(q > 0)))
-            # admissible grasps (finite Θ) other than the round's result, best first
-            others = [g for g, t in zip(uniq[order], theta[order], strict=True)
-                      if np.isfinite(t) and not np.array_equal(g, final[b])][: k - 1]
+            others: list[np.ndarray] = []
+            if len(nodes):
+                uniq, first = np.unique(nodes, axis=0, return_index=True)
+                theta = batch.trace_theta[b][lvl0][first]
+                q = batch.trace_q[b][lvl0][first]
+                order = np.lexsort((-theta, ~(q > 0)))
+                # admissible grasps (finite Θ) other than the round's result, best first
+                others = [g for g, t in zip(uniq[order], theta[order], strict=True)
+                          if np.isfinite(t) and not np.array_equal(g, final[b])][: k - 1]
+            if neighbours and len(others) < k - 1:
+                others += _moved(space, final[b], others, k - 1 - len(others))
             for j, g in enumerate(others):
                 out[b, j + 1] = g
     return out, space.evaluate(0, out.reshape(-1, 3))
+
+
+def _moved(space: SearchSpace, grasp: np.ndarray, taken: list, n: int) -> list[np.ndarray]:
+    """Up to ``n`` grasps that move one contact of ``grasp`` (3,) to a neighbouring level-0
+    unit, with force closure and not in ``taken``, best Θ first. The climb stops on a local
+    optimum of Θ; a fit that fails there often fails for one contact just out of reach."""
+    lv = space.levels[0]
+    moved = []
+    for i in range(3):
+        u = int(grasp[i])
+        for v in lv.neighbours[lv.neighbours_indptr[u]:lv.neighbours_indptr[u + 1]]:
+            g = grasp.copy()
+            g[i] = v
+            moved.append(g)
+    if not moved:
+        return []
+    moved_arr = np.unique(np.array(moved, np.int64), axis=0)
+    ev = space.evaluate(0, moved_arr)
+    keep = (ev.q > 0) & np.isfinite(ev.theta)
+    seen = {tuple(int(x) for x in g) for g in taken} | {tuple(int(x) for x in grasp)}
+    out = []
+    for j in np.flatnonzero(keep)[np.argsort(-ev.theta[keep], kind="stable")]:
+        key = tuple(int(x) for x in moved_arr[j])
+        if key not in seen:
+            seen.add(key)
+            out.append(moved_arr[j])
+            if len(out) == n:
+                break
+    return out
 
 
 #: the finger assignments a failing round tries, in stages (each only for the runs still
@@ -269,7 +302,8 @@ def plan(
                             cfg.start_samples)
                  for i in active]
         batch = run_round(space, method, draws, cfg.temperature)
-        cands, ev = round_candidates(space, batch, cfg.round_candidates)  # (B, k, 3), (B*k,)
+        cands, ev = round_candidates(space, batch, cfg.round_candidates,  # (B, k, 3), (B*k,)
+                                     cfg.round_neighbours)
         b_n, k = cands.shape[:2]
         flat = cands.reshape(-1, 3)
         checked = check.batch(level0.positions[flat], level0.normals[flat], ev.q, ev.r,
