@@ -186,20 +186,8 @@ def residual(pts, nrm, target, target_n, wn):
     return np.concatenate([pts - target, wn * (nrm + target_n)], -1)
 
 
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a × b`` over the last axis (broadcast), without np.cross's axis handling."""
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
-                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], -1)
-
-
 #: the finger's own variables, in the order of the blocks (columns of x per finger f: + f)
 FINGER_COLS = np.array([7, 10, 13, 16])
-#: rows 0-2 of a block, e_k × v for v = p − pivot (position columns 0-2) and wn·n (normal
-#: columns 3-5), gathered from [v_p, v_n, 0] (index 6 is the zero) with these signs
-_SK_SRC = np.array([[6, 2, 1, 6, 5, 4], [2, 6, 0, 5, 6, 3], [1, 0, 6, 4, 3, 6]])
-_SK_SIGN = np.array([[1.0, -1.0, 1.0, 1.0, -1.0, 1.0], [1.0, 1.0, -1.0, 1.0, 1.0, -1.0],
-                     [-1.0, 1.0, 1.0, -1.0, 1.0, 1.0]])
 #: rows 3-5: the palm's translation moves the point alone
 _T_ROWS = np.eye(3, 6)
 
@@ -208,23 +196,37 @@ def blocks(h: FitHand, geo: Geo, pivot: np.ndarray, wn: float) -> np.ndarray:
     """(N, 3, 11, 6): each finger's Jacobian, transposed. The finger's 6 residuals depend on the
     7 shared variables (rotation, translation, spread) and its own 4 (proximal, extra, s, w):
     rows 0–6 and 7–10 of the block; the columns are its position and normal residuals. Every
-    other entry of the 18 × 19 Jacobian is zero (:func:`jacobian` assembles it)."""
+    other entry of the 18 × 19 Jacobian is zero (:func:`jacobian` assembles it).
+
+    Written entry by entry into one array: numpy's cross products, gathers and concatenations
+    over trailing axes of 2 and 3 cost several times the arithmetic at these sizes."""
     n = len(geo.pts)
+    out = np.empty((n, 3, 11, 6))
     wnrm = wn * geo.nrm
-    # A rotation about axis a through o moves the point by a × (p − o) and the normal by a × n;
-    # the palm's rotation is about the unit axes through the pivot.
+    # The palm's rotation is about the unit axes through the pivot: e_k × v, for v = p − pivot
+    # (position columns) and wn·n (normal columns).
+    for v, c in ((geo.pts - pivot[:, None], 0), (wnrm, 3)):
+        v0, v1, v2 = v[..., 0], v[..., 1], v[..., 2]
+        out[:, :, 0, c], out[:, :, 0, c + 1], out[:, :, 0, c + 2] = 0.0, -v2, v1
+        out[:, :, 1, c], out[:, :, 1, c + 1], out[:, :, 1, c + 2] = v2, 0.0, -v0
+        out[:, :, 2, c], out[:, :, 2, c + 1], out[:, :, 2, c + 2] = -v1, v0, 0.0
+    out[:, :, 3:6] = _T_ROWS  # the palm's translation moves the point alone
+    # A rotation about axis a through o moves the point by a × (p − o) and the normal by a × n
+    # (joints on axis 2: spread, proximal, distal).
     lever = geo.pts[:, :, None] - geo.origins  # (N, 3, 3 joints, 3)
-    moved = cross(geo.axes[:, :, :, None], np.stack(
-        [lever, np.broadcast_to(wnrm[:, :, None], lever.shape)], 3)).reshape(n, 3, 3, 6)
-    v = np.concatenate([geo.pts - pivot[:, None], wnrm, np.zeros((n, 3, 1))], -1)
-    zero = np.zeros((n, 3, 3))
-    return np.concatenate([
-        v[:, :, _SK_SRC] * _SK_SIGN, np.broadcast_to(_T_ROWS, (n, 3, 3, 6)),
-        (moved[:, :, 0] * h.has_spread[:, None])[:, :, None],
-        (moved[:, :, 1] + h.ratio * moved[:, :, 2])[:, :, None],  # distal = ratio·proximal + extra
-        moved[:, :, 2, None],
-        np.concatenate([geo.dps, wn * geo.dns], -1)[:, :, None],
-        np.concatenate([geo.dpw, zero], -1)[:, :, None]], 2)
+    a0, a1, a2 = geo.axes[..., 0], geo.axes[..., 1], geo.axes[..., 2]
+    moved = np.empty((n, 3, 3, 6))
+    for b, c in ((lever, 0), (wnrm[:, :, None], 3)):
+        b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+        moved[..., c] = a1 * b2 - a2 * b1
+        moved[..., c + 1] = a2 * b0 - a0 * b2
+        moved[..., c + 2] = a0 * b1 - a1 * b0
+    out[:, :, 6] = moved[:, :, 0] * h.has_spread[:, None]
+    out[:, :, 7] = moved[:, :, 1] + h.ratio * moved[:, :, 2]  # distal = ratio·proximal + extra
+    out[:, :, 8] = moved[:, :, 2]
+    out[:, :, 9, :3], out[:, :, 9, 3:] = geo.dps, wn * geo.dns
+    out[:, :, 10, :3], out[:, :, 10, 3:] = geo.dpw, 0.0
+    return out
 
 
 def jacobian(h: FitHand, geo: Geo, pivot: np.ndarray, wn: float) -> np.ndarray:
