@@ -41,6 +41,7 @@ from fgs.hand.fit_model import (
     AC,
     N_VARS,
     FitHand,
+    Geo,
     S,
     T,
     W,
@@ -184,11 +185,15 @@ def fit_hand(
         res = residual(geo.pts, geo.nrm, act["target"], act["target_n"], wn)
         cost_new = (res ** 2).sum((1, 2))
         ok = cost_new < act["cost"]
-        # The step stays where it lowers the cost; so do the normal equations at its state.
-        eq = normal_equations(blocks(h, geo, pv, wn), res)
-        for k, new in zip(("x", "rot", "trans", "a", "g", "mat", "grad"),
-                          (x_new, rot_new, trans_new, *eq), strict=True):
-            np.copyto(act[k], new, where=ok.reshape((-1,) + (1,) * (new.ndim - 1)))
+        # The step stays where it lowers the cost; so do the normal equations at its state,
+        # formed there only (~40 % of the steps are refused).
+        acc = np.flatnonzero(ok)
+        geo = Geo(*(getattr(geo, k)[acc] for k in Geo.__dataclass_fields__))
+        eq = normal_equations(blocks(h, geo, pv[acc], wn), res[acc])
+        for k, new in zip(("x", "rot", "trans"), (x_new, rot_new, trans_new), strict=True):
+            act[k][acc] = new[acc]
+        for k, new in zip(("a", "g", "mat", "grad"), eq, strict=True):
+            act[k][acc] = new
         gain = act["cost"] - cost_new
         act["cost"] = np.where(ok, cost_new, act["cost"])
         lam = act["lam"] = np.minimum(np.maximum(
