@@ -148,12 +148,12 @@ def fit_hand(
     geo = geometry(h, x, rot, trans)
     res = residual(geo.pts, geo.nrm, target, target_n, wn)
     cost = (res ** 2).sum((1, 2))
-    eq = normal_equations(blocks(h, geo, pivot, wn), res)
+    eq = normal_equations(blocks(h, geo, pivot, wn, res))
     # The problems still iterating, compacted as they drop out: their state and the normal
     # equations at it (x, rot, trans, cost above get a problem's state when it leaves).
     act = dict(idx=np.arange(n), x=x.copy(), rot=rot.copy(), trans=trans.copy(),
-               cost=cost.copy(), lam=np.full(n, 1e-3), a=eq[0], g=eq[1], mat=eq[2],
-               grad=eq[3], target=target, target_n=target_n, pivot=pivot)
+               cost=cost.copy(), lam=np.full(n, 1e-3), a=eq[0], mat=eq[1],
+               target=target, target_n=target_n, pivot=pivot)
 
     def leave(mask):
         i = act["idx"][mask]
@@ -173,7 +173,7 @@ def fit_hand(
             act = {k: v[going] for k, v in act.items()}
         if act["idx"].size == 0:
             break
-        step = lm_step(act["a"], act["g"], act["mat"], act["grad"], act["lam"])
+        step = lm_step(act["a"], act["mat"], act["lam"])
         x_new = act["x"].copy()
         x_new[:, 6:] += step[:, 6:]
         h.project_(x_new)
@@ -189,10 +189,10 @@ def fit_hand(
         # formed there only (~40 % of the steps are refused).
         acc = np.flatnonzero(ok)
         geo = Geo(*(getattr(geo, k)[acc] for k in Geo.__dataclass_fields__))
-        eq = normal_equations(blocks(h, geo, pv[acc], wn), res[acc])
+        eq = normal_equations(blocks(h, geo, pv[acc], wn, res[acc]))
         for k, new in zip(("x", "rot", "trans"), (x_new, rot_new, trans_new), strict=True):
             act[k][acc] = new[acc]
-        for k, new in zip(("a", "g", "mat", "grad"), eq, strict=True):
+        for k, new in zip(("a", "mat"), eq, strict=True):
             act[k][acc] = new
         gain = act["cost"] - cost_new
         act["cost"] = np.where(ok, cost_new, act["cost"])

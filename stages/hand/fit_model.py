@@ -192,16 +192,21 @@ FINGER_COLS = np.array([7, 10, 13, 16])
 _T_ROWS = np.eye(3, 6)
 
 
-def blocks(h: FitHand, geo: Geo, pivot: np.ndarray, wn: float) -> np.ndarray:
-    """(N, 3, 11, 6): each finger's Jacobian, transposed. The finger's 6 residuals depend on the
-    7 shared variables (rotation, translation, spread) and its own 4 (proximal, extra, s, w):
-    rows 0–6 and 7–10 of the block; the columns are its position and normal residuals. Every
-    other entry of the 18 × 19 Jacobian is zero (:func:`jacobian` assembles it).
+def blocks(h: FitHand, geo: Geo, pivot: np.ndarray, wn: float,
+           res: np.ndarray | None = None) -> np.ndarray:
+    """(N, 3, 12, 6): each finger's Jacobian, transposed, with its residual ``res (N,3,6)``
+    (None: zeros) as row 7. The finger's 6 residuals depend on the 7 shared variables
+    (rotation, translation, spread) and its own 4 (proximal, extra, s, w): rows 0–6 and 8–11
+    of the block; the columns are its position and normal residuals. Every other entry of the
+    18 × 19 Jacobian is zero (:func:`jacobian` assembles it).
 
     Written entry by entry into one array: numpy's cross products, gathers and concatenations
-    over trailing axes of 2 and 3 cost several times the arithmetic at these sizes."""
+    over trailing axes of 2 and 3 cost several times the arithmetic at these sizes. The
+    residual's row makes Jᵀr part of the normal equations' matmuls
+    (:func:`fgs.hand.fit_solve.normal_equations`)."""
     n = len(geo.pts)
-    out = np.empty((n, 3, 11, 6))
+    out = np.empty((n, 3, 12, 6))
+    out[:, :, 7] = 0.0 if res is None else res
     wnrm = wn * geo.nrm
     # The palm's rotation is about the unit axes through the pivot: e_k × v, for v = p − pivot
     # (position columns) and wn·n (normal columns).
@@ -222,10 +227,10 @@ def blocks(h: FitHand, geo: Geo, pivot: np.ndarray, wn: float) -> np.ndarray:
         moved[..., c + 1] = a2 * b0 - a0 * b2
         moved[..., c + 2] = a0 * b1 - a1 * b0
     out[:, :, 6] = moved[:, :, 0] * h.has_spread[:, None]
-    out[:, :, 7] = moved[:, :, 1] + h.ratio * moved[:, :, 2]  # distal = ratio·proximal + extra
-    out[:, :, 8] = moved[:, :, 2]
-    out[:, :, 9, :3], out[:, :, 9, 3:] = geo.dps, wn * geo.dns
-    out[:, :, 10, :3], out[:, :, 10, 3:] = geo.dpw, 0.0
+    out[:, :, 8] = moved[:, :, 1] + h.ratio * moved[:, :, 2]  # distal = ratio·proximal + extra
+    out[:, :, 9] = moved[:, :, 2]
+    out[:, :, 10, :3], out[:, :, 10, 3:] = geo.dps, wn * geo.dns
+    out[:, :, 11, :3], out[:, :, 11, 3:] = geo.dpw, 0.0
     return out
 
 
@@ -237,7 +242,7 @@ def jacobian(h: FitHand, geo: Geo, pivot: np.ndarray, wn: float) -> np.ndarray:
     jac = np.zeros((len(jt), 18, N_VARS))
     for f in range(3):
         jac[:, 6 * f:6 * f + 6, :7] = jt[:, f, :7].transpose(0, 2, 1)
-        jac[:, 6 * f:6 * f + 6, FINGER_COLS + f] = jt[:, f, 7:].transpose(0, 2, 1)
+        jac[:, 6 * f:6 * f + 6, FINGER_COLS + f] = jt[:, f, 8:].transpose(0, 2, 1)
     return jac
 
 

@@ -34,13 +34,13 @@ def chol4(a: np.ndarray, diag: np.ndarray):
 def forward4(chol, b: np.ndarray) -> np.ndarray:
     """``L⁻¹ b`` for ``b (..., 4, m)`` (``chol`` from :func:`chol4`)."""
     l, inv = chol
-    y = []
+    y = np.empty(b.shape)
     for i in range(4):
         t = b[..., i, :]
         for k in range(i):
-            t = t - l[i][k][..., None] * y[k]
-        y.append(t * inv[i][..., None])
-    return np.stack(y, -2)
+            t = t - l[i][k][..., None] * y[..., k, :]
+        np.multiply(t, inv[i][..., None], out=y[..., i, :])
+    return y
 
 
 def backward4(chol, y: np.ndarray) -> np.ndarray:
@@ -55,25 +55,24 @@ def backward4(chol, y: np.ndarray) -> np.ndarray:
     return np.stack(x, -1)
 
 
-_I7 = np.arange(7)
-_I4 = np.arange(7, 11)
-
-
-def normal_equations(jt: np.ndarray, res: np.ndarray):
-    """The pieces of JᵀJ and Jᵀr from the blocks ``jt (N,3,11,6)`` and residuals
-    ``res (N,3,6)``: ``(a (N,7,7), g (N,7))`` of the shared variables (the fingers' sum) and
-    ``(mat (N,3,4,11), grad (N,3,4))``: each finger's own rows (coupling to the shared
-    variables in columns 0–6, its 4 x 4 block in 7–10)."""
+def normal_equations(jt: np.ndarray):
+    """The pieces of JᵀJ and Jᵀr from the blocks ``jt (N,3,12,6)`` with the residual in row 7
+    (:func:`fgs.hand.fit_model.blocks`): ``a (N,8,8)``, the shared variables' JᵀJ in
+    ``[:7, :7]`` and Jᵀr in ``[:7, 7]`` (the fingers' sum; ``[7, 7]`` is rᵀr), and
+    ``mat (N,3,4,12)``: each finger's own rows, its coupling to the shared variables in
+    columns 0–6, Jᵀr in 7 and its 4 x 4 block in 8–11: the layouts the step reads in place."""
     n = len(jt)
-    shared = jt[:, :, :7].transpose(0, 2, 1, 3).reshape(n, 7, 18)
-    own = jt[:, :, 7:]
-    r = res.reshape(n, 18, 1)
-    return (shared @ shared.transpose(0, 2, 1), (shared @ r)[..., 0],
-            own @ jt.swapaxes(-1, -2), (own @ res[..., None])[..., 0])
+    shared = jt[:, :, :8].transpose(0, 2, 1, 3).reshape(n, 8, 18)
+    own = jt[:, :, 8:]
+    a, mat = shared @ shared.transpose(0, 2, 1), own @ jt.swapaxes(-1, -2)
+    # Jᵀr again as matrix-vector products: BLAS sums those in another order than a matmul's
+    # column (the last bit differs), and the fit's accept decisions are that sensitive.
+    a[:, :7, 7] = (shared[:, :7] @ shared[:, 7, :, None])[..., 0]
+    mat[..., 7] = (own @ jt[:, :, 7, :, None])[..., 0]
+    return a, mat
 
 
-def lm_step(a: np.ndarray, g: np.ndarray, mat: np.ndarray, grad: np.ndarray,
-             lam: np.ndarray) -> np.ndarray:
+def lm_step(a: np.ndarray, mat: np.ndarray, lam: np.ndarray) -> np.ndarray:
     """(N, 19) the damped Gauss–Newton step ``−(JᵀJ + λ(diag + 10⁻⁹)I)⁻¹ Jᵀr`` from
     :func:`normal_equations`' pieces and ``lam (N,)``.
 
@@ -82,21 +81,22 @@ def lm_step(a: np.ndarray, g: np.ndarray, mat: np.ndarray, grad: np.ndarray,
     and gradient) leaves the 7 x 7 Schur complement, solved by LAPACK: the same system as the
     dense 19 x 19 solve, for a fraction of its cost."""
     n = len(a)
-    d = a[:, _I7, _I7]
+    # The diagonals as strided views (8 x 8: every 9th entry; the 4 x 4 blocks at columns
+    # 8-11 of rows of 12: every 13th from 8), without fancy indexing's copies.
+    d = a.reshape(n, 64)[:, 0:63:9][:, :7].copy()
     # Isotropic damping of the rotation and translation blocks keeps the fit equivariant
     # under a rigid motion of the object (Marquardt's per-axis scaling would not be).
     d[:, W] = d[:, W].sum(1, keepdims=True) / 3  # the mean, without np.mean's overhead
     d[:, T] = d[:, T].sum(1, keepdims=True) / 3
-    a = a.copy()
-    a[:, _I7, _I7] += lam[:, None] * (d + 1e-9)
-    df = mat[:, :, _I4 - 7, _I4]  # (N, 3, 4)
-    chol = chol4(mat[:, :, :, 7:], df + lam[:, None, None] * (df + 1e-9))
-    w = forward4(chol, np.concatenate([mat[:, :, :, :7], grad[..., None]], -1))
+    schur = a[:, :7, :7].copy()
+    schur.reshape(n, 49)[:, ::8] += lam[:, None] * (d + 1e-9)
+    df = mat.reshape(n, 3, 48)[:, :, 8::13]  # (N, 3, 4)
+    chol = chol4(mat[:, :, :, 8:], df + lam[:, None, None] * (df + 1e-9))
+    w = forward4(chol, mat[:, :, :, :8])
     w = w.reshape(n, 12, 8)
     z = w.transpose(0, 2, 1) @ w  # (N, 8, 8): the fingers' sum of WᵀW
-    dg = np.linalg.solve(a - z[:, :7, :7], (g - z[:, :7, 7])[..., None])
+    schur -= z[:, :7, :7]
+    dg = np.linalg.solve(schur, (a[:, :7, 7] - z[:, :7, 7])[..., None])
     w = w.reshape(n, 3, 4, 8)
     dfin = backward4(chol, w[..., 7] - (w[..., :7] @ dg[:, None])[..., 0])  # (N, 3, 4)
     return -np.concatenate([dg[..., 0], dfin.transpose(0, 2, 1).reshape(n, 12)], 1)
-
-
