@@ -53,6 +53,8 @@ class FitHand:
                           np.full(3, self.s_max), np.full(3, self.across_max)]
         self.levels = [self._level(hand, [sp if sp >= 0 else None for sp in self.spread]),
                        self._level(hand, list(self.prox)), self._level(hand, list(self.dist))]
+        # the first level's origins side by side, (3, fingers x 4): right factors of the palm
+        self.first_origins = self.levels[0][0].transpose(1, 0, 2).reshape(3, 12)
 
     @staticmethod
     def _level(hand: HandModel, joints: list):
@@ -122,15 +124,15 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 
 def turn(b: np.ndarray, axis: np.ndarray, zsign, q: np.ndarray) -> np.ndarray:
-    """``b @ rot(axis_f, q)`` for frames ``b (N,3,3,3)`` (finger axis 1), angles ``q (N,3)``."""
+    """``b @ rot(axis_f, q)`` for frames ``b (3,N,3,3)`` (finger-major), angles ``q (3,N)``."""
     if zsign is None:  # a general axis: Rodrigues, as fgs.hand.kinematics
-        k = skew(axis)  # (3, 3, 3)
+        k = skew(axis)[:, None]  # (3, 1, 3, 3)
         s, c = np.sin(q)[..., None, None], np.cos(q)[..., None, None]
         return b @ (np.eye(3) + s * k + (1.0 - c) * (k @ k))
     # About +-z only the first two columns mix: elementwise, no matmul.
-    ang = q * zsign
+    ang = q * zsign[:, None]
     c, s = np.cos(ang)[..., None], np.sin(ang)[..., None]
-    out = np.empty_like(b)
+    out = np.empty(b.shape)
     out[..., 0] = c * b[..., 0] + s * b[..., 1]
     out[..., 1] = c * b[..., 1] - s * b[..., 0]
     out[..., 2] = b[..., 2]
@@ -157,28 +159,33 @@ def geometry(h: FitHand, x: np.ndarray, rot: np.ndarray, trans: np.ndarray) -> G
     """:class:`Geo` of states ``x (N,19)`` with palm2obj ``rot (N,3,3)``, ``trans (N,3)``.
 
     The chains start from the palm pose, so every frame comes out in the object frame (the
-    links the fit never touches are not computed)."""
-    r = rot[:, None]  # (N, 1, 3, 3): broadcast over the fingers
-    t = trans[:, None]
-    q = (np.where(h.has_spread, x[:, SP, None], 0.0), x[:, PR],
-         h.ratio * x[:, PR] + x[:, EX])
+    links the fit never touches are not computed). They run finger-major, ``(3, N, ...)``: a
+    level's origins then move all N frames of a finger in one matmul of ``(3N, 3)`` rows
+    instead of N small ones (the same products, so the same bits); :class:`Geo` holds views
+    with the fingers on axis 1."""
+    n = len(x)
+    q = (np.where(h.has_spread, x[:, SP, None], 0.0).T, x[:, PR].T,
+         (h.ratio * x[:, PR] + x[:, EX]).T)
     axes, origins = [], []
-    for (origin, axis, zsign), ql in zip(h.levels, q, strict=True):
-        moved = r @ origin  # (N, 3, 3, 4): the origin's rotation and translation in one matmul
-        t = t + moved[..., 3]
-        r = turn(moved[..., :3], axis, zsign, ql)
-        axes.append(r[..., 2] * zsign[:, None] if zsign is not None else
-                    (r @ axis[:, :, None])[..., 0])
+    # every finger starts from the palm: the first level's origins in one matmul for all three
+    moved = (rot.reshape(3 * n, 3) @ h.first_origins).reshape(n, 3, 3, 4).transpose(2, 0, 1, 3)
+    t = trans
+    for lv, ((_, axis, zsign), ql) in enumerate(zip(h.levels, q, strict=True)):
+        t = t + moved[..., 3]  # (3, N, 3)
+        r = turn(moved[..., :3], axis, zsign, ql)  # (3, N, 3, 3)
+        axes.append(r[..., 2] * zsign[:, None, None] if zsign is not None else
+                    (r @ axis[:, None, :, None])[..., 0])
         origins.append(t)
-    face = r @ h.face  # (N, 3, 3, 3): face2obj rotation per finger
-    u, v, sb, cb, on_face = h.line_terms(x[:, S])
+        if lv < 2:  # the next level's origins, (3, 3N, 3) @ (3, 3, 4): rotation and translation
+            moved = (r.reshape(3, 3 * n, 3) @ h.levels[lv + 1][0]).reshape(3, n, 3, 4)
+    face = (r.reshape(9 * n, 3) @ h.face).reshape(3, n, 3, 3)  # face2obj rotation per finger
+    u, v, sb, cb, on_face = (a.T[..., None] for a in h.line_terms(x[:, S]))  # (3, N, 1)
     f0, f1, f2 = face[..., 0], face[..., 1], face[..., 2]
-    e = lambda a: a[..., None]  # noqa: E731  (N,3) -> (N,3,1)
-    pts = f0 * e(u) + f1 * e(v) + f2 * e(x[:, AC]) + t
-    dps = f0 * e(cb) - f1 * e(sb)
-    return Geo(pts, f0 * e(sb) + f1 * e(cb), dps,
-                np.where(e(on_face), 0.0, dps / h.offset), f2,
-                np.stack(axes, 2), np.stack(origins, 2))
+    pts = f0 * u + f1 * v + f2 * x[:, AC].T[..., None] + t
+    dps = f0 * cb - f1 * sb
+    fm = lambda a: a.swapaxes(0, 1)  # noqa: E731  finger-major (3,N,...) -> (N,3,...)
+    return Geo(fm(pts), fm(f0 * sb + f1 * cb), fm(dps), fm(np.where(on_face, 0.0, dps / h.offset)),
+               fm(f2), np.stack(axes, 2).swapaxes(0, 1), np.stack(origins, 2).swapaxes(0, 1))
 
 
 def residual(pts, nrm, target, target_n, wn):
