@@ -188,8 +188,10 @@ def fit_hand(
         # The step stays where it lowers the cost; so do the normal equations at its state,
         # formed there only (~40 % of the steps are refused).
         acc = np.flatnonzero(ok)
-        geo = Geo(*(getattr(geo, k)[acc] for k in Geo.__dataclass_fields__))
-        eq = normal_equations(blocks(h, geo, pv[acc], wn, res[acc]))
+        if acc.size < ok.size:
+            geo = Geo(*(getattr(geo, k)[acc] for k in Geo.__dataclass_fields__))
+            pv, res = pv[acc], res[acc]
+        eq = normal_equations(blocks(h, geo, pv, wn, res))
         for k, new in zip(("x", "rot", "trans"), (x_new, rot_new, trans_new), strict=True):
             act[k][acc] = new[acc]
         for k, new in zip(("a", "mat"), eq, strict=True):

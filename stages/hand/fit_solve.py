@@ -97,6 +97,7 @@ def lm_step(a: np.ndarray, mat: np.ndarray, lam: np.ndarray) -> np.ndarray:
     z = w.transpose(0, 2, 1) @ w  # (N, 8, 8): the fingers' sum of WᵀW
     schur -= z[:, :7, :7]
     dg = np.linalg.solve(schur, (a[:, :7, 7] - z[:, :7, 7])[..., None])
-    w = w.reshape(n, 3, 4, 8)
-    dfin = backward4(chol, w[..., 7] - (w[..., :7] @ dg[:, None])[..., 0])  # (N, 3, 4)
+    # the fingers' right-hand sides less their coupling, one (12 x 7) product per problem
+    rhs = (w[:, :, 7] - (w[:, :, :7] @ dg)[..., 0]).reshape(n, 3, 4)
+    dfin = backward4(chol, rhs)  # (N, 3, 4)
     return -np.concatenate([dg[..., 0], dfin.transpose(0, 2, 1).reshape(n, 12)], 1)
