@@ -88,6 +88,7 @@ plan:
   final_check: fit
   residual_max: 0.15             # final check (b) with final_check: code only
   round_candidates: 8            # hypotheses per round for the final check (1: the paper; docs/fit.md)
+  round_neighbours: true         # ... the places the climb leaves free: its result with one contact moved to a neighbouring unit (docs/fit.md)
   start_samples: 1               # a round climbs from the best of this many random starts (1: the paper; docs/plan.md)
   assignments: swap              # failing rounds also try F1 and F2 exchanged (docs/plan.md)
   max_rounds: 30

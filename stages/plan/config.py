@@ -24,7 +24,7 @@ class PlanConfig:
     residual_max: float = param(0.15, "final check (b) with final_check code: a hypothesis with R above this is rejected", gt=0)
     assignments: str = param("swap", "finger assignments a round whose hypotheses all fail the final check tries on the same contacts: swap = F1 and F2 exchanged (the two spread fingers are mirror images; the thumb keeps its contact), all = then the thumb on either other contact too, search = only the search's assignment (the paper)", choices=("search", "swap", "all"))
     round_candidates: int = param(8, "hypotheses of one round given to the final check: the round's level-0 result (1: the paper) and the next best distinct grasps its level-0 climb visited; the first that passes ends the run", ge=1, le=64)
-    round_neighbours: bool = param(False, "the places of round_candidates the climb leaves free go to the round's result with one contact moved to a neighbouring unit (force closure only, best Theta first)")
+    round_neighbours: bool = param(True, "the places of round_candidates the climb leaves free go to the round's result with one contact moved to a neighbouring unit (force closure only, best Theta first)")
     start_samples: int = param(1, "a round starts its climb from the best (by Theta) of this many random triples on the start level (1: one random triple, the paper)", ge=1, le=4096)
     max_rounds: int = param(30, "rounds per run before the run is recorded as failed", ge=1, le=10_000)
     collision_links: str = param("all", "final check (c) tests every link, the distal ones resting on the object (all), every link but the distal ones (non_fingertip), the palm and knuckles (palm), or nothing (none)", choices=("all", "non_fingertip", "palm", "none"))
