@@ -455,6 +455,33 @@ def test_round_neighbours_fill_the_free_places_with_one_contact_moved(box, reach
     assert filled > 0
 
 
+def test_staged_check_decides_as_checking_every_candidate(box, reach_set, hand):
+    from fgs.plan.core import _check_staged, round_candidates
+    from fgs.plan.search import draw_round, run_round
+
+    cfg = PlanConfig(runs=6, maxiter=30, max_rounds=1)
+    space, check = _setup(box, reach_set, hand, cfg)
+    rngs = [np.random.default_rng(10 + i) for i in range(6)]
+    batch = run_round(space, "multilevel",
+                      [draw_round(r, space, "multilevel", cfg.maxiter, cfg.children_cap)
+                       for r in rngs], cfg.temperature)
+    cands, ev = round_candidates(space, batch, 6, neighbours=True)
+    lv = space.levels[0]
+    flat = cands.reshape(-1, 3)
+    every = check.batch(lv.positions[flat], lv.normals[flat], ev.q, ev.r, ev.sample)
+    every_passed = np.array([r == "" for r, _ in every]).reshape(6, 6)
+    staged, passed = _check_staged(check, lv, cands, ev)
+    # the same first passing candidate per run (or none), with the same check of it
+    assert every_passed.any() and not every_passed.all()
+    for b in range(6):
+        assert passed[b].any() == every_passed[b].any()
+        j = b * 6 + (int(every_passed[b].argmax()) if every_passed[b].any() else 0)
+        assert staged[j] is not None and staged[j][0] == every[j][0]
+        np.testing.assert_array_equal(staged[j][1].joints, every[j][1].joints)
+        if not passed[b].any():  # a failing run was checked in full
+            assert all(staged[b * 6 + c][0] == every[b * 6 + c][0] for c in range(6))
+
+
 def test_closure_first_ranks_every_force_closure_grasp_above_the_rest(sphere, reach_set, hand):
     tree, _ = sphere
     paper = make_space(tree, ReachIndex(reach_set),

@@ -78,12 +78,26 @@ def plan_space(cfg: PipelineConfig, tree, points, normals, hand, reach_set, inde
 
 
 FIT_TARGET_MS = 2.0
+#: a batch is timed this many times and the fastest counts: one call on a shared machine
+#: varied by +-25 %
+FIT_REPEATS = 5
+
+
+def _best_ms(call, n: int) -> float:
+    """ms per hypothesis of the fastest of FIT_REPEATS calls of ``call`` on ``n`` hypotheses."""
+    best = np.inf
+    for _ in range(FIT_REPEATS):
+        t0 = time.perf_counter()
+        call()
+        best = min(best, time.perf_counter() - t0)
+    return 1e3 * best / n
 
 
 def fit_rows(cfg: PipelineConfig, spaces, hand, reach_set, index, quick: bool) -> list[dict]:
-    """The kinematic fit alone: time per hypothesis on the first batch the planner handed it
-    (20 runs' round candidates on the bunny, or the first space), and on the hypotheses the
-    runs' rounds ended with (a smaller batch), and its errors."""
+    """The kinematic fit alone: time per hypothesis (fastest of FIT_REPEATS calls) on the first
+    batch the planner handed it (20 runs' first round candidates on the bunny, or the first
+    space), and on the hypotheses the runs' rounds ended with (a smaller batch), and its
+    errors."""
     key = ("bunny", "r1") if ("bunny", "r1") in spaces else next(iter(spaces), None)
     if key is None:
         return []
@@ -96,16 +110,13 @@ def fit_rows(cfg: PipelineConfig, spaces, hand, reach_set, index, quick: bool) -
     contact_normals = np.array([h.contact_normals for h in hyps])
     check = FinalCheck.from_config(reach_set, hand, points, cfg.plan, cfg.quality, index=index,
                                    normals=normals)
-    t0 = time.perf_counter()
     fit = check.fit(contacts, contact_normals)
-    ms = 1e3 * (time.perf_counter() - t0) / len(hyps)
+    ms = _best_ms(lambda: check.fit(contacts, contact_normals), len(hyps))
     passed = np.array([h.passed for h in hyps])
     name = f"{key[0]} {key[1]}"
     # The planner's own first batch: every run's round candidates at once.
     first_c, first_n = calls[0]
-    t0 = time.perf_counter()
-    check.fit(first_c, first_n, best=False)
-    ms_first = 1e3 * (time.perf_counter() - t0) / len(first_c)
+    ms_first = _best_ms(lambda: check.fit(first_c, first_n, best=False), len(first_c))
     rows = [{"name": f"fit: time per hypothesis ({cfg.plan.fit_seeds} seeds, the planner's "
                      f"first batch: {len(first_c)} hypotheses, {name})",
              "value": round(ms_first, 3), "unit": "ms", "target": f"<= {FIT_TARGET_MS}",

@@ -185,6 +185,44 @@ def _moved(space: SearchSpace, grasp: np.ndarray, taken: list, n: int) -> list[n
     return out
 
 
+def _check_staged(check, level0, cands: np.ndarray, ev) -> tuple[list, np.ndarray]:
+    """The final check of a round's candidates ``cands (B, k, 3)``: ``(checked (B·k) of
+    (reason, alignment) or None where not checked, passed (B, k) bool)``. The first half of each
+    run's candidates is checked first and the rest only for the runs none of those passed; a
+    candidate repeated within a run is checked once. A run takes its first passing candidate,
+    so the outcome is that of checking all of them; most runs pass on their first ones."""
+    b_n, k = cands.shape[:2]
+    flat = cands.reshape(-1, 3)
+    checked: list = [None] * (b_n * k)
+    passed = np.zeros(b_n * k, bool)
+    todo = np.arange(b_n)
+    half = (k + 1) // 2
+    first: dict[tuple, int] = {}  # (run, triple) -> the row that was checked
+    for lo, hi in ((0, half), (half, k)):
+        if hi <= lo or not todo.size:
+            continue
+        rows = (todo[:, None] * k + np.arange(lo, hi)[None]).ravel()
+        uniq = []
+        for row in rows.tolist():
+            key = (row // k, *flat[row].tolist())
+            if key not in first:
+                first[key] = row
+                uniq.append(row)
+        res = check.batch(level0.positions[flat[uniq]], level0.normals[flat[uniq]],
+                          ev.q[uniq], ev.r[uniq], ev.sample[uniq])
+        got = dict(zip(uniq, res, strict=True))
+        # a repeat reuses the first check of the same triple in its run (earlier stage or this)
+        for row in rows.tolist():
+            src = got.get(row)
+            if src is None:
+                key = (row // k, *flat[row].tolist())
+                src = got.get(first[key]) or checked[first[key]]
+            checked[row] = src
+            passed[row] = src[0] == ""
+        todo = todo[~passed.reshape(b_n, k)[todo].any(1)]
+    return checked, passed.reshape(b_n, k)
+
+
 #: the finger assignments a failing round tries, in stages (each only for the runs still
 #: failing): F1 and F2 exchanged (the thumb keeps its contact), then the thumb on either other
 #: contact
@@ -306,9 +344,7 @@ def plan(
                                      cfg.round_neighbours)
         b_n, k = cands.shape[:2]
         flat = cands.reshape(-1, 3)
-        checked = check.batch(level0.positions[flat], level0.normals[flat], ev.q, ev.r,
-                              ev.sample)
-        passed = np.array([reason == "" for reason, _ in checked]).reshape(b_n, k)
+        checked, passed = _check_staged(check, level0, cands, ev)
         if cfg.assignments != "search":
             cands, ev, checked, passed = _reassign(space, check, cands, ev, checked, passed,
                                                    ASSIGNMENT_STAGES[cfg.assignments])
