@@ -394,16 +394,23 @@ def test_too_few_units_is_a_one_line_error(reach_set):
         make_space(tree, ReachIndex(reach_set), FAST, QualityConfig())
 
 
-def test_round_candidates_start_with_the_paper_hypothesis(box, reach_set, hand):
-    from fgs.plan.core import round_candidates
+def _one_round(box, reach_set, hand, runs: int, seed0: int = 0):
+    """``(space, check, batch)``: one multilevel round of ``runs`` runs on the box."""
     from fgs.plan.search import draw_round, run_round
 
-    cfg = PlanConfig(runs=3, maxiter=30, max_rounds=1)
-    space, _ = _setup(box, reach_set, hand, cfg)
-    rngs = [np.random.default_rng(i) for i in range(3)]
+    cfg = PlanConfig(runs=runs, maxiter=30, max_rounds=1)
+    space, check = _setup(box, reach_set, hand, cfg)
+    rngs = [np.random.default_rng(seed0 + i) for i in range(runs)]
     batch = run_round(space, "multilevel",
                       [draw_round(r, space, "multilevel", cfg.maxiter, cfg.children_cap)
                        for r in rngs], cfg.temperature)
+    return space, check, batch
+
+
+def test_round_candidates_start_with_the_paper_hypothesis(box, reach_set, hand):
+    from fgs.plan.core import round_candidates
+
+    space, _, batch = _one_round(box, reach_set, hand, 3)
     cands, ev = round_candidates(space, batch, 4)
     assert cands.shape == (3, 4, 3)
     np.testing.assert_array_equal(cands[:, 0], batch.units)
@@ -416,14 +423,8 @@ def test_round_candidates_start_with_the_paper_hypothesis(box, reach_set, hand):
 
 def test_round_neighbours_fill_the_free_places_with_one_contact_moved(box, reach_set, hand):
     from fgs.plan.core import round_candidates
-    from fgs.plan.search import draw_round, run_round
 
-    cfg = PlanConfig(runs=3, maxiter=30, max_rounds=1)
-    space, _ = _setup(box, reach_set, hand, cfg)
-    rngs = [np.random.default_rng(i) for i in range(3)]
-    batch = run_round(space, "multilevel",
-                      [draw_round(r, space, "multilevel", cfg.maxiter, cfg.children_cap)
-                       for r in rngs], cfg.temperature)
+    space, _, batch = _one_round(box, reach_set, hand, 3)
     k = 24
     plain, _ = round_candidates(space, batch, k)
     cands, ev = round_candidates(space, batch, k, neighbours=True)
@@ -457,14 +458,8 @@ def test_round_neighbours_fill_the_free_places_with_one_contact_moved(box, reach
 
 def test_staged_check_decides_as_checking_every_candidate(box, reach_set, hand):
     from fgs.plan.core import _check_staged, round_candidates
-    from fgs.plan.search import draw_round, run_round
 
-    cfg = PlanConfig(runs=6, maxiter=30, max_rounds=1)
-    space, check = _setup(box, reach_set, hand, cfg)
-    rngs = [np.random.default_rng(10 + i) for i in range(6)]
-    batch = run_round(space, "multilevel",
-                      [draw_round(r, space, "multilevel", cfg.maxiter, cfg.children_cap)
-                       for r in rngs], cfg.temperature)
+    space, check, batch = _one_round(box, reach_set, hand, 6, seed0=10)
     cands, ev = round_candidates(space, batch, 6, neighbours=True)
     lv = space.levels[0]
     flat = cands.reshape(-1, 3)
