@@ -161,16 +161,15 @@ def _moved(space: SearchSpace, grasp: np.ndarray, taken: list, n: int) -> list[n
     unit, with force closure and not in ``taken``, best Θ first. The climb stops on a local
     optimum of Θ; a fit that fails there often fails for one contact just out of reach."""
     lv = space.levels[0]
-    moved = []
+    parts = []
     for i in range(3):
-        u = int(grasp[i])
-        for v in lv.neighbours[lv.neighbours_indptr[u]:lv.neighbours_indptr[u + 1]]:
-            g = grasp.copy()
-            g[i] = v
-            moved.append(g)
-    if not moved:
+        nb = lv.neighbours[lv.neighbours_indptr[grasp[i]]:lv.neighbours_indptr[grasp[i] + 1]]
+        g = np.repeat(np.asarray(grasp, np.int64)[None], len(nb), axis=0)
+        g[:, i] = nb
+        parts.append(g)
+    moved_arr = np.unique(np.concatenate(parts), axis=0)
+    if not len(moved_arr):
         return []
-    moved_arr = np.unique(np.array(moved, np.int64), axis=0)
     ev = space.evaluate(0, moved_arr)
     keep = (ev.q > 0) & np.isfinite(ev.theta)
     seen = {tuple(int(x) for x in g) for g in taken} | {tuple(int(x) for x in grasp)}
@@ -201,24 +200,18 @@ def _check_staged(check, level0, cands: np.ndarray, ev) -> tuple[list, np.ndarra
     for lo, hi in ((0, half), (half, k)):
         if hi <= lo or not todo.size:
             continue
-        rows = (todo[:, None] * k + np.arange(lo, hi)[None]).ravel()
-        uniq = []
-        for row in rows.tolist():
-            key = (row // k, *flat[row].tolist())
-            if key not in first:
-                first[key] = row
-                uniq.append(row)
+        rows = (todo[:, None] * k + np.arange(lo, hi)[None]).ravel().tolist()
+        keys = [(row // k, *flat[row].tolist()) for row in rows]
+        uniq = [row for row, key in zip(rows, keys, strict=True)
+                if first.setdefault(key, row) == row]
         res = check.batch(level0.positions[flat[uniq]], level0.normals[flat[uniq]],
                           ev.q[uniq], ev.r[uniq], ev.sample[uniq])
-        got = dict(zip(uniq, res, strict=True))
-        # a repeat reuses the first check of the same triple in its run (earlier stage or this)
-        for row in rows.tolist():
-            src = got.get(row)
-            if src is None:
-                key = (row // k, *flat[row].tolist())
-                src = got.get(first[key]) or checked[first[key]]
-            checked[row] = src
-            passed[row] = src[0] == ""
+        for row, r in zip(uniq, res, strict=True):
+            checked[row] = r
+        # a repeat takes the check of the same triple in its run (this stage or the first)
+        for row, key in zip(rows, keys, strict=True):
+            checked[row] = checked[first[key]]
+            passed[row] = checked[row][0] == ""
         todo = todo[~passed.reshape(b_n, k)[todo].any(1)]
     return checked, passed.reshape(b_n, k)
 
