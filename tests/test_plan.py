@@ -572,3 +572,24 @@ def test_touch_quality_judges_q_where_the_pads_will_touch(reach_set, hand, box):
     assert not with_rule._touch_q(frames, points, h.contact_normals[None])[0] > 0
     assert base._touch_q(frames, points, h.contact_normals[None])[0] > 0
     assert with_rule.batch(*args)[0][0] != ""
+
+
+@pytest.mark.parametrize("clearance", [0.001, -0.002])
+def test_check_c_finds_deep_postures_as_the_exact_clearance_does(reach_set, hand, box, clearance):
+    """The counting shortcut of check (c) (a point deep inside a link) rejects exactly the
+    postures the exact clearance rejects, also when a noise allowance makes the links'
+    clearance negative (a point may then lie inside a link by less than it)."""
+    _, pts = box
+    check = FinalCheck.from_config(reach_set, hand, pts,
+                                   PlanConfig(link_clearance=clearance, clearance_surface=False),
+                                   QualityConfig())
+    rng = np.random.default_rng(3)
+    s = rng.choice(reach_set.n_samples, 400, replace=False)
+    # reach samples' postures with their palms placed round the box, pads near its faces
+    palm = np.tile(np.eye(4), (len(s), 1, 1))
+    palm[:, :3, 3] = rng.uniform(-0.09, 0.09, (len(s), 3)) * [1.0, 1.0, 1.6]
+    frames = check._link2obj(palm, reach_set.joints[s])
+    _, link = check._violation(frames)
+    _, exact = check._exact_violation(frames)
+    assert 0 < (exact >= 0).sum() < len(s)  # both outcomes occur
+    np.testing.assert_array_equal(link >= 0, exact >= 0)

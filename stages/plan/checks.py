@@ -182,8 +182,11 @@ class FinalCheck:
             skip["all"] = pads  # a rigidly aligned sample does not rest its pads on the object
         self.checked = np.array([i for i in range(hand.n_links) if i not in skip[links]], np.int64)
         self.pad_mask = np.isin(self.checked, list(pads))
-        # how deep a cloud point must be inside a checked link to violate (c) for certain
-        self.deep_depth = np.where(self.pad_mask, self.pad_penetration, 0.0)
+        # how deep a cloud point must be inside a checked link to violate (c) for certain: for
+        # a link other than the pads, any depth while its clearance is positive, and past the
+        # clearance once the noise allowance makes it negative (as in _exact_violation)
+        self.deep_depth = np.where(self.pad_mask, self.pad_penetration,
+                                   max(-self.link_clearance, 0.0))
         reach = max(self.link_clearance, 0.0) + 1e-3
         # Non-distal links keep their clearance from the surface between the points too
         # (CloudClearance ``patch``: each point's tangent disc, of the cloud's spacing); the
