@@ -91,7 +91,7 @@ plan:
   round_neighbours: true         # ... the places the climb leaves free: its result with one contact moved to a neighbouring unit (docs/fit.md)
   start_samples: 1               # a round climbs from the best of this many random starts (1: the paper; docs/plan.md)
   assignments: swap              # failing rounds also try F1 and F2 exchanged (docs/plan.md)
-  max_rounds: 30
+  max_rounds: 100                # a bound that should rarely bind (the paper counts rounds until one passes); 30 left 22 % of the noisy plane's runs without a grasp (docs/plan.md)
   collision_links: all
   link_clearance: 0.001          # m, non-distal links keep this clear of every cloud point
   clearance_surface: true        # ... and of the surface between the points (tangent discs of the cloud's spacing)
@@ -178,6 +178,7 @@ eval:
   tolerance_ranges: [1.0, 2.0]   # error ranges in fingertip sizes r (paper: 1 and 2)
   fingertip: r1                  # size of the tolerance/noisy/partial/curves/ablation runs
   observed_distance: 0.003       # m: a contact this close to a scanned point is on observed surface
+  partial_rounds: 30             # rounds on one view (and on each added view) before the robot moves
   curves_object: bunny
   ablation_objects: [bunny, plane, waschmittel]
   ablation_methods: [multilevel, flat, random]

@@ -20,6 +20,7 @@ class EvalConfig:
     tolerance_ranges: tuple[float, ...] = param((1.0, 2.0), "positioning-error ranges, in fingertip sizes r (paper: 1 and 2)", gt=0)
     fingertip: str = param("r1", "fingertip size of the tolerance, noisy, partial, curves and ablation experiments (paper: r1)")
     partial_views: int = param(1, "partial experiment: views per run at most; a run that finds no grasp on its first k views plans again with view k+1 (`fgs eval partial --views N`)", ge=1, le=12)
+    partial_rounds: int = param(30, "partial experiment: rounds a run spends on one view's cloud (and on each added view's) before it counts as finding no grasp there; plan.max_rounds bounds the other experiments", ge=1, le=10_000)
     observed_distance: float = param(0.003, "a realized contact within this distance of an observed (scanned) point lies on the observed surface, m", gt=0)
     curves_object: str = param("bunny", "object of the curves experiment (paper: bunny)")
     ablation_objects: tuple[str, ...] = param(("bunny", "plane", "waschmittel"), "objects of the ablation")

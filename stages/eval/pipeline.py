@@ -260,7 +260,13 @@ class EvalPipeline:
             check = plan_check(self.cfg, reach_set, self.hand(), sp.points, sp.normals, index,
                                unseen=unseen)
             sp.handles["check"] = check
-        return list(plan(search, check, self.cfg.plan, self.cfg.seed, runs=run_ids,
+        plan_cfg = self.cfg.plan
+        if sp.source.startswith("partial"):
+            # on a partial view the robot moves after eval.partial_rounds (docs/eval.md)
+            import dataclasses
+
+            plan_cfg = dataclasses.replace(plan_cfg, max_rounds=self.cfg.eval.partial_rounds)
+        return list(plan(search, check, plan_cfg, self.cfg.seed, runs=run_ids,
                          method=method).runs)
 
     def _world(self, name: str):

@@ -140,7 +140,8 @@ def run(quick: bool = False) -> list[dict]:
     objects = list(cfg.objects) if not quick else ["bunny", "milk_box"]
     sizes = ["r1", "r2"] if not quick else ["r2"]
     runs = 10 if not quick else 4
-    # A space where the hand finds nothing would spend 30 rounds per run; 10 bound the time.
+    # A space where the hand finds nothing would spend plan.max_rounds (100) rounds per run; 10
+    # bound the time.
     max_rounds = 10
     hand, reach_set, index = build_reach(cfg, 100_000 if not quick else 30_000)
     spaces = build_spaces(cfg, objects, sizes)
