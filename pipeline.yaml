@@ -153,6 +153,7 @@ hold:
   max_turn_deg: 15.0
   control_backoff: 0.03
   time_step: 0.004166666666666667
+  solver_iterations: 500 # Bullet's contact-solver iterations per step (pybullet's 50 did not converge; docs/hold.md)
   vhacd_resolution: 1000000
 
 sensor:

@@ -109,6 +109,24 @@ def test_torsional_friction_is_the_objects_and_switched_on(realized_box, box_hol
     assert combined == pytest.approx(spinning)
 
 
+@pytest.mark.parametrize("iterations", [50, 500])
+def test_the_world_solves_contacts_with_the_configured_iterations(realized_box, box_holds,
+                                                                 iterations):
+    """The set-up: pybullet's default of 50 solver iterations did not converge on the
+    catalogue's grasps (docs/hold.md), so the world takes the configured count and step."""
+    path, _, urdf, case = realized_box
+    _, cache, _ = box_holds
+    grasps, _ = artifact.read(path)
+    hand = load_hand(grasps.hand)
+    parts = convex_parts(case.vertices, case.faces, cache, RES)
+    cfg = HoldConfig(vhacd_resolution=RES, solver_iterations=iterations, time_step=1 / 480)
+    with HoldWorld(urdf, hand.joint_names, parts, grasps.centroid, [], cfg, 0.5) as w:
+        got = w._pb.getPhysicsEngineParameters(physicsClientId=w.c)
+    assert got["numSolverIterations"] == iterations
+    assert got["fixedTimeStep"] == pytest.approx(1 / 480)
+    assert HoldConfig().solver_iterations == 500
+
+
 def test_decomposition_is_cached_per_mesh(box_holds):
     _, cache, case = box_holds
     files = sorted(cache.glob("*.obj"))

@@ -58,6 +58,9 @@ class HoldConfig:
     control_backoff: float = param(0.03, "the backed-off control: palm this far (m) back "
                                    "along its approach", gt=0)
     time_step: float = param(1.0 / 240.0, "physics time step, s", ge=1e-4, le=0.01)
+    solver_iterations: int = param(
+        500, "iterations of Bullet's contact solver per step (pybullet's default 50 does not "
+        "converge on these grasps: docs/hold.md, 'Solver convergence')", ge=1, le=100_000)
     vhacd_resolution: int = param(
         1000000, "voxels of the V-HACD convex decomposition of the object (pybullet.vhacd; "
         "1e6: hull surface within 0.5 mm of the bunny's contacts, 1e5: 1.7 mm)", ge=10000,

@@ -117,6 +117,10 @@ class HoldWorld:
         self.c = c = pb.connect(pb.DIRECT)
         try:
             pb.setTimeStep(cfg.time_step, physicsClientId=c)
+            # with the default 50 iterations a grasp's outcome changed with the iteration count
+            # and the time step; from 500 on it does not (docs/hold.md)
+            pb.setPhysicsEngineParameter(numSolverIterations=int(cfg.solver_iterations),
+                                         physicsClientId=c)
             self.hand = pb.loadURDF(str(urdf), useFixedBase=True,
                                     flags=pb.URDF_USE_IMPLICIT_CYLINDER, physicsClientId=c)
             col = pb.createCollisionShape(pb.GEOM_MESH, fileName=str(parts), physicsClientId=c)
