@@ -107,7 +107,8 @@ reproduce: data $(ART)/hands/$(HAND)/reach.h5 $(ART)/hands/$(HAND).urdf | $(STAM
 # The dynamic hold test (docs/hold.md) of HOLD_OBJECTS at HOLD_SIZE, DEMO_RUNS runs each, into the
 # report directory, then REPORT.md again with its hold section. `make reproduce` does not run it
 # (it needs the pipeline's grasps.h5 per object). Measured on the shared 2-core machine with
-# DEMO_RUNS=24: 5.6 min with the six objects' pipeline, of which the hold test 92 s; the first
+# DEMO_RUNS=24: 5.6 min with the six objects' pipeline, of which the hold test 92 s at 50 solver
+# iterations (404 s at the default 500, eighth session; HOLD_SWEEP=1 runs 8x more); the first
 # run also decomposes the meshes (V-HACD, cached per mesh: 0.2-50 s each, ~2 min in all).
 HOLD_OBJECTS ?= bunny plane waschmittel cup milk_box spoon
 HOLD_SIZE ?= r1
