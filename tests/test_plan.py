@@ -386,6 +386,63 @@ def test_exhausted_rounds_are_a_failed_run_not_an_error(sphere, reach_set, hand)
             assert {h.reason for h in run.rounds} <= reasons
 
 
+def _brute_closure(space) -> bool:
+    """Reference: Q of every admissible ordered level-0 triple, one at a time."""
+    from itertools import permutations
+
+    lv = space.levels[0]
+    tri = np.array(list(permutations(range(lv.size), 3)), dtype=np.int64)
+    tri = tri[space.admissible(0, tri)]
+    return any(lv.quality(t[None])[0] > 0 for t in tri)
+
+
+def test_a_space_without_force_closure_fails_every_run_without_rounds(reach_set, hand, tmp_path):
+    """A flat patch (every normal +z) has no force-closure triple: every run fails at once with
+    that reason, no rounds, and the result still makes a plans artifact."""
+    from itertools import combinations
+
+    from fgs.artifacts import plans as artifact
+    from fgs.provenance import Provenance
+
+    g = np.linspace(-0.04, 0.04, 7)
+    pts = np.array([[x, y, 0.0] for x in g for y in g])
+    nrm = np.tile([0.0, 0.0, 1.0], (len(pts), 1))
+    tree = build_hierarchy(pts, nrm, pts.mean(0), 0.06, HierarchyConfig())
+    space = make_space(tree, ReachIndex(reach_set), FAST, QualityConfig())
+    assert space.levels[0].size <= space.ENUMERATE_UNITS
+    exists, checked = space.closure_exists()
+    assert not exists and not _brute_closure(space)
+    triples = np.array(list(combinations(range(space.levels[0].size), 3)))
+    assert checked == int(space.admissible(0, triples).sum())
+    check = FinalCheck.from_config(reach_set, hand, pts, FAST, QualityConfig())
+    res = plan(space, check, FAST, seed=1, runs=3)
+    assert [r.success for r in res.runs] == [False] * 3
+    for r in res.runs:
+        assert r.rounds == () and len(r.trace_theta) == 0 and r.trace_contacts.shape == (0, 3, 3)
+        assert r.reason.startswith("no force closure") and f"{checked} admissible" in r.reason
+    path = artifact.write(tmp_path / "plans.h5", res, Provenance(stage="plan", config={},
+                                                                   seed=1, inputs=()))
+    back, _ = artifact.read(path)
+    assert [r.reason for r in back.runs] == [r.reason for r in res.runs]
+
+
+def test_a_small_space_with_force_closure_is_found_early(reach_set):
+    """On a small sphere space the enumeration finds force closure, as the reference does, and
+    stops before it has evaluated every triple."""
+    from itertools import combinations
+
+    mesh = trimesh.creation.icosphere(1, radius=0.05)
+    pts, nrm = mesh.vertices, mesh.vertex_normals
+    tree = build_hierarchy(pts, nrm, pts.mean(0), 0.05, HierarchyConfig())
+    space = make_space(tree, ReachIndex(reach_set), FAST, QualityConfig())
+    n = space.levels[0].size
+    assert 3 <= n <= space.ENUMERATE_UNITS
+    exists, checked = space.closure_exists(chunk=16)
+    admissible = int(space.admissible(0, np.array(list(combinations(range(n), 3)))).sum())
+    assert exists and _brute_closure(space)
+    assert 0 < checked < admissible
+
+
 def test_too_few_units_is_a_one_line_error(reach_set):
     pts = np.array([[0.0, 0, 0], [0.05, 0, 0]])
     nrm = np.array([[-1.0, 0, 0], [1.0, 0, 0]])

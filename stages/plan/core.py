@@ -2,7 +2,9 @@
 final checks (docs/CONVENTIONS.md §6). No files, no CLI: arrays and records in, a :class:`PlanResult` out.
 
 A run repeats rounds — each from a new random start — until a hypothesis passes the checks or
-``max_rounds`` is exhausted; the latter is a failed run with its reason, not an error. Run i draws
+``max_rounds`` is exhausted; the latter is a failed run with its reason, not an error. A small
+space without any force-closure triple (:meth:`SearchSpace.closure_exists`) fails every run at
+once, with no rounds. Run i draws
 every random number from its own generator ``fgs.rng.run_rng(seed, "plan", i)``.
 
 Runs advance in lockstep (see :mod:`fgs.plan.search`): the round's wall time is shared by the
@@ -325,6 +327,15 @@ def plan(
     done: dict[int, tuple[bool, str]] = {}
     active = list(run_ids)
     level0 = space.levels[0]
+    exists, checked_triples = space.closure_exists()
+    if not exists:
+        # check (a) needs Q > 0 of a level-0 triple: no round can pass, so none is run
+        reason = (f"no force closure: none of the {checked_triples} admissible triples of the "
+                  f"{level0.size} level-0 units has Q > 0")
+        log.info("%s; %d runs not searched", reason, len(run_ids))
+        active = []
+        for i in run_ids:
+            done[i] = (False, reason)
     for rnd in range(cfg.max_rounds):
         if not active:
             break
@@ -388,6 +399,9 @@ def plan(
     results = []
     for i in run_ids:
         success, reason = done[i]
+        if not traces[i]:  # no round run
+            traces[i].append((np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, np.int64),
+                              np.zeros(0, np.int64), np.zeros((0, 3, 3))))
         parts = list(zip(*traces[i], strict=True))
         results.append(RunResult(
             run=i, success=success, reason=reason, rounds=tuple(rounds[i]),

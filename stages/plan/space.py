@@ -9,6 +9,7 @@ stands for its representative contact: position (median of its member units) and
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import combinations
 
 import numpy as np
 
@@ -150,6 +151,31 @@ class SearchSpace:
                 cache.update(zip(keys[miss].tolist(), map(tuple, vals.tolist()), strict=True))
         return Evaluation(theta=out[:, 0].copy(), q=out[:, 1].copy(), r=out[:, 2].copy(),
                           sample=out[:, 3].astype(np.int64))
+
+    #: Level-0 spaces up to this many units are searched exhaustively for a force-closure
+    #: triple before any round (:meth:`closure_exists`): C(64, 3) = 41 664 triples at most.
+    ENUMERATE_UNITS = 64
+
+    def closure_exists(self, chunk: int = 512) -> tuple[bool, int]:
+        """``(exists, checked)``: whether some admissible level-0 triple has Q > 0, and how many
+        triples were evaluated to decide it. Q is a function of the contact set, so unordered
+        triples suffice. Spaces larger than :attr:`ENUMERATE_UNITS` are not enumerated
+        (``(True, 0)``: assumed to exist). The triples are taken in strided chunks spread over
+        the whole list, and the search stops at the first chunk with force closure, so only a
+        space without it pays for every triple."""
+        n = self.levels[0].size
+        if n > self.ENUMERATE_UNITS:
+            return True, 0
+        tri = np.array(list(combinations(range(n), 3)), dtype=np.int64).reshape(-1, 3)
+        tri = tri[self.admissible(0, tri)]
+        parts = max(1, -(-len(tri) // chunk))
+        checked = 0
+        for start in range(parts):
+            part = tri[start::parts]
+            checked += len(part)
+            if (self.levels[0].quality(part) > 0).any():
+                return True, checked
+        return False, checked
 
     def _evaluate(self, level: int, g: np.ndarray) -> Evaluation:
         lv = self.levels[level]
