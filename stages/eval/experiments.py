@@ -74,7 +74,8 @@ def _summary(outcomes: list[RunOutcome]) -> dict[str, float]:
         else np.nan,
         "rounds_mean": rm,
         "rounds_std": rs,
-        "time_per_round_s": total_time / max(total_rounds, 1),
+        # no rounds (a space without force closure is not searched): no time per round
+        "time_per_round_s": total_time / total_rounds if total_rounds else np.nan,
         "realize_time_s": mean_std([o.realize_time_s for o in outcomes if o.realized])[0],
         "q_real_mean": mean_std([o.q_real for o in outcomes if o.stable])[0],
     }

@@ -166,9 +166,12 @@ def run(quick: bool = False) -> list[dict]:
             })
     rows += fit_rows(cfg, spaces, hand, reach_set, index, quick)
     for method in METHODS:
-        if per_round[method]:
-            med = float(np.median(per_round[method]))
-            row = {"name": f"plan {method}: median time per round over objects x sizes",
+        # a space without force closure runs no rounds (NaN): it has no time per round
+        searched = [t for t in per_round[method] if np.isfinite(t)]
+        if searched:
+            med = float(np.median(searched))
+            row = {"name": f"plan {method}: median time per round over the objects x sizes "
+                           f"searched ({len(searched)} of {len(per_round[method])})",
                    "value": round(med, 4), "unit": "s"}
             if method == "multilevel":
                 row.update(target=f"<= {TARGET_S}", ok=med <= TARGET_S)
