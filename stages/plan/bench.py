@@ -98,14 +98,19 @@ def fit_rows(cfg: PipelineConfig, spaces, hand, reach_set, index, quick: bool) -
     batch the planner handed it (20 runs' first round candidates on the bunny, or the first
     space), and on the hypotheses the runs' rounds ended with (a smaller batch), and its
     errors."""
-    key = ("bunny", "r1") if ("bunny", "r1") in spaces else next(iter(spaces), None)
-    if key is None:
+    # bunny r1 first, else the first space whose runs hand the fit something (a space without
+    # force closure runs no rounds)
+    keys = sorted(spaces, key=lambda k: k != ("bunny", "r1"))
+    for key in keys:
+        tree, points, normals = spaces[key]
+        calls: list = []
+        result, _ = plan_space(cfg, tree, points, normals, hand, reach_set, index, "multilevel",
+                               4 if quick else 20, calls=calls, max_rounds=10)
+        hyps = [h for r in result.runs for h in r.rounds]
+        if hyps:
+            break
+    else:
         return []
-    tree, points, normals = spaces[key]
-    calls: list = []
-    result, _ = plan_space(cfg, tree, points, normals, hand, reach_set, index, "multilevel",
-                           4 if quick else 20, calls=calls, max_rounds=10)
-    hyps = [h for r in result.runs for h in r.rounds]
     contacts = np.array([h.contacts for h in hyps])
     contact_normals = np.array([h.contact_normals for h in hyps])
     check = FinalCheck.from_config(reach_set, hand, points, cfg.plan, cfg.quality, index=index,
