@@ -19,6 +19,7 @@ is built once and written to ``DIR/cache/reach.h5``.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from pathlib import Path
 from typing import Any
@@ -158,8 +159,6 @@ class EvalPipeline:
         if key in self._spaces:
             return self._spaces[key]
         if self._parent is not None:
-            import dataclasses
-
             sp = self._parent.space(name, size, source)
             keep = {k: sp.handles[k] for k in ("fingertips", "hierarchy", "scan")
                     if k in sp.handles}
@@ -263,8 +262,6 @@ class EvalPipeline:
         plan_cfg = self.cfg.plan
         if sp.source.startswith("partial"):
             # on a partial view the robot moves after eval.partial_rounds (docs/eval.md)
-            import dataclasses
-
             plan_cfg = dataclasses.replace(plan_cfg, max_rounds=self.cfg.eval.partial_rounds)
         return list(plan(search, check, plan_cfg, self.cfg.seed, runs=run_ids,
                          method=method).runs)

@@ -103,6 +103,7 @@ class SearchSpace:
         # search the same space, so evaluated grasps are remembered (key -> θ, q, r, sample).
         self._cache: list[dict[int, tuple]] = [{} for _ in self.levels]
         self.cache_hits = 0
+        self._closure: dict[int, tuple[bool, int]] = {}  # closure_exists per chunk size
 
     @property
     def n_levels(self) -> int:
@@ -162,7 +163,13 @@ class SearchSpace:
         triples suffice. Spaces larger than :attr:`ENUMERATE_UNITS` are not enumerated
         (``(True, 0)``: assumed to exist). The triples are taken in strided chunks spread over
         the whole list, and the search stops at the first chunk with force closure, so only a
-        space without it pays for every triple."""
+        space without it pays for every triple. Decided once per space (every plan call on it
+        asks)."""
+        if chunk not in self._closure:
+            self._closure[chunk] = self._closure_search(chunk)
+        return self._closure[chunk]
+
+    def _closure_search(self, chunk: int) -> tuple[bool, int]:
         n = self.levels[0].size
         if n > self.ENUMERATE_UNITS:
             return True, 0
