@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from fgs.geometry.transforms import make_transform, rot_axis_angle
 from fgs.hand import JOINT_NAMES, load_hand
 from fgs.hand.urdf import write_urdf
 from fgs.realize import synthetic
@@ -196,6 +197,84 @@ def test_descent_jacobian_matches_the_simulator(hand, urdf, spec):
             fk = sim.link_frames(list(rows))
             moved = np.einsum("nij,nj->ni", fk[:, :3, :3], local) + fk[:, :3, 3]
             np.testing.assert_allclose((moved - pts) / h, vel[..., k], atol=2e-3)
+
+
+def _descents(hand, urdf, spec, monkeypatch, case, palm0, stretch=1.0):
+    """Run the descent with and without the trust region; ``(trials, results)`` per bound,
+    each trial ``(x, f, done)``. ``stretch`` scales every Gauss-Newton direction."""
+    import fgs.realize.descent as descent
+
+    trials: list[list] = []
+    real, step = descent._Objective.__call__, descent._step
+
+    def recording(self, x):
+        ev = real(self, x)
+        trials[-1].append((x.copy(), ev.f, ev.done))
+        return ev
+
+    monkeypatch.setattr(descent._Objective, "__call__", recording)
+    monkeypatch.setattr(descent, "_step", lambda *a: stretch * step(*a))
+    out, h = [], case.hypothesis
+    local = getattr(h, "local_points", None)
+    for bound in (descent.MAX_MOVE, np.inf):
+        monkeypatch.setattr(descent, "MAX_MOVE", bound)
+        trials.append([])
+        with Simulator(urdf, JOINT_NAMES, case.vertices, case.faces) as sim:
+            out.append(descent.descend(sim, spec, palm0, case.joints, h.contacts, RealizeConfig(),
+                                       local, None if local is None else h.contact_normals))
+    return trials, out
+
+
+def _far_filtered(free, bound):
+    """The trials of a descent without the bound less those the bound skips (from a touching
+    state, farther than ``bound``); and how many it skips and how many far ones it tries."""
+    (cur, cur_f, cur_done), kept, skipped, far_tried = free[0], [free[0][0]], 0, 0
+    for x, f, done in free[1:]:
+        far = np.abs(x - cur).max() > bound
+        if far and cur_done:
+            skipped += 1
+            assert f >= cur_f  # (were one accepted, the two descents would part here)
+            continue
+        far_tried += far
+        kept.append(x)
+        if f < cur_f:
+            cur, cur_f, cur_done = x, f, done
+    return kept, skipped, far_tried
+
+
+def test_the_descent_trust_region_skips_far_trials_of_a_touching_hand(hand, urdf, spec,
+                                                                      monkeypatch):
+    """From a hand that touches without penetrating, trials moving farther than MAX_MOVE are
+    not sent to the simulator: the trials left are exactly those of the descent without the
+    bound, and so is its result. (Directions stretched 10⁵x stand in for the metres-long ones
+    of the catalogue's grasps: the box grasp's first trial then moves 3 m.)"""
+    from fgs.realize.descent import MAX_MOVE
+
+    case = synthetic.box_case(hand)
+    (capped, free), out = _descents(hand, urdf, spec, monkeypatch, case, case.palm2obj,
+                                    stretch=1e5)
+    kept, skipped, _ = _far_filtered(free, MAX_MOVE)
+    assert skipped > 0 and len(capped) == len(free) - skipped
+    for x, (y, _, _) in zip(kept, capped, strict=True):
+        np.testing.assert_array_equal(x, y)
+    for a, b in zip(*out, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_the_descent_tries_far_moves_of_a_hand_off_the_object(hand, urdf, spec, monkeypatch):
+    """A hand not yet touching (the sphere grasp 3-4 mm and 1.7 deg off) may need a far move:
+    the descent takes one of more than MAX_MOVE, with the bound as without it."""
+    from fgs.realize.descent import MAX_MOVE
+
+    case = synthetic.sphere_case(hand)
+    axis = np.array([0.3, 1.0, 0.2]) / np.linalg.norm([0.3, 1.0, 0.2])
+    palm0 = make_transform(rot_axis_angle(axis, np.asarray(0.03)),
+                           np.array([0.003, -0.003, 0.004])) @ case.palm2obj
+    (capped, free), out = _descents(hand, urdf, spec, monkeypatch, case, palm0)
+    _, skipped, far_tried = _far_filtered(free, MAX_MOVE)
+    assert skipped == 0 and far_tried > 0 and len(capped) == len(free)
+    for a, b in zip(*out, strict=True):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_sphere_case_local_points_are_the_touch_points(hand):

@@ -49,6 +49,15 @@ H = 1e-5
 DAMPING = 1e-8
 #: a pad face with at least this many probes on the surface lies flush (a patch contact)
 FLUSH_PROBES = 3
+#: trust region (m at the fingertip) of a hand that already touches without penetrating: a
+#: line-search trial from such a state moving any coordinate farther is skipped (it still
+#: counts as one of the 8 halvings), not sent to the simulator. There the descent only refines
+#: the contacts, yet its Gauss-Newton direction can be metres long. Measured over the
+#: catalogue's 12 spaces, 20 runs each (2 470 objective calls): no step from such a state that
+#: was accepted moved more than 23.5 mm, and 720 rejected trials from one moved more than 40 mm.
+#: From any other state (a pad off the object, a link inside it) a far move may be the rescue
+#: and is tried (a synthetic sphere grasp takes one of 47 mm)
+MAX_MOVE = 0.04
 
 
 @dataclass(frozen=True)
@@ -335,7 +344,11 @@ def descend(world, spec: HandSpec, palm0: np.ndarray, q0: np.ndarray, targets: n
             break
         d = _step(obj, x, ev)
         improved = False
+        reach = float(np.abs(d).max())
         for _ in range(8):
+            if ev.done and step * reach > MAX_MOVE:
+                step *= 0.5
+                continue
             cand = obj(x + step * d)
             if cand.f < ev.f:
                 x, ev = x + step * d, cand
