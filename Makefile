@@ -110,11 +110,13 @@ reproduce: data $(ART)/hands/$(HAND)/reach.h5 $(ART)/hands/$(HAND).urdf | $(STAM
 # DEMO_RUNS=24: 5.6 min with the six objects' pipeline, of which the hold test 92 s at 50 solver
 # iterations (404 s at the default 500, eighth session; HOLD_SWEEP=1 runs 8x more); the first
 # run also decomposes the meshes (V-HACD, cached per mesh: 0.2-50 s each, ~2 min in all).
+# Every pass is a Dask task on a LocalCluster of HOLD_WORKERS processes (1: in this process).
 HOLD_OBJECTS ?= bunny plane waschmittel cup milk_box spoon
 HOLD_SIZE ?= r1
+HOLD_WORKERS ?= 2
 HOLD_FILES := $(HOLD_OBJECTS:%=$(ART)/%/$(HOLD_SIZE)/grasps.h5)
 hold: data $(HOLD_FILES) | $(STAMP)
-	OMP_NUM_THREADS=1 $(FGS) eval hold $(HOLD_FILES) -o $(REPORT_DIR) $(if $(HOLD_SWEEP),--sweep)
+	OMP_NUM_THREADS=1 $(FGS) eval hold $(HOLD_FILES) -o $(REPORT_DIR) --workers $(HOLD_WORKERS) $(if $(HOLD_SWEEP),--sweep)
 	$(FGS) eval report $(REPORT_DIR)
 
 $(REPORT_DIR)/%.h5: FORCE | $(STAMP)

@@ -223,7 +223,7 @@ def test_eval_hold_cli(realized_box, tmp_path):
     path, *_ = realized_box
     # a config of its own, so the decomposition cache lands in tmp_path/artifacts
     (tmp_path / "pipeline.yaml").write_text("seed: 7\n")
-    assert main(["eval", "hold", str(path), "-o", str(tmp_path / "out"),
+    assert main(["eval", "hold", str(path), "-o", str(tmp_path / "out"), "--workers", "1",
                  "--config", str(tmp_path / "pipeline.yaml"),
                  "--set", f"hold.vhacd_resolution={RES}", "--set", "hold.duration_s=0.5"]) == 0
     with (tmp_path / "out" / "hold.csv").open() as fh:
@@ -239,6 +239,38 @@ def test_eval_hold_cli(realized_box, tmp_path):
     assert "100–100 % of the stable grasps hold in all six directions; every object meets" in text
     assert "100–100 % of the backed-off hands still touch the object with all three" in text
     assert "released ones" not in text  # none was released
+
+
+def test_eval_hold_on_dask_gives_what_one_process_gives(realized_box, tmp_path):
+    """Each pass as a task on a 2-worker LocalCluster: the same table, every mesh decomposed
+    once (its own task) although both workers need it."""
+    from fgs.batch.runner import open_client
+    from fgs.config import load_config
+    from fgs.eval.hold import hold
+
+    path, *_ = realized_box
+    (tmp_path / "pipeline.yaml").write_text("seed: 7\n")
+    cfg = load_config(tmp_path / "pipeline.yaml", [f"hold.vhacd_resolution={RES}",
+                                                   "hold.duration_s=0.5"])
+    local = hold(cfg, [path])
+    seen = []
+    with open_client(cfg, workers=2) as client:
+        spread = hold(cfg, [path], client=client, tick=seen.append)
+    assert local.meta["workers"] == 1 and spread.meta["workers"] == 2
+    assert len(seen) == 3  # the grasps and the two controls, one task each
+    from fgs.eval.results import table_rows
+
+    np.testing.assert_equal(local.tables["hold"], spread.tables["hold"])  # NaN == NaN here
+    assert table_rows(local.tables["hold"])[0]["tested"] == 1
+    assert len(list((tmp_path / "artifacts" / "cache" / "convex").glob("*.obj"))) == 1
+    assert not list((tmp_path / "artifacts" / "cache" / "convex").glob(".*.tmp"))
+
+
+def test_eval_hold_refuses_workers_with_scheduler(tmp_path):
+    from fgs.cli import main
+
+    assert main(["eval", "hold", str(tmp_path / "g.h5"), "-o", str(tmp_path), "--workers", "2",
+                 "--scheduler", "tcp://127.0.0.1:1"]) == 2
 
 
 def test_hold_report_names_the_objects_below_target():

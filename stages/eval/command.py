@@ -115,20 +115,35 @@ def all_command(runs: int | None, out_dir: Path, cfg) -> None:
 @click.argument("grasps", nargs=-1, type=click.Path(dir_okay=False, path_type=Path))
 @_dir_option
 @click.option("--sweep", is_flag=True, help="Also vary friction, finger torque and mass, one at a time.")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Worker processes of an embedded Dask LocalCluster (default: batch.workers); "
+                   "1 runs every test in this process.")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Run the tests on an existing Dask cluster, e.g. tcp://host:8786.")
 @config_options
-def hold_command(grasps: tuple[Path, ...], out_dir: Path, sweep: bool, cfg) -> None:
+def hold_command(grasps: tuple[Path, ...], out_dir: Path, sweep: bool, workers: int | None,
+                 scheduler: str | None, cfg) -> None:
     """The dynamic hold test of every stable grasp in GRASPS (default: the eval objects'
-    artifacts/<object>/<size>/grasps.h5), beside the stable share, and the two controls."""
+    artifacts/<object>/<size>/grasps.h5), beside the stable share, and the two controls.
+    Each pass (the grasps, a control, a sweep setting) is one Dask task."""
+    import contextlib
+
     from fgs.artifacts.core import InputRef, Provenance
+    from fgs.batch.runner import open_client
     from fgs.eval.hold import default_files, hold
     from fgs.eval.results import table_rows
     from fgs.eval.store import save_result
 
+    if workers is not None and scheduler is not None:
+        raise click.UsageError("give either --workers or --scheduler, not both")
     files = list(grasps) or default_files(cfg)
     for f in files:
         if not Path(f).is_file():
             raise click.BadParameter(f"{f} does not exist", param_hint="GRASPS")
-    result = hold(cfg, files, sweep)
+    n = workers or cfg.batch.workers
+    with (contextlib.nullcontext(None) if scheduler is None and n == 1
+          else open_client(cfg, n, scheduler)) as client:
+        result = hold(cfg, files, sweep, client=client)
     prov = Provenance(stage="eval", config={"experiment": "hold", "hold": cfg.section("hold"),
                                             "quality": cfg.section("quality")},
                       seed=cfg.seed, inputs=tuple(InputRef.of("grasps", f) for f in files))
@@ -143,7 +158,8 @@ def hold_command(grasps: tuple[Path, ...], out_dir: Path, sweep: bool, cfg) -> N
                    f"{r['backoff_hold_pct']:.0f} % ({r['backoff_gripping_pct']:.0f} % still gripping "
                    f"with 3 fingers; the rest hold {r['backoff_released_hold_pct']:.0f} %), open "
                    f"{r['open_hold_pct']:.0f} %")
-    click.echo(f"hold: {result.seconds:.1f} s -> {', '.join(str(p) for p in paths)}")
+    click.echo(f"hold: {result.seconds:.1f} s on {result.meta['workers']} worker(s) -> "
+               f"{', '.join(str(p) for p in paths)}")
 
 
 @command.command("report")

@@ -9,6 +9,11 @@ mug's body): the row gives that share and, as the control proper, the hold share
 backed-off tests where fewer than three fingers touch. With ``sweep``, the hold share is measured again
 with one setting of :data:`SWEEP` changed at a time (friction, torsional friction, finger torque,
 object mass, drive, pre-open, squeeze).
+
+Every pass (one file under one setting or control) is an independent job
+(:func:`hold_job`): in this process, or as Dask tasks on a LocalCluster or a scheduler
+(``fgs eval hold --workers N | --scheduler ADDRESS``). Each grasp is tested in a world of its
+own, so where a pass runs does not change its result.
 """
 
 from __future__ import annotations
@@ -58,20 +63,78 @@ def _load(path: Path):
     return grasps, load_hand(grasps.hand), load_object(mesh, float(obj.get("scale", 1.0))), obj
 
 
+def hold_job(cfg: PipelineConfig, path: str, control: str = "grasp", *_after: Any) -> list:
+    """One pass of the hold test: every stable grasp of ``path`` (grasps.h5) under ``cfg``, as
+    realized or as a control. A plain function of picklable arguments, so a Dask worker can run
+    it (``_after``: futures it waits for, the mesh's decomposition)."""
+    from fgs.realize.pipeline import run_holds
+
+    grasps, hand, geom, _ = _load(Path(path))
+    return run_holds(cfg, hand, geom, grasps, control)
+
+
+def _decompose(cfg: PipelineConfig, path: str) -> str:
+    """The convex decomposition of ``path``'s mesh, made (or found) once before its passes."""
+    from fgs.realize.holdsim import convex_parts
+    from fgs.realize.pipeline import convex_cache
+
+    _, _, geom, _ = _load(Path(path))
+    return str(convex_parts(geom.vertices, geom.faces, convex_cache(cfg), cfg.hold.vhacd_resolution))
+
+
+def _passes(cfg: PipelineConfig, sweep: bool) -> list[tuple[tuple, PipelineConfig, str]]:
+    """The passes per file: ``(tag, config, control)``, tag ``(control,)`` or ``(key, value)``."""
+    out = [((c,), cfg, c) for c in ("grasp", "backoff", "open")]
+    if sweep:
+        for key, values in SWEEP:
+            for v in values:
+                c = dataclasses.replace(cfg, hold=dataclasses.replace(cfg.hold, **{key: v}))
+                out.append(((key, v), c, "grasp"))
+    return out
+
+
+def _run_passes(cfg: PipelineConfig, files: Sequence[Path], sweep: bool, client: Any,
+                tick: Callable[[str], None]) -> dict[tuple, list]:
+    """Every pass of every file: ``{(file index, *tag): [HoldResult]}``. In this process when
+    ``client`` is None, else as Dask tasks (the decomposition of each mesh first, one task)."""
+    jobs = [(i, tag, c, control) for i, f in enumerate(files)
+            for tag, c, control in _passes(cfg, sweep)]
+    label = {i: Path(f).parent.parent.name for i, f in enumerate(files)}
+    out: dict[tuple, list] = {}
+    if client is None:
+        for i, tag, c, control in jobs:
+            out[(i, *tag)] = hold_job(c, str(files[i]), control)
+            tick(f"{label[i]} {'='.join(map(str, tag))}")
+        return out
+    from distributed import as_completed
+
+    warm = {i: client.submit(_decompose, cfg, str(f), pure=False) for i, f in enumerate(files)}
+    futures = {client.submit(hold_job, c, str(files[i]), control, warm[i], pure=False): (i, *tag)
+               for i, tag, c, control in jobs}
+    for fut in as_completed(list(futures)):
+        key = futures[fut]
+        out[key] = fut.result()
+        tick(f"{label[key[0]]} {'='.join(map(str, key[1:]))}")
+    return out
+
+
 def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
-         tick: Callable[[str], None] = lambda _: None) -> EvalResult:
-    """The hold experiment over ``files`` (grasps.h5); one row per file."""
+         tick: Callable[[str], None] = lambda _: None, client: Any = None) -> EvalResult:
+    """The hold experiment over ``files`` (grasps.h5); one row per file. Each pass (the grasps,
+    each control, each sweep setting) is an independent job: run in this process, or on the
+    Dask ``client`` given (:func:`fgs.batch.runner.open_client`), with the same results."""
     from fgs.realize.distinct import count_distinct
-    from fgs.realize.pipeline import hold_friction, run_holds
+    from fgs.realize.pipeline import hold_friction
 
     if not files:
         raise InputError("no grasps.h5 to test (give files, or build artifacts/<object>/<size>/"
                          "grasps.h5 first, e.g. `make artifacts/bunny/r1/grasps.h5`)")
     t0 = time.perf_counter()
-    rows, sens = [], []
     mu = hold_friction(cfg)
-    for path in files:
-        grasps, hand, geom, obj = _load(Path(path))
+    loaded = [_load(Path(p)) for p in files]  # every file's inputs are checked before any test
+    done = _run_passes(cfg, files, sweep, client, tick)
+    rows, sens = [], []
+    for i, (path, (grasps, _, _, obj)) in enumerate(zip(files, loaded, strict=True)):
         label = f"{obj.get('name', Path(path).parent.parent.name)}"
         size = Path(path).parent.name
         stable = [r for r in grasps.runs if r.stable]
@@ -80,15 +143,14 @@ def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
             "stable_pct": _pct(len(stable) / max(len(grasps.runs), 1)),
             "distinct_stable": count_distinct(*_finals(stable)) if stable else 0,
             "tested": len(stable)}
-        t_obj = time.perf_counter()
-        res = run_holds(cfg, hand, geom, grasps)
+        res = done[(i, "grasp")]
         rates = hold_rates(res)
         row["hold_pct"] = _pct(rates["hold"])
         for d in DIRECTIONS:
             row[f"hold_{d}_pct"] = _pct(rates[d])
         row["gripping_pct"] = _pct(_gripping(res))
         for control in ("backoff", "open"):
-            ctl = run_holds(cfg, hand, geom, grasps, control)
+            ctl = done[(i, control)]
             row[f"{control}_hold_pct"] = _pct(hold_rates(ctl)["hold"])
             if control == "backoff":
                 # where the backed-off hand still grips with all three fingers it is another
@@ -96,33 +158,36 @@ def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
                 row["backoff_gripping_pct"] = _pct(_gripping(ctl))
                 row["backoff_released_hold_pct"] = _pct(hold_rates(
                     [r for r in ctl if 0 <= r.fingers < 3])["hold"])
-        row["seconds"] = time.perf_counter() - t_obj
         rows.append(row)
-        tick(label)
         if sweep and stable:
-            for key, values in SWEEP:
-                for v in values:
-                    c = dataclasses.replace(cfg, hold=dataclasses.replace(cfg.hold, **{key: v}))
-                    r = hold_rates(run_holds(c, hand, geom, grasps))
-                    sens.append({"object": label, "size": size, "parameter": key, "value": v,
-                                 "friction": hold_friction(c), "torque": c.hold.torque,
-                                 "mass": c.hold.mass, "tested": len(stable),
-                                 "hold_pct": _pct(r["hold"])})
-                    tick(f"{label} {key}={v}")
+            for tag, c, _ in _passes(cfg, True)[3:]:
+                key, v = tag
+                r = hold_rates(done[(i, *tag)])
+                sens.append({"object": label, "size": size, "parameter": key, "value": v,
+                             "friction": hold_friction(c), "torque": c.hold.torque,
+                             "mass": c.hold.mass, "tested": len(stable),
+                             "hold_pct": _pct(r["hold"])})
     cols = (["object", "size", "runs", "stable_pct", "distinct_stable", "tested", "hold_pct"]
             + [f"hold_{d}_pct" for d in DIRECTIONS]
             + ["gripping_pct", "backoff_hold_pct", "backoff_gripping_pct",
-               "backoff_released_hold_pct", "open_hold_pct", "seconds"])
+               "backoff_released_hold_pct", "open_hold_pct"])
     tables = {"hold": make_table(rows, cols)}
     if sens:
         tables["sensitivity"] = make_table(sens, ["object", "size", "parameter", "value",
                                                   "friction", "torque", "mass", "tested",
                                                   "hold_pct"])
     runs = sorted({int(r["runs"]) for r in rows})
+    workers = 1 if client is None else _workers(client)
     return EvalResult("hold", tables, {}, {"files": [str(f) for f in files], "friction": mu,
-                                           "hold": cfg.section("hold"),
+                                           "hold": cfg.section("hold"), "workers": workers,
                                            "runs": runs[0] if len(runs) == 1 else "varies"},
                       time.perf_counter() - t0)
+
+
+def _workers(client: Any) -> int:
+    from fgs.batch.runner import _workers as count
+
+    return count(client)
 
 
 def _gripping(results) -> float:

@@ -25,6 +25,7 @@ import logging
 import os
 import shutil
 import tempfile
+import uuid
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
@@ -94,7 +95,8 @@ def convex_parts(vertices: np.ndarray, faces: np.ndarray, cache_dir: str | Path,
         if not dst.is_file() or dst.stat().st_size == 0:
             raise RuntimeError("V-HACD wrote no decomposition")
         # the temporary directory may sit on another filesystem: copy next to the cache, rename
-        part = cache_dir / f".{out.name}.tmp"
+        # a name of its own: two Dask workers may decompose the same mesh at once
+        part = cache_dir / f".{out.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
         shutil.copyfile(dst, part)
         os.replace(part, out)
     log.info("convex decomposition of the mesh cached at %s", out)
