@@ -140,10 +140,17 @@ def hold_command(grasps: tuple[Path, ...], out_dir: Path, sweep: bool, workers: 
     for f in files:
         if not Path(f).is_file():
             raise click.BadParameter(f"{f} does not exist", param_hint="GRASPS")
+    from fgs.eval.hold import passes_per_file
+
     n = workers or cfg.batch.workers
     with (contextlib.nullcontext(None) if scheduler is None and n == 1
-          else open_client(cfg, n, scheduler)) as client:
-        result = hold(cfg, files, sweep, client=client)
+          else open_client(cfg, n, scheduler)) as client, \
+            progress_bar(len(files) * passes_per_file(sweep), "hold", show_pos=True,
+                         item_show_func=lambda s: s) as bar:
+        def tick(label: str) -> None:
+            bar.update(1, label)
+
+        result = hold(cfg, files, sweep, tick, client=client)
     prov = Provenance(stage="eval", config={"experiment": "hold", "hold": cfg.section("hold"),
                                             "quality": cfg.section("quality")},
                       seed=cfg.seed, inputs=tuple(InputRef.of("grasps", f) for f in files))

@@ -93,6 +93,11 @@ def _passes(cfg: PipelineConfig, sweep: bool) -> list[tuple[tuple, PipelineConfi
     return out
 
 
+def passes_per_file(sweep: bool) -> int:
+    """How many passes :func:`hold` makes per file (the grasps, two controls, the sweep)."""
+    return 3 + (sum(len(v) for _, v in SWEEP) if sweep else 0)
+
+
 def _run_passes(cfg: PipelineConfig, files: Sequence[Path], sweep: bool, client: Any,
                 tick: Callable[[str], None]) -> dict[tuple, list]:
     """Every pass of every file: ``{(file index, *tag): [HoldResult]}``. In this process when
