@@ -74,7 +74,8 @@ def open_client(cfg: PipelineConfig, workers: int | None = None,
         yield client
 
 
-def _workers(client: Any) -> int:
+def worker_count(client: Any) -> int:
+    """How many workers the Dask ``client``'s cluster has (0 for a client without one)."""
     return len(client.scheduler_info(n_workers=-1)["workers"]) if hasattr(client, "scheduler_info") else 0
 
 
@@ -131,7 +132,7 @@ def run_batch(client: Any, cfg: PipelineConfig, objects: list[BatchObject], out_
             progress(done, failed, total, f"{name} {size}")
     reach_rec = _reach_record(reach)
     ordered = tuple(rows[(o.name, s)] for o in objects for s in sizes if (o.name, s) in rows)
-    meta = {"workers": _workers(client),
+    meta = {"workers": worker_count(client),
             "scheduler": str(getattr(getattr(client, "scheduler", None), "address", "")),
             "wall_s": time.perf_counter() - start, "sizes": list(sizes), "runs": cfg.plan.runs,
             "reach_path": str(reach_path), "reach_ran": bool(reach_rec.get("ran")),

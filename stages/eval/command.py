@@ -130,7 +130,7 @@ def hold_command(grasps: tuple[Path, ...], out_dir: Path, sweep: bool, workers: 
 
     from fgs.artifacts.core import InputRef, Provenance
     from fgs.batch.runner import open_client
-    from fgs.eval.hold import default_files, hold
+    from fgs.eval.hold import default_files, hold, passes_per_file
     from fgs.eval.results import table_rows
     from fgs.eval.store import save_result
 
@@ -140,8 +140,6 @@ def hold_command(grasps: tuple[Path, ...], out_dir: Path, sweep: bool, workers: 
     for f in files:
         if not Path(f).is_file():
             raise click.BadParameter(f"{f} does not exist", param_hint="GRASPS")
-    from fgs.eval.hold import passes_per_file
-
     n = workers or cfg.batch.workers
     with (contextlib.nullcontext(None) if scheduler is None and n == 1
           else open_client(cfg, n, scheduler)) as client, \

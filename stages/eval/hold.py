@@ -128,6 +128,7 @@ def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
     """The hold experiment over ``files`` (grasps.h5); one row per file. Each pass (the grasps,
     each control, each sweep setting) is an independent job: run in this process, or on the
     Dask ``client`` given (:func:`fgs.batch.runner.open_client`), with the same results."""
+    from fgs.batch.runner import worker_count
     from fgs.realize.distinct import count_distinct
     from fgs.realize.pipeline import hold_friction
 
@@ -182,17 +183,11 @@ def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
                                                   "friction", "torque", "mass", "tested",
                                                   "hold_pct"])
     runs = sorted({int(r["runs"]) for r in rows})
-    workers = 1 if client is None else _workers(client)
+    workers = 1 if client is None else worker_count(client)
     return EvalResult("hold", tables, {}, {"files": [str(f) for f in files], "friction": mu,
                                            "hold": cfg.section("hold"), "workers": workers,
                                            "runs": runs[0] if len(runs) == 1 else "varies"},
                       time.perf_counter() - t0)
-
-
-def _workers(client: Any) -> int:
-    from fgs.batch.runner import _workers as count
-
-    return count(client)
 
 
 def _gripping(results) -> float:
