@@ -98,17 +98,21 @@ def passes_per_file(sweep: bool) -> int:
     return 3 + (sum(len(v) for _, v in SWEEP) if sweep else 0)
 
 
-def _run_passes(cfg: PipelineConfig, files: Sequence[Path], sweep: bool, client: Any,
-                tick: Callable[[str], None]) -> dict[tuple, list]:
+def _run_passes(cfg: PipelineConfig, files: Sequence[Path], loaded: Sequence[tuple],
+                sweep: bool, client: Any, tick: Callable[[str], None]) -> dict[tuple, list]:
     """Every pass of every file: ``{(file index, *tag): [HoldResult]}``. In this process when
-    ``client`` is None, else as Dask tasks (the decomposition of each mesh first, one task)."""
+    ``client`` is None, on the files as ``loaded`` (:func:`_load`), else as Dask tasks that
+    load them (the decomposition of each mesh first, one task)."""
+    from fgs.realize.pipeline import run_holds
+
     jobs = [(i, tag, c, control) for i, f in enumerate(files)
             for tag, c, control in _passes(cfg, sweep)]
     label = {i: Path(f).parent.parent.name for i, f in enumerate(files)}
     out: dict[tuple, list] = {}
     if client is None:
         for i, tag, c, control in jobs:
-            out[(i, *tag)] = hold_job(c, str(files[i]), control)
+            grasps, hand, geom, _ = loaded[i]
+            out[(i, *tag)] = run_holds(c, hand, geom, grasps, control)
             tick(f"{label[i]} {'='.join(map(str, tag))}")
         return out
     from distributed import as_completed
@@ -138,7 +142,7 @@ def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
     t0 = time.perf_counter()
     mu = hold_friction(cfg)
     loaded = [_load(Path(p)) for p in files]  # every file's inputs are checked before any test
-    done = _run_passes(cfg, files, sweep, client, tick)
+    done = _run_passes(cfg, files, loaded, sweep, client, tick)
     rows, sens = [], []
     for i, (path, (grasps, _, _, obj)) in enumerate(zip(files, loaded, strict=True)):
         label = f"{obj.get('name', Path(path).parent.parent.name)}"

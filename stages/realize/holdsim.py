@@ -25,12 +25,12 @@ import logging
 import os
 import shutil
 import tempfile
-import uuid
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from fgs.artifacts.core import write_atomic
 from fgs.realize.hold import DIRECTION_VECTORS, HoldConfig, HoldResult, pose_change, within
 from fgs.realize.sim import BASE_LINK, _import_pybullet, _pb_to_pose, _pose_to_pb
 
@@ -94,11 +94,9 @@ def convex_parts(vertices: np.ndarray, faces: np.ndarray, cache_dir: str | Path,
                      **{**VHACD, "resolution": int(resolution)})
         if not dst.is_file() or dst.stat().st_size == 0:
             raise RuntimeError("V-HACD wrote no decomposition")
-        # the temporary directory may sit on another filesystem: copy next to the cache, rename
-        # a name of its own: two Dask workers may decompose the same mesh at once
-        part = cache_dir / f".{out.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}.tmp"
-        shutil.copyfile(dst, part)
-        os.replace(part, out)
+        # the temporary directory may sit on another filesystem: copied next to the cache under
+        # a name of its own (two Dask workers may decompose the same mesh at once), then renamed
+        write_atomic(out, lambda tmp: shutil.copyfile(dst, tmp))
     log.info("convex decomposition of the mesh cached at %s", out)
     return out
 
