@@ -318,6 +318,15 @@ def test_determinism_and_independence_from_the_batch(sphere, reach_set, hand):
     np.testing.assert_array_equal(alone.runs[0].trace_theta, a.runs[2].trace_theta)
     assert [h.units.tolist() for h in alone.runs[0].rounds] == \
         [h.units.tolist() for h in a.runs[2].rounds]
+    # plan.lockstep groups the runs (speed and memory only): groups of 1 and of 3 give the same
+    for group in (1, 3):
+        g = plan(space, check, dataclasses.replace(cfg, lockstep=group), seed=9)
+        assert [r.run for r in g.runs] == [r.run for r in a.runs]
+        for x, y in zip(a.runs, g.runs, strict=True):
+            assert [h.units.tolist() for h in x.rounds] == [h.units.tolist() for h in y.rounds]
+            assert [h.reason for h in x.rounds] == [h.reason for h in y.rounds]
+            np.testing.assert_array_equal(x.trace_theta, y.trace_theta)
+            np.testing.assert_array_equal(x.rounds[-1].joints, y.rounds[-1].joints)
     c = plan(space, check, cfg, seed=10)
     assert any(not np.array_equal(x.trace_theta, y.trace_theta)
                for x, y in zip(a.runs, c.runs, strict=True))

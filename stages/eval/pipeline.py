@@ -8,8 +8,8 @@
   (``fgs.extract``, with the scan's borders) and hierarchy (``fgs.hierarchy``). For ``mesh`` a fresh
   ``artifacts/<object>/<size>/fingertips.h5`` written with the same extract configuration is
   reused instead of extracting again.
-- ``runs(space, n, method, ...)``: ``fgs.plan`` runs 0..n−1 (batches of :data:`CHUNK` in
-  lockstep) and ``fgs.realize`` of each run's passing hypothesis on the **true mesh**.
+- ``runs(space, n, method, ...)``: ``fgs.plan`` runs 0..n−1 (groups of ``plan.lockstep`` in
+  lockstep, as ``fgs plan`` plans them) and ``fgs.realize`` of each run's passing hypothesis on the **true mesh**.
   Results are memoised per (space, method), so experiments run in one process share them.
 
 The reach set is the expensive upstream artifact: ``artifacts/hands/<hand>/reach.h5`` (or
@@ -37,8 +37,6 @@ from fgs.rng import run_rng
 
 log = logging.getLogger(__name__)
 
-#: runs planned together in lockstep before their realizations (progress granularity)
-CHUNK = 10
 SECTIONS = ("fingertips", "extract", "hierarchy", "reach", "quality", "plan", "realize",
             "sensor", "eval")
 
@@ -310,8 +308,10 @@ class EvalPipeline:
         real = self._real.setdefault(key, {})
         wanted = list(range(n)) if ids is None else list(ids)
         out = []
-        for start in range(0, len(wanted), CHUNK):
-            chunk = wanted[start:start + CHUNK]
+        # A group is planned before its runs are realized, so the progress bar moves by groups.
+        group = self.cfg.plan.lockstep
+        for start in range(0, len(wanted), group):
+            chunk = wanted[start:start + group]
             missing = [i for i in chunk if i not in plans]
             if missing:
                 plans.update(zip(missing, self._plan(sp, method, missing), strict=True))

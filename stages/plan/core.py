@@ -319,6 +319,20 @@ def plan(
     method = method or cfg.method
     run_ids = list(range(cfg.runs if runs is None else runs)) if not isinstance(
         runs, Sequence) else list(runs)
+    results: list[RunResult] = []
+    # Groups of plan.lockstep runs: a run's result does not depend on its group, only the
+    # speed (larger groups share numpy's per-call cost) and the memory of the traces do.
+    for lo in range(0, len(run_ids), cfg.lockstep):
+        results += _plan_group(space, check, cfg, seed, run_ids[lo:lo + cfg.lockstep], method,
+                               progress)
+    return PlanResult(method=method, levels=space.start_level() + 1,
+                      units=space.levels[0].size, runs=tuple(results))
+
+
+def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: int,
+                run_ids: list[int], method: str,
+                progress: Callable[[int], None] | None) -> list[RunResult]:
+    """The runs ``run_ids`` of :func:`plan`, advanced together round by round."""
     rngs = {i: run_rng(seed, "plan", i) for i in run_ids}
     rounds: dict[int, list[Hypothesis]] = {i: [] for i in run_ids}
     traces: dict[int, list[tuple]] = {i: [] for i in run_ids}
@@ -410,8 +424,7 @@ def plan(
             trace_round=np.concatenate(parts[4]), trace_contacts=np.concatenate(parts[5]),
             evaluations=evals[i], time_s=times[i],
         ))
-    return PlanResult(method=method, levels=space.start_level() + 1, units=level0.size,
-                      runs=tuple(results))
+    return results
 
 
 __all__ = ["Hypothesis", "RunResult", "PlanResult", "make_space", "plan"]
