@@ -332,6 +332,29 @@ def test_determinism_and_independence_from_the_batch(sphere, reach_set, hand):
                for x, y in zip(a.runs, c.runs, strict=True))
 
 
+def test_the_final_check_remembers_hypotheses_without_changing_them(sphere, reach_set, hand):
+    """FinalCheck.batch checks a hypothesis once: a batch with repeats, in another order,
+    after other batches, gives each row what a fresh check gives it alone."""
+    cfg = PlanConfig(runs=4, maxiter=30, max_rounds=2)
+    space, check = _setup(sphere, reach_set, hand, cfg)
+    lv = space.levels[0]
+    rng = np.random.default_rng(4)
+    g = np.stack([rng.choice(lv.size, 3, replace=False) for _ in range(6)])
+    ev = space.evaluate(0, g)
+    rows = np.array([0, 1, 2, 1, 0, 3, 4, 5, 2])
+    args = (lv.positions[g], lv.normals[g], ev.q, ev.r, ev.sample)
+    first = check.batch(*(a[:3] for a in args))
+    both = check.batch(*(a[rows] for a in args))
+    assert check.memo_hits == 6  # rows 0-2 known from the first batch, 1, 0 and 2 repeated
+    _, fresh_check = _setup(sphere, reach_set, hand, cfg)
+    for k, i in enumerate(rows):
+        alone = fresh_check.batch(*(a[i:i + 1] for a in args))[0]
+        assert both[k][0] == alone[0]
+        np.testing.assert_array_equal(both[k][1].joints, alone[1].joints)
+        np.testing.assert_array_equal(both[k][1].palm2obj, alone[1].palm2obj)
+    assert [x[0] for x in first] == [both[k][0] for k in range(3)]
+
+
 def test_a_round_starts_from_the_best_of_its_start_samples(sphere, reach_set, hand):
     """start_samples S: the climb starts from the best (by Θ) of S random top-level triples,
     the first of which is the single start of S = 1; the steps are the same draws."""

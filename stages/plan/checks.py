@@ -202,6 +202,8 @@ class FinalCheck:
 
             index = ReachIndex(reach_set)
         self.index = index
+        self._memo: dict[bytes, tuple[str, Alignment]] = {}
+        self.memo_hits = 0
 
     @classmethod
     def from_config(cls, reach_set, hand, cloud: np.ndarray, cfg, quality=None,
@@ -325,10 +327,39 @@ class FinalCheck:
         search's Q and R ``(B,)`` and nearest sample ``(B,)`` (−1: none). reason '' = passed."""
         c = np.asarray(contacts, float).reshape(-1, 3, 3)
         m = np.asarray(normals_out, float).reshape(-1, 3, 3)
-        q, r, sample = np.atleast_1d(q), np.atleast_1d(r), np.atleast_1d(sample)
-        b = len(c)
-        if b == 0:
+        q = np.atleast_1d(np.asarray(q, float))
+        r = np.atleast_1d(np.asarray(r, float))
+        sample = np.atleast_1d(np.asarray(sample, np.int64))
+        if len(c) == 0:
             return []
+        # The check is a function of its inputs, row by row (the fit's problems do not interact
+        # in a batch), and a plan's runs and rounds check the same hypotheses again (up to half
+        # of them on small spaces): each is checked once.
+        keys = [c[i].tobytes() + m[i].tobytes() + q[i:i + 1].tobytes() + r[i:i + 1].tobytes()
+                + sample[i:i + 1].tobytes() for i in range(len(c))]
+        out = [self._memo.get(key) for key in keys]
+        todo: dict[bytes, int] = {}
+        for i, (key, hit) in enumerate(zip(keys, out, strict=True)):
+            if hit is None:
+                todo.setdefault(key, i)
+        if todo:
+            rows = np.fromiter(todo.values(), np.int64, len(todo))
+            fresh = self._batch(c[rows], m[rows], q[rows], r[rows], sample[rows])
+            if len(self._memo) + len(rows) > self.MEMO_MAX:
+                self._memo.clear()
+            self._memo.update(zip(todo, fresh, strict=True))
+            new = dict(zip(todo, fresh, strict=True))
+            out = [new[key] if hit is None else hit for key, hit in zip(keys, out, strict=True)]
+        self.memo_hits += len(keys) - len(todo)
+        return out
+
+    #: remembered checks before the memo starts again (a few hundred bytes each)
+    MEMO_MAX = 200_000
+
+    def _batch(self, c: np.ndarray, m: np.ndarray, q: np.ndarray, r: np.ndarray,
+               sample: np.ndarray) -> list[tuple[str, Alignment]]:
+        """:meth:`batch` without the memo, on distinct rows."""
+        b = len(c)
         rs = self.reach_set
         if self.mode == "fit":
             return self._batch_fit(c, m, q)
