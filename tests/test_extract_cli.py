@@ -31,6 +31,24 @@ def test_extract_mesh_writes_artifact(tmp_path, box_stl, capsys):
     assert info["kind"] == "fingertips" and info["n_points"] == len(space.points)
 
 
+def test_a_round_handle_gets_ridge_units_by_the_fallback(tmp_path, capsys):
+    # A 28 mm handle: its flat ends are too small for three contacts, and no disc rests on its
+    # curved side, so without ridges no triple closes; the artifact records the fallback.
+    mesh = tmp_path / "handle.stl"
+    trimesh.creation.cylinder(0.014, 0.12, sections=96).export(mesh)
+    out = tmp_path / "ft.h5"
+    code, stdout, err = run(["extract", str(mesh), "-o", str(out)], capsys)
+    assert code == 0, err
+    assert "convex ridges added" in stdout
+    space, _ = fingertips.read(out)
+    assert space.ridge_fallback and space.n_units > 20
+    code, stdout, err = run(["extract", str(mesh), "-o", str(tmp_path / "off.h5"),
+                             "--set", "extract.strip_ridge=never"], capsys)
+    assert code == 0, err
+    off, _ = fingertips.read(tmp_path / "off.h5")
+    assert not off.ridge_fallback and off.n_units < 0.2 * space.n_units
+
+
 def test_extract_is_deterministic(tmp_path, box_stl, capsys):
     a, b = tmp_path / "a.h5", tmp_path / "b.h5"
     for p in (a, b):

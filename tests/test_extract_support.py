@@ -62,6 +62,88 @@ def test_thin_rod_gets_units_along_its_top():
     assert np.abs(on.unit_normals[:, 2]).max() < 0.2
 
 
+NO_RIDGE = dataclasses.replace(CFG, strip_ridge="never")
+RIDGE = dataclasses.replace(CFG, strip_ridge="always")
+
+
+def handle(radius: float = 0.014, inward: bool = False):
+    """The side of a 15 cm cylinder (a round handle), its normals outward or flipped (the
+    inside of a pipe of that radius)."""
+    pts, nrm = cloud_of(trimesh.creation.cylinder(radius, 0.15, sections=96))
+    side = np.abs(nrm[:, 2]) < 0.5
+    return pts[side], (-1.0 if inward else 1.0) * nrm[side]
+
+
+def test_a_round_handle_wider_than_the_pad_gets_ridge_units():
+    # r = 14 mm: the disc curves 4.7 mm under the pad (planarity fails), and the facing surface
+    # reaches past the disc on both sides (not narrow), so only the ridge rule accepts it.
+    pts, nrm = handle()
+    off = extract_units(pts, nrm, R, NO_RIDGE, rng=np.random.default_rng(1))
+    on = extract_units(pts, nrm, R, RIDGE, rng=np.random.default_rng(1))
+    assert off.n_units == 0
+    assert on.n_units >= 0.8 * len(on.candidates)
+    assert (on.support_mode[on.reason == ACCEPTED] == STRIP).all()
+    radial = on.unit_positions[:, :2] / np.linalg.norm(on.unit_positions[:, :2], axis=1,
+                                                       keepdims=True)
+    assert np.einsum("ij,ij->i", radial, on.unit_normals[:, :2]).min() > 0.99
+    # the units lie on the surface, the pad on the ridge line
+    assert np.abs(np.linalg.norm(on.unit_positions[:, :2], axis=1) - 0.014).max() < 5e-4
+
+
+def test_a_concave_surface_gets_no_ridge_units():
+    # The inside of the same cylinder rises above the pad on both sides: nothing to rest on.
+    pts, nrm = handle(inward=True)
+    on = extract_units(pts, nrm, R, RIDGE, rng=np.random.default_rng(1))
+    assert on.n_units == 0
+
+
+def rounded_box(edge_radius: float, side: float = 0.06):
+    """A cube whose edges are rounded with ``edge_radius`` (the hull of eight corner spheres)."""
+    sphere = trimesh.creation.icosphere(3, edge_radius).vertices
+    inset = side / 2 - edge_radius
+    corners = np.array([[x, y, z] for x in (-inset, inset) for y in (-inset, inset)
+                        for z in (-inset, inset)])
+    return trimesh.convex.convex_hull((corners[:, None] + sphere[None]).reshape(-1, 3))
+
+
+def test_rounded_box_edges_are_not_ridges():
+    # Edges rounded with 4 mm: the band under a pad there is ±3 mm wide, a ridge of the pad's
+    # radius (11.5 mm) gives ±5.1 mm; so no unit sits on an edge, unless that bound is lowered.
+    # Nor beside one: a face next to a rounded edge ends on that side, it is no ridge.
+    pts, nrm = cloud_of(rounded_box(0.004))
+    on = extract_units(pts, nrm, R, RIDGE, rng=np.random.default_rng(2))
+    off = extract_units(pts, nrm, R, NO_RIDGE, rng=np.random.default_rng(2))
+    assert np.array_equal(on.reason, off.reason)
+    low = extract_units(pts, nrm, R, dataclasses.replace(RIDGE, strip_ridge_min_radius=0.2),
+                        rng=np.random.default_rng(2))
+    gained = (low.reason == ACCEPTED) & (off.reason != ACCEPTED)
+    assert gained.any()  # the bound is what keeps them out: the gained candidates are on edges
+    assert np.abs(nrm[low.candidates[gained]]).max(axis=1).max() < 0.95
+
+
+def test_ridges_are_the_fallback_of_a_space_without_force_closure():
+    from fgs.config import PipelineConfig
+    from fgs.extract.pipeline import closure_test
+
+    closure = closure_test(PipelineConfig())
+    # The handle alone: without ridges no unit, so no grasp; the fallback adds the ridges.
+    pts, nrm = handle()
+    wide = extract_units(pts, nrm, R, CFG, rng=np.random.default_rng(1), closure=closure)
+    on = extract_units(pts, nrm, R, RIDGE, rng=np.random.default_rng(1))
+    assert wide.ridge_fallback and wide.n_units == on.n_units > 0
+    np.testing.assert_array_equal(wide.reason, on.reason)
+    assert closure(wide.unit_positions, wide.unit_normals, wide.centroid, wide.object_radius)
+    # A box's faces close: its units are those without ridges.
+    pts, nrm = cloud_of(rounded_box(0.008))
+    boxed = extract_units(pts, nrm, R, CFG, rng=np.random.default_rng(2), closure=closure)
+    off = extract_units(pts, nrm, R, NO_RIDGE, rng=np.random.default_rng(2))
+    assert not boxed.ridge_fallback
+    np.testing.assert_array_equal(boxed.reason, off.reason)
+    # A space of more units than the fallback enumerates is taken to close, as the planner does.
+    many = np.zeros((65, 3))
+    assert closure(many, np.tile([0.0, 0.0, 1.0], (65, 1)), np.zeros(3), 1.0)
+
+
 @pytest.mark.parametrize("shape", ["plate", "sphere"])
 def test_wide_surfaces_are_unchanged_by_strip_support(shape):
     mesh = (trimesh.creation.box((0.1, 0.1, 0.001)) if shape == "plate"
@@ -76,15 +158,21 @@ def test_wide_surfaces_are_unchanged_by_strip_support(shape):
     assert (on.reason == SUPPORT).sum() > 0 or shape == "sphere"
 
 
-def test_strip_and_border_match_scalar_reference():
-    pts, nrm = cloud_of(trimesh.creation.box((0.1, 0.014, 0.002)))
+@pytest.mark.parametrize("shape", ["bar", "handle", "rounded box"])
+def test_strip_and_border_match_scalar_reference(shape):
+    if shape == "bar":
+        pts, nrm = cloud_of(trimesh.creation.box((0.1, 0.014, 0.002)))
+    elif shape == "handle":
+        pts, nrm = handle()
+    else:
+        pts, nrm = cloud_of(rounded_box(0.008))
     pts = pts + np.random.default_rng(5).normal(0, 0.0002, pts.shape)
     border = pts[:, 0] > 0.03
     cand = np.arange(0, len(pts), max(1, len(pts) // 80))
-    res = evaluate_candidates(pts, nrm, cand, R, CFG, border=border)
+    res = evaluate_candidates(pts, nrm, cand, R, RIDGE, border=border)
     seen = set()
     for k, i in enumerate(cand):
-        reason, _ = evaluate_candidate_reference(pts, nrm, int(i), R, CFG, border)
+        reason, _ = evaluate_candidate_reference(pts, nrm, int(i), R, RIDGE, border)
         assert reason == res["reason"][k], (k, REASONS[reason], REASONS[res["reason"][k]])
         seen.add((reason, int(res["support_mode"][k])))
     assert (ACCEPTED, STRIP) in seen and any(r != ACCEPTED for r, _ in seen)

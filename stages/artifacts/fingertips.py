@@ -10,6 +10,9 @@ Written by ``fgs extract``, read by ``fgs hierarchy``. Root attributes: the prov
 ``normals_source``     str: ``mesh``, ``file``, ``estimated-viewpoint``, ``estimated-consistent``,
                        ``depth-image``, ``pca-towards-camera`` (virtual-sensor scans)
 ``fingertip``          str, the fingertip size's name (``r1``, ``r2`` or ``0.015m``)
+``ridge_fallback``     bool, the units include convex ridges because without them no triple
+                       was in force closure (``extract.strip_ridge: fallback``; absent in
+                       files written before it existed: False)
 =====================  ======================================================================
 
 Datasets (object frame; lengths in m; normals unit, pointing **outward**):
@@ -79,6 +82,7 @@ def write(path: str | Path, space: FingertipSpace, provenance: Provenance,
         f.attrs["object_radius"] = float(space.object_radius)
         f.attrs["normals_source"] = space.normals_source
         f.attrs["fingertip"] = fingertip
+        f.attrs["ridge_fallback"] = bool(space.ridge_fallback)
         cloud = f.create_group("cloud")
         write_array(cloud, "points", space.points, unit="m", frame="object")
         write_array(cloud, "normals", space.normals, frame="object", doc="unit, outward")
@@ -128,6 +132,7 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[FingertipSpace,
             scan_border=_optional(f["cloud"], "scan_border", bool, f["cloud/points"].shape[0]),
             unit_scan_border=_optional(f["units"], "scan_border", bool,
                                        f["units/positions"].shape[0]),
+            ridge_fallback=bool(f.attrs.get("ridge_fallback", False)),
         )
     _check_space(space, str(path))
     return space, prov

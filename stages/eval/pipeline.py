@@ -9,7 +9,8 @@
   ``artifacts/<object>/<size>/fingertips.h5`` written with the same extract configuration is
   reused instead of extracting again.
 - ``runs(space, n, method, ...)``: ``fgs.plan`` runs 0..n−1 (groups of ``plan.lockstep`` in
-  lockstep, as ``fgs plan`` plans them) and ``fgs.realize`` of each run's passing hypothesis on the **true mesh**.
+  lockstep, as ``fgs plan`` plans them) and ``fgs.realize`` of each run's passing hypothesis
+  on the **true mesh**.
   Results are memoised per (space, method), so experiments run in one process share them.
 
 The reach set is the expensive upstream artifact: ``artifacts/hands/<hand>/reach.h5`` (or
@@ -128,6 +129,7 @@ class EvalPipeline:
     def _fingertips(self, name: str, size: str, radius: float, source: str):
         from fgs.extract.borders import scan_border
         from fgs.extract.core import REASONS, extract_units
+        from fgs.extract.pipeline import closure_test
 
         if source == "mesh":
             space = self._cached_fingertips(name, size, radius)
@@ -144,7 +146,8 @@ class EvalPipeline:
                               rng=run_rng(self.cfg.seed, "extract.candidates"),
                               scan_border=scan_border(record.points, record.normals,
                                                       record.eyes(), record.depth_jump,
-                                                      self.cfg.extract))
+                                                      self.cfg.extract),
+                              closure=closure_test(self.cfg))
         if space.n_units == 0:
             counts = space.reason_counts()
             raise NoResultError(

@@ -56,7 +56,9 @@ def command(object_spec: str, output: Path, fingertip: str | None, viewpoint: st
         ("cloud", f"{len(space.points)} points, normals: {space.normals_source}"),
         ("candidates", len(space.candidates)),
         ("units", space.n_units),
-        ("support", ", ".join(f"{k} {v}" for k, v in space.support_counts().items())),
+        ("support", ", ".join(f"{k} {v}" for k, v in space.support_counts().items())
+         + (" (convex ridges added: without them no triple of units closes)"
+            if space.ridge_fallback else "")),
         ("rejected", ", ".join(f"{k} {v}" for k, v in counts.items() if k != "accepted")),
         ("written", output),
     ])

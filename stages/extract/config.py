@@ -26,6 +26,8 @@ class ExtractConfig:
     strip_band: float = param(0.1, "strip support: points no lower than this below the disc plane carry the pad, fraction of r", gt=0, le=1)
     strip_narrow: float = param(0.75, "strip support applies only where the facing surface ends on both sides of the strip within this, fraction of r", gt=0, le=1)
     strip_min_halfwidth: float = param(0.25, "strip support: the carrying strip reaches at least this far on each side of the candidate, fraction of r", gt=0, le=1)
+    strip_ridge: str = param("fallback", "strip support also on a convex ridge wider than the disc (a round handle: the facing surface falls below strip_band on both sides of the strip and nowhere rises above it; the pad touches along the ridge): always, never, or fallback = only when the units found without it hold no force-closure triple (spaces of up to 64 units are enumerated; docs/extract.md)", choices=("never", "fallback", "always"))
+    strip_ridge_min_radius: float = param(1.0, "strip_ridge: the ridge's carrying strip is at least as wide as a ridge of this curvature radius gives it, fraction of r (1: the pad's own radius; keeps rounded box edges out)", gt=0, le=100)
     strip_min_points: int = param(12, "strip support: fewest carrying points", ge=3, le=100_000)
     border_grazing_deg: float = param(70.0, "scan border: a point whose normal is more than this off the ray to its camera (the surface turns away unseen), degrees", gt=0, le=90)
     border_depth_jump: float = param(0.01, "scan border: a pixel whose image neighbour (2 px) is nearer by more than this lies in the shadow of a nearer surface, m", gt=0, le=100)

@@ -27,8 +27,10 @@ normal the unit carries, and it is not thrown off by one noisy normal.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,6 +73,8 @@ class FingertipSpace:
     support_mode (m,) int8 — codes into SUPPORT_MODES: how an accepted candidate is supported
     scan_border (n,) bool — cloud points on a scan border (all False for a complete cloud)
     unit_scan_border (u,) bool — the unit's disc holds a scan-border point
+    ridge_fallback : the units include convex ridges because without them no triple of units
+    was in force closure (``extract.strip_ridge: fallback``)
     """
 
     points: np.ndarray
@@ -93,6 +97,7 @@ class FingertipSpace:
     support_mode: np.ndarray
     scan_border: np.ndarray
     unit_scan_border: np.ndarray
+    ridge_fallback: bool = False
 
     @property
     def n_units(self) -> int:
@@ -259,6 +264,7 @@ def extract_units(
     normals_source: str = "given",
     rng: np.random.Generator | None = None,
     scan_border: np.ndarray | None = None,
+    closure: Callable[[np.ndarray, np.ndarray, np.ndarray, float], bool] | None = None,
 ) -> FingertipSpace:
     """The fingertip space of a cloud for a disc of ``radius`` (m).
 
@@ -266,6 +272,11 @@ def extract_units(
     rng    : draws the Poisson-disk candidate subset (default: a fixed generator, seed 0)
     scan_border : (n,) bool — points where a partial scan's surface goes on unseen
     (:func:`fgs.extract.borders.scan_border`); None for a complete cloud
+    closure : ``(unit_positions (u, 3), unit_normals (u, 3), centroid (3,), object_radius)
+    -> bool``, whether some triple of those units can be in force closure
+    (:func:`fgs.extract.pipeline.closure_test`). With ``extract.strip_ridge: fallback`` the
+    candidates are judged without convex ridges, and again with them when that is False
+    (None: ``fallback`` is ``never``).
     """
     points, normals = check_cloud(points, normals)
     if scan_border is not None:
@@ -281,7 +292,22 @@ def extract_units(
     spacing = cfg.spacing_factor * radius
     tree = cKDTree(points)
     candidates = poisson_disk_subsample(points, spacing, rng, normals, tree=tree)
-    res = evaluate_candidates(points, normals, candidates, radius, cfg, tree, scan_border)
+    fallback = cfg.strip_ridge == "fallback"
+    judged = dataclasses.replace(cfg, strip_ridge="never") if fallback else cfg
+    res = evaluate_candidates(points, normals, candidates, radius, judged, tree, scan_border)
+    widened = False
+    if fallback and closure is not None:
+        accepted = res["reason"] == ACCEPTED
+        units = (points[candidates[accepted]]
+                 + res["surface_height"][accepted, None] * res["unit_normal"][accepted])
+        if not closure(units, res["unit_normal"][accepted], centroid, object_radius):
+            wide = evaluate_candidates(points, normals, candidates, radius,
+                                       dataclasses.replace(cfg, strip_ridge="always"), tree,
+                                       scan_border)
+            log.info("no force-closure triple among the %d units; with convex ridges "
+                     "(extract.strip_ridge: fallback): %d units", int(accepted.sum()),
+                     int((wide["reason"] == ACCEPTED).sum()))
+            res, widened = wide, True
     accepted = np.flatnonzero(res["reason"] == ACCEPTED)
     modes = np.bincount(res["support_mode"][accepted], minlength=len(SUPPORT_MODES))
     log.info("%d points, %d candidates at %.4g m, %d units (%s)", len(points), len(candidates),
@@ -299,7 +325,7 @@ def extract_units(
         centroid_offset=res["centroid_offset"], max_gap_deg=res["max_gap_deg"],
         support_mode=res["support_mode"],
         scan_border=scan_border if scan_border is not None else np.zeros(len(points), bool),
-        unit_scan_border=res["scan_border"][accepted],
+        unit_scan_border=res["scan_border"][accepted], ridge_fallback=widened,
     )
 
 

@@ -30,9 +30,36 @@ def smallest_radius(cfg: PipelineConfig, radius: float) -> float:
 def extract_config(cfg: PipelineConfig, label: str, radius: float,
                    viewpoint: np.ndarray | None = None) -> dict:
     """The configuration an extract artifact records (its freshness key for reruns)."""
+    # The ridge fallback asks for force closure with the quality cone and the contact spacing.
+    closure = {"friction": cfg.quality.friction, "cone_edges": cfg.quality.cone_edges,
+               "min_contact_distance": cfg.plan.min_contact_distance}
     return {"extract": cfg.section("extract"), "fingertips": cfg.section("fingertips"),
-            "fingertip": {"name": label, "radius": radius},
+            "fingertip": {"name": label, "radius": radius}, "closure": closure,
             "viewpoint": None if viewpoint is None else [float(v) for v in viewpoint]}
+
+
+#: units up to which the fallback enumerates every triple for force closure (larger spaces are
+#: taken to hold one, as the planner does: fgs.plan.space.SearchSpace.ENUMERATE_UNITS)
+CLOSURE_UNITS = 64
+
+
+def closure_test(cfg: PipelineConfig):
+    """The ``closure`` argument of :func:`fgs.extract.core.extract_units` for ``cfg``: whether
+    some unordered triple of units at least ``plan.min_contact_distance`` apart has Q > 0
+    with the ``quality`` section's cone (every triple of up to :data:`CLOSURE_UNITS` units)."""
+    from fgs.quality.core import GraspQuality, first_closure, unordered_triples
+
+    def closure(positions, normals, centroid, object_radius) -> bool:
+        if len(positions) > CLOSURE_UNITS:
+            return True
+        triples = unordered_triples(positions, cfg.plan.min_contact_distance)
+        if not len(triples):
+            return False
+        quality = GraspQuality(positions, normals, centroid, object_radius,
+                               cfg.quality.friction, cfg.quality.cone_edges)
+        return first_closure(quality, triples)[0]
+
+    return closure
 
 
 #: smaller radii tried, as fractions of the requested one, when no configured size has units
@@ -112,7 +139,8 @@ def run_extract(
         name, obj = source.name, source.provenance()
         inputs = [InputRef.of("object", source.path)]
     space = extract_units(points, normals, radius, cfg.extract, normals_source=normals_source,
-                          rng=run_rng(cfg.seed, "extract.candidates"), scan_border=scan_border)
+                          rng=run_rng(cfg.seed, "extract.candidates"), scan_border=scan_border,
+                          closure=closure_test(cfg))
     if space.n_units == 0:
         counts = space.reason_counts()
         why = ", ".join(f"{counts[k]} {k}" for k in REASONS[1:] if counts[k])

@@ -11,7 +11,14 @@ normal n̄_q). Everything is vectorised over the pairs; the per-candidate output
   within a thin band below the disc plane form a strip through the candidate that runs the
   full length of the disc, is centred on it and has a minimum width, and the facing surface
   itself ends on both sides of the strip (the part really is narrow, not a wide surface that
-  curves away, which keeps wide objects exactly as before).
+  curves away, which keeps wide objects exactly as before). With ``strip_ridge: always`` (or
+  as its fallback) the same strip is also accepted on a **convex ridge**: the surface goes on past
+  ``strip_narrow`` · r on both sides of the strip (where the narrow rule needs it to end on
+  both), falls below the band on both sides and nowhere rises above it (a screwdriver's round
+  handle): the pad touches along the ridge line. A face beside a rounded edge, whose surface
+  ends on one side, is not a ridge. The strip must then be as wide as a ridge of
+  curvature radius ``strip_ridge_min_radius`` · r gives it (a parabola of radius R crosses a
+  band of depth h at ±√(2Rh)), so the rounded edge of a box, a ridge of a few mm, stays out.
 * **Scan borders** (:func:`border_on_gap_side`): on a partial scan the surface goes on beyond
   the observed region. When scan-border points lie on the side where the disc lacks support,
   the missing support is unseen surface, not the object's edge, and is not held against it.
@@ -89,6 +96,15 @@ def strip_support(flat: np.ndarray, height: np.ndarray, query: np.ndarray, m: in
     narrow = np.maximum(hi_n, -lo_n) <= cfg.strip_narrow * radius
 
     rest = height >= -cfg.strip_band * radius
+    ridge = np.zeros(m, bool)
+    if cfg.strip_ridge == "always":
+        # Nothing above the band (the pad would rest on it instead), and the surface falls
+        # below the band on both sides of the strip.
+        top, _ = _segment_extremes(np.where(rest, height, -np.inf), query, m)
+        fallen = ~rest
+        hi_f, lo_f = _segment_extremes(np.where(fallen, across, 0.0), query, m)
+        wide = np.minimum(hi_n, -lo_n) >= cfg.strip_narrow * radius
+        ridge = wide & (top <= cfg.strip_band * radius) & (hi_f > 0) & (lo_f < 0)
     qs = query[rest]
     count = np.bincount(qs, minlength=m)
     safe = np.maximum(count, 1)
@@ -102,12 +118,20 @@ def strip_support(flat: np.ndarray, height: np.ndarray, query: np.ndarray, m: in
     reach = cfg.support_ring_inner * radius
     # As dense as a disc must be: min_points_per_disc over the disc's area, here a 2r-long strip.
     dense = count >= cfg.min_points_per_disc * (2 * radius * (hi_w - lo_w)) / (math.pi * radius**2)
-    ok = (narrow & dense & (count >= cfg.strip_min_points)
+    halfwidth = np.minimum(hi_w, -lo_w)
+    ridge &= halfwidth >= ridge_halfwidth(radius, cfg)
+    ok = ((narrow | ridge) & dense & (count >= cfg.strip_min_points)
           & (planarity <= cfg.planarity_max)
           & (offset <= cfg.support_centroid_max)
           & (hi_a >= reach) & (-lo_a >= reach)
-          & (np.minimum(hi_w, -lo_w) >= cfg.strip_min_halfwidth * radius))
-    return {"ok": ok, "width": (hi_w - lo_w), "narrow": narrow}
+          & (halfwidth >= cfg.strip_min_halfwidth * radius))
+    return {"ok": ok, "width": (hi_w - lo_w), "narrow": narrow, "ridge": ridge & ok}
+
+
+def ridge_halfwidth(radius: float, cfg) -> float:
+    """m: the least half-width of a ridge's carrying strip, √(2 R h) for a ridge of curvature
+    radius R = ``strip_ridge_min_radius`` · r under a band of depth h = ``strip_band`` · r."""
+    return math.sqrt(2.0 * cfg.strip_ridge_min_radius * cfg.strip_band) * radius
 
 
 def border_on_gap_side(flat: np.ndarray, query: np.ndarray, border_j: np.ndarray, m: int,
@@ -142,12 +166,18 @@ def strip_reference(points: np.ndarray, normals: np.ndarray, nb: list[int], p_i:
     b = np.cross(n_bar, t)
     b /= np.linalg.norm(b)
     across = flat @ b
-    if max(across.max(), -across.min()) > cfg.strip_narrow * radius:
-        return False
+    narrow = max(across.max(), -across.min()) <= cfg.strip_narrow * radius
     rest = height >= -cfg.strip_band * radius
     if not rest.any():
         return False
     h, f, c = height[rest], flat[rest], across[rest]
+    if not narrow:
+        fallen = across[~rest]
+        wide = min(across.max(), -across.min()) >= cfg.strip_narrow * radius
+        if not (cfg.strip_ridge == "always" and wide and h.max() <= cfg.strip_band * radius
+                and fallen.size and fallen.max() > 0 and fallen.min() < 0
+                and min(c.max(), -c.min()) >= ridge_halfwidth(radius, cfg)):
+            return False
     along = f @ t
     reach = cfg.support_ring_inner * radius
     width = c.max() - c.min()

@@ -13,7 +13,7 @@ from itertools import combinations
 
 import numpy as np
 
-from fgs.quality.core import GraspQuality
+from fgs.quality.core import GraspQuality, first_closure
 
 #: Θ of an inadmissible grasp (two fingers on one node, or contacts closer than the pads allow).
 INVALID = -np.inf
@@ -174,15 +174,7 @@ class SearchSpace:
         if n > self.ENUMERATE_UNITS:
             return True, 0
         tri = np.array(list(combinations(range(n), 3)), dtype=np.int64).reshape(-1, 3)
-        tri = tri[self.admissible(0, tri)]
-        parts = max(1, -(-len(tri) // chunk))
-        checked = 0
-        for start in range(parts):
-            part = tri[start::parts]
-            checked += len(part)
-            if (self.levels[0].quality(part) > 0).any():
-                return True, checked
-        return False, checked
+        return first_closure(self.levels[0].quality, tri[self.admissible(0, tri)], chunk)
 
     def _evaluate(self, level: int, g: np.ndarray) -> Evaluation:
         lv = self.levels[level]

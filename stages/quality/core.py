@@ -137,6 +137,33 @@ def epsilon(wrenches: np.ndarray, chunk: int = 256, signed: bool = False) -> np.
     return np.array([epsilon_reference(g, signed=signed) for g in w], dtype=float)
 
 
+def first_closure(quality, triples: np.ndarray, chunk: int = 512) -> tuple[bool, int]:
+    """``(exists, checked)``: whether some of ``triples (T, 3)`` (contact ids) has ε > 0 under
+    ``quality (B, 3) -> (B,)``, and how many were evaluated to decide it. The triples are taken
+    in strided chunks spread over the whole list and the search stops at the first chunk with
+    force closure, so only a set without it pays for every triple."""
+    triples = np.asarray(triples, dtype=np.int64).reshape(-1, 3)
+    parts = max(1, -(-len(triples) // chunk))
+    checked = 0
+    for start in range(parts):
+        part = triples[start::parts]
+        checked += len(part)
+        if (quality(part) > 0).any():
+            return True, checked
+    return False, checked
+
+
+def unordered_triples(positions: np.ndarray, min_distance: float) -> np.ndarray:
+    """``(T, 3) int64``: every unordered triple of the contacts ``positions (n, 3)`` (m) whose
+    pairwise distances are all ≥ ``min_distance`` (Q is a function of the contact set)."""
+    from itertools import combinations
+
+    p = np.asarray(positions, dtype=float)
+    tri = np.array(list(combinations(range(len(p)), 3)), dtype=np.int64).reshape(-1, 3)
+    d = np.linalg.norm(p[tri[:, [0, 0, 1]]] - p[tri[:, [1, 2, 2]]], axis=-1)
+    return tri[d.min(axis=1, initial=np.inf) >= min_distance] if len(tri) else tri
+
+
 class GraspQuality:
     """Per-unit precomputed cone wrenches, so a search evaluates a grasp by indexing.
 
@@ -167,4 +194,5 @@ class GraspQuality:
         return out
 
 
-__all__ = ["tangent_basis", "cone_wrenches", "epsilon", "epsilon_reference", "GraspQuality"]
+__all__ = ["tangent_basis", "cone_wrenches", "epsilon", "epsilon_reference", "GraspQuality",
+           "first_closure", "unordered_triples"]
