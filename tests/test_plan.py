@@ -658,8 +658,17 @@ def test_touch_quality_judges_q_where_the_pads_will_touch(reach_set, hand, box):
     frames = without._link2obj(al.palm2obj[None], al.joints[None])
     pads = frames[0, list(hand.pad_links)]
     points = (np.einsum("fij,fj->fi", pads[:, :3, :3], al.local_points) + pads[:, :3, 3])[None]
-    assert not with_rule._touch_q(frames, points, h.contact_normals[None])[0] > 0
-    assert base._touch_q(frames, points, h.contact_normals[None])[0] > 0
+    for chk, closes in ((with_rule, False), (base, True)):
+        ang, tp, tn = chk.clearance.touch(frames, hand.pad_links, chk.touch_distance,
+                                          h.contact_normals[None])
+        # one pass gives what the two separate queries give
+        np.testing.assert_array_equal(ang, chk.clearance.touch_angle(
+            frames, hand.pad_links, h.contact_normals[None], chk.touch_distance))
+        want = chk.clearance.touch_points(frames, hand.pad_links, chk.touch_distance,
+                                          h.contact_normals[None])
+        np.testing.assert_array_equal(tp, want[0])
+        np.testing.assert_array_equal(tn, want[1])
+        assert (chk._touch_q(points, h.contact_normals[None], tp, tn)[0] > 0) == closes
     assert with_rule.batch(*args)[0][0] != ""
 
 

@@ -427,11 +427,12 @@ class FinalCheck:
             pen[todo], link[todo] = self._violation(frames)
             hidden[todo] = self._unseen_hit(frames)
             m_rep = np.repeat(m, s_n, axis=0)[todo]
-            ang = self.clearance.touch_angle(frames, self.hand.pad_links, m_rep,
-                                             self.touch_distance, back_faces=self.one_sided)
+            ang, tp, tn = self.clearance.touch(frames, self.hand.pad_links, self.touch_distance,
+                                               m_rep, back_faces=self.one_sided,
+                                               points=self.touch_quality)
             elsewhere[todo] = ang.max(1) > self.touch_normal_max
             if self.touch_quality:
-                elsewhere[todo] |= ~(self._touch_q(frames, fits.points[todo], m_rep) > 0)
+                elsewhere[todo] |= ~(self._touch_q(fits.points[todo], m_rep, tp, tn) > 0)
         free = feas & (link.reshape(b, s_n) < 0) & ~elsewhere.reshape(b, s_n) \
             & (hidden.reshape(b, s_n) < 0)
         cost = fits.cost.reshape(b, s_n)
@@ -451,13 +452,12 @@ class FinalCheck:
                              f.position_error, f.normal_error, f.local_points, f.local_normals,
                              f.on_tip, q_fit, self.observed(f.points))
 
-    def _touch_q(self, frames: np.ndarray, points: np.ndarray, normals_out: np.ndarray
-                 ) -> np.ndarray:
+    def _touch_q(self, points: np.ndarray, normals_out: np.ndarray, tp: np.ndarray,
+                 tn: np.ndarray) -> np.ndarray:
         """``(n,)`` Q at the cloud points where each posture's distal links will touch: per
-        finger the point nearest to the link (:meth:`CloudClearance.touch_points`) and its
-        normal, or the fitted contact where no point is within the touch distance."""
-        tp, tn = self.clearance.touch_points(frames, self.hand.pad_links, self.touch_distance,
-                                             normals_out, back_faces=self.one_sided)
+        finger the point nearest to the link (``tp, tn (n, 3, 3)``, from
+        :meth:`CloudClearance.touch`) and its normal, or the fitted contact where no point is
+        within the touch distance."""
         found = np.isfinite(tp).all(-1, keepdims=True)  # a point and its normal, or neither
         fitted = points - self.fit_kw["standoff"] * normals_out
         return self.quality(np.where(found, tp, fitted), np.where(found, tn, normals_out))

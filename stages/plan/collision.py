@@ -12,6 +12,8 @@ cloud's size. Points farther than that leave the clearance at ``+inf`` ("clear b
 
 from __future__ import annotations
 
+from itertools import chain
+
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 from scipy.spatial import cKDTree
@@ -292,10 +294,12 @@ class CloudClearance:
         b = len(frames)
         shape2obj = frames[:, li] @ shape.shape2link  # (B, 4, 4)
         lists = self.tree.query_ball_point(shape2obj[:, :3, 3], radius + self.reach + patch)
-        counts = np.fromiter((len(x) for x in lists), dtype=np.int64, count=b)
+        counts = np.fromiter(map(len, lists), dtype=np.int64, count=b)
         if not counts.any():
             return None
-        idx = np.fromiter((i for x in lists for i in x), dtype=np.int64, count=int(counts.sum()))
+        # chain.from_iterable walks the lists in C: a generator expression here cost ~3 s per
+        # 100 plane runs (26 M indices) in Python frames
+        idx = np.fromiter(chain.from_iterable(lists), dtype=np.int64, count=int(counts.sum()))
         owner = np.repeat(np.arange(b), counts)
         r = shape2obj[owner, :3, :3]
         local = np.einsum("kji,kj->ki", r, self.cloud[idx] - shape2obj[owner, :3, 3])
@@ -344,17 +348,43 @@ class CloudClearance:
         cloud (a scan, ``back_faces=True``) they count: there such a point is observed surface
         seen from the other side, and the link lies behind it, where the object may go on.
         """
+        return self.touch(link2obj, links, touch, normals_out, back_faces, points=False)[0]
+
+    def touch(self, link2obj: np.ndarray, links, touch: float, normals_out: np.ndarray,
+              back_faces: bool = False, points: bool = True
+              ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """``(angle (B, F), points (B, F, 3), normals (B, F, 3))``: :meth:`touch_angle` and,
+        with ``points``, :meth:`touch_points` (else None, None) from one search of the cloud
+        points near the links (the final check asks for both about the same postures)."""
         frames = np.asarray(link2obj, dtype=float)
-        b = len(frames)
-        out = np.zeros((b, len(links)))
+        b, f_n = len(frames), len(links)
+        ang = np.zeros((b, f_n))
+        pts = np.full((b, f_n, 3), np.nan) if points else None
+        nrm = np.full((b, f_n, 3), np.nan) if points else None
         if self.tree is None or self.normals is None or b == 0:
-            return out
-        for f, owner, idx, _ in self._touching(frames, links, touch, normals_out, back_faces):
+            return ang, pts, nrm
+        best = np.full((b, f_n), np.inf)
+        for f, owner, idx, d in self._touching(frames, links, touch, normals_out, back_faces):
             cos = np.einsum("ki,ki->k", self.normals[idx], normals_out[owner, f])
             worst = np.full(b, 1.0)
             np.minimum.at(worst, owner, cos)
-            out[:, f] = np.maximum(out[:, f], np.arccos(np.clip(worst, -1.0, 1.0)))
-        return out
+            ang[:, f] = np.maximum(ang[:, f], np.arccos(np.clip(worst, -1.0, 1.0)))
+            if points:
+                self._nearest(f, owner, idx, d, best, pts, nrm)
+        return ang, pts, nrm
+
+    def _nearest(self, f: int, owner: np.ndarray, idx: np.ndarray, d: np.ndarray,
+                 best: np.ndarray, pts: np.ndarray, nrm: np.ndarray) -> None:
+        """Keep in ``pts, nrm [:, f]`` each owner's point nearest the link (``best`` (B, F)
+        the distances so far), over one shape's touching points."""
+        # the smallest distance per owner: sort by (owner, d), first of each owner
+        order = np.lexsort((d, owner))
+        first = order[np.r_[True, owner[order][1:] != owner[order][:-1]]] \
+            if order.size else order
+        better = d[first] < best[owner[first], f]
+        hit, who = first[better], owner[first][better]
+        best[who, f] = d[hit]
+        pts[who, f], nrm[who, f] = self.cloud[idx[hit]], self.normals[idx[hit]]
 
     def _touching(self, frames: np.ndarray, links, touch: float, normals_out, back_faces: bool):
         """Per link ``links[f]`` and shape: ``(f, owner, point index, signed distance)`` of the
@@ -392,14 +422,7 @@ class CloudClearance:
             return pts, nrm
         best = np.full((b, f_n), np.inf)
         for f, owner, idx, d in self._touching(frames, links, touch, normals_out, back_faces):
-            # the smallest distance per owner: sort by (owner, d), first of each owner
-            order = np.lexsort((d, owner))
-            first = order[np.r_[True, owner[order][1:] != owner[order][:-1]]] \
-                if order.size else order
-            better = d[first] < best[owner[first], f]
-            hit, who = first[better], owner[first][better]
-            best[who, f] = d[hit]
-            pts[who, f], nrm[who, f] = self.cloud[idx[hit]], self.normals[idx[hit]]
+            self._nearest(f, owner, idx, d, best, pts, nrm)
         return pts, nrm
 
 

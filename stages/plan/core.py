@@ -237,36 +237,44 @@ def _reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
     lv = space.levels[0]
     cands, passed, checked = cands.copy(), passed.copy(), list(checked)
     cols = {name: getattr(ev, name).copy() for name in ("theta", "q", "r", "sample")}
+    half = (k + 1) // 2
     for perms in stages:
-        retry = np.flatnonzero(~passed.any(1))
-        if not retry.size:
-            break
         p_n = len(perms)
-        moved = np.stack([cands[retry][:, :, perm] for perm in perms], 2)  # (R, k, P, 3)
-        # Q is the same in every assignment: a candidate without force closure cannot pass.
-        closing = np.repeat(cols["q"].reshape(-1, k)[retry] > 0, p_n, axis=1).reshape(-1)
-        flat = moved.reshape(-1, 3)
-        rows = np.flatnonzero(closing)
-        if not rows.size:
-            continue
-        ev_sw = space.evaluate(0, flat[rows])  # indexed like rows
-        checked_sw = check.batch(lv.positions[flat[rows]], lv.normals[flat[rows]], ev_sw.q,
-                                 ev_sw.r, ev_sw.sample)
-        ok = np.zeros(len(flat), bool)
-        ok[rows] = [reason == "" for reason, _ in checked_sw]
-        slot = np.full(len(flat), -1)
-        slot[rows] = np.arange(rows.size)
-        ok = ok.reshape(len(retry), k * p_n)
-        for j, b in enumerate(retry):
-            if not ok[j].any():
+        # In halves of the candidates, as the search's assignment is checked: a run takes the
+        # first that passes in (candidate, assignment) order, so the second half is only
+        # needed for the runs the first leaves failing.
+        for lo, hi in ((0, half), (half, k)):
+            retry = np.flatnonzero(~passed.any(1))
+            if hi <= lo or not retry.size:
                 continue
-            first = int(ok[j].argmax())
-            c, a = divmod(first, p_n)
-            i = slot[(j * k + c) * p_n + a]
-            cands[b, c], passed[b, c] = moved[j, c, a], True
-            checked[b * k + c] = checked_sw[i]
-            for name, col in cols.items():
-                col[b * k + c] = getattr(ev_sw, name)[i]
+            n_c = hi - lo
+            block = cands[retry][:, lo:hi]
+            moved = np.stack([block[:, :, perm] for perm in perms], 2)  # (R, n_c, P, 3)
+            # Q is the same in every assignment: a candidate without force closure cannot pass.
+            closing = np.repeat(cols["q"].reshape(-1, k)[retry][:, lo:hi] > 0, p_n,
+                                axis=1).reshape(-1)
+            flat = moved.reshape(-1, 3)
+            rows = np.flatnonzero(closing)
+            if not rows.size:
+                continue
+            ev_sw = space.evaluate(0, flat[rows])  # indexed like rows
+            checked_sw = check.batch(lv.positions[flat[rows]], lv.normals[flat[rows]],
+                                     ev_sw.q, ev_sw.r, ev_sw.sample)
+            ok = np.zeros(len(flat), bool)
+            ok[rows] = [reason == "" for reason, _ in checked_sw]
+            slot = np.full(len(flat), -1)
+            slot[rows] = np.arange(rows.size)
+            ok = ok.reshape(len(retry), n_c * p_n)
+            for j, b in enumerate(retry):
+                if not ok[j].any():
+                    continue
+                first = int(ok[j].argmax())
+                c, a = divmod(first, p_n)
+                i = slot[(j * n_c + c) * p_n + a]
+                cands[b, lo + c], passed[b, lo + c] = moved[j, c, a], True
+                checked[b * k + lo + c] = checked_sw[i]
+                for name, col in cols.items():
+                    col[b * k + lo + c] = getattr(ev_sw, name)[i]
     return cands, Evaluation(**cols), checked, passed
 
 
