@@ -133,6 +133,10 @@ def test_ridges_are_the_fallback_of_a_space_without_force_closure():
     assert wide.ridge_fallback and wide.n_units == on.n_units > 0
     np.testing.assert_array_equal(wide.reason, on.reason)
     assert closure(wide.unit_positions, wide.unit_normals, wide.centroid, wide.object_radius)
+    # Without strip support the ridges cannot add a unit: nothing is recorded as added.
+    none = extract_units(pts, nrm, R, dataclasses.replace(CFG, strip=False),
+                         rng=np.random.default_rng(1), closure=closure)
+    assert none.n_units == 0 and not none.ridge_fallback
     # A box's faces close: its units are those without ridges.
     pts, nrm = cloud_of(rounded_box(0.008))
     boxed = extract_units(pts, nrm, R, CFG, rng=np.random.default_rng(2), closure=closure)

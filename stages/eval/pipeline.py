@@ -77,8 +77,11 @@ class EvalPipeline:
         out = EvalPipeline(cfg, self.out_dir)
         out.cache_dir = self.cache_dir / f"variant-{tag}"
         out._objects = self._objects
+        from fgs.extract.pipeline import closure_config
+
         if all(cfg.section(s) == self.cfg.section(s) for s in ("fingertips", "extract",
-                                                                "hierarchy")):
+                                                                "hierarchy")) \
+                and closure_config(cfg) == closure_config(self.cfg):
             out._parent = self
         return out
 
@@ -118,7 +121,10 @@ class EvalPipeline:
         except FgsError as exc:
             log.info("not reusing %s: %s", path, exc)
             return None
+        from fgs.extract.pipeline import closure_config
+
         same = (prov.config.get("extract") == self.cfg.section("extract")
+                and prov.config.get("closure") == closure_config(self.cfg)
                 and abs(space.radius - radius) < 1e-12
                 and prov.object.get("sha256") == src.provenance()["sha256"])
         if same:

@@ -48,7 +48,11 @@ def run(quick: bool = False) -> list[dict]:
     rows.append({"name": f"bunny Poisson-disk sampling to {len(pts)} points",
                  "value": round(t_sample, 3),
                  "unit": "s"})
-    call = lambda: extract_units(pts, nrm, r1, cfg.extract, rng=run_rng(0, "bench"))  # noqa: E731
+    from fgs.extract.pipeline import closure_test
+
+    closure = closure_test(cfg)
+    call = lambda: extract_units(pts, nrm, r1, cfg.extract, rng=run_rng(0, "bench"),  # noqa: E731
+                                 closure=closure)
     t, space = best_of(call, 2 if quick else 3)
     rows.append({"name": f"extract r1 on bunny, {len(pts)} points", "value": round(t, 3),
                  "unit": "s", "target": f"<= {TARGET_S}", "ok": t <= TARGET_S,

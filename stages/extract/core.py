@@ -304,10 +304,11 @@ def extract_units(
             wide = evaluate_candidates(points, normals, candidates, radius,
                                        dataclasses.replace(cfg, strip_ridge="always"), tree,
                                        scan_border)
-            log.info("no force-closure triple among the %d units; with convex ridges "
-                     "(extract.strip_ridge: fallback): %d units", int(accepted.sum()),
-                     int((wide["reason"] == ACCEPTED).sum()))
-            res, widened = wide, True
+            gained = int((wide["reason"] == ACCEPTED).sum()) - int(accepted.sum())
+            log.info("no force-closure triple among the %d units; convex ridges "
+                     "(extract.strip_ridge: fallback) add %d", int(accepted.sum()), gained)
+            if gained > 0:
+                res, widened = wide, True
     accepted = np.flatnonzero(res["reason"] == ACCEPTED)
     modes = np.bincount(res["support_mode"][accepted], minlength=len(SUPPORT_MODES))
     log.info("%d points, %d candidates at %.4g m, %d units (%s)", len(points), len(candidates),

@@ -30,17 +30,23 @@ def smallest_radius(cfg: PipelineConfig, radius: float) -> float:
 def extract_config(cfg: PipelineConfig, label: str, radius: float,
                    viewpoint: np.ndarray | None = None) -> dict:
     """The configuration an extract artifact records (its freshness key for reruns)."""
-    # The ridge fallback asks for force closure with the quality cone and the contact spacing.
-    closure = {"friction": cfg.quality.friction, "cone_edges": cfg.quality.cone_edges,
-               "min_contact_distance": cfg.plan.min_contact_distance}
     return {"extract": cfg.section("extract"), "fingertips": cfg.section("fingertips"),
-            "fingertip": {"name": label, "radius": radius}, "closure": closure,
+            "fingertip": {"name": label, "radius": radius}, "closure": closure_config(cfg),
             "viewpoint": None if viewpoint is None else [float(v) for v in viewpoint]}
 
 
 #: units up to which the fallback enumerates every triple for force closure (larger spaces are
 #: taken to hold one, as the planner does: fgs.plan.space.SearchSpace.ENUMERATE_UNITS)
 CLOSURE_UNITS = 64
+
+
+def closure_config(cfg: PipelineConfig) -> dict | None:
+    """What the ridge fallback's force-closure test depends on (part of an extract artifact's
+    freshness key), or None when ``extract.strip_ridge`` is not ``fallback``."""
+    if cfg.extract.strip_ridge != "fallback":
+        return None
+    return {"friction": cfg.quality.friction, "cone_edges": cfg.quality.cone_edges,
+            "min_contact_distance": cfg.plan.min_contact_distance}
 
 
 def closure_test(cfg: PipelineConfig):
@@ -78,7 +84,8 @@ def suggest_size(cfg: PipelineConfig, points: np.ndarray, normals: np.ndarray, r
     tries = named + [(radius * f, f"{radius * f:.4g}") for f in SHRINK]
     for r, label in tries:
         space = extract_units(points, normals, r, cfg.extract, scan_border=scan_border,
-                              rng=run_rng(cfg.seed, "extract.candidates"))
+                              rng=run_rng(cfg.seed, "extract.candidates"),
+                              closure=closure_test(cfg))
         if space.n_units:
             return (f"--fingertip {label} (r = {r * 1e3:.3g} mm) finds {space.n_units} units")
     return (f"no fingertip down to r = {radius * SHRINK[-1] * 1e3:.3g} mm finds units "

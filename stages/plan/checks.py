@@ -345,6 +345,10 @@ class FinalCheck:
         if todo:
             rows = np.fromiter(todo.values(), np.int64, len(todo))
             fresh = self._batch(c[rows], m[rows], q[rows], r[rows], sample[rows])
+            for _, al in fresh:  # shared by every hypothesis that repeats it: read-only
+                for value in vars(al).values():
+                    if isinstance(value, np.ndarray):
+                        value.setflags(write=False)
             if len(self._memo) + len(rows) > self.MEMO_MAX:
                 self._memo.clear()
             self._memo.update(zip(todo, fresh, strict=True))
@@ -353,8 +357,9 @@ class FinalCheck:
         self.memo_hits += len(keys) - len(todo)
         return out
 
-    #: remembered checks before the memo starts again (a few hundred bytes each)
-    MEMO_MAX = 200_000
+    #: remembered checks before the memo starts again (about 2 KB each: ~40 MB at most; a
+    #: plan of 100 runs checks a few thousand distinct hypotheses)
+    MEMO_MAX = 20_000
 
     def _batch(self, c: np.ndarray, m: np.ndarray, q: np.ndarray, r: np.ndarray,
                sample: np.ndarray) -> list[tuple[str, Alignment]]:
