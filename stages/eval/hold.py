@@ -170,7 +170,9 @@ def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
                     [r for r in ctl if 0 <= r.fingers < 3])["hold"])
         rows.append(row)
         if sweep and stable:
-            for tag, c, _ in _passes(cfg, True)[3:]:
+            for tag, c, _ in _passes(cfg, True):
+                if len(tag) != 2:  # the grasps and the controls, above
+                    continue
                 key, v = tag
                 r = hold_rates(done[(i, *tag)])
                 sens.append({"object": label, "size": size, "parameter": key, "value": v,

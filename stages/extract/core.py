@@ -298,9 +298,8 @@ def extract_units(
     widened = False
     if fallback and closure is not None:
         accepted = res["reason"] == ACCEPTED
-        units = (points[candidates[accepted]]
-                 + res["surface_height"][accepted, None] * res["unit_normal"][accepted])
-        if not closure(units, res["unit_normal"][accepted], centroid, object_radius):
+        if not closure(_unit_positions(points, candidates, res, accepted),
+                       res["unit_normal"][accepted], centroid, object_radius):
             wide = evaluate_candidates(points, normals, candidates, radius,
                                        dataclasses.replace(cfg, strip_ridge="always"), tree,
                                        scan_border)
@@ -317,8 +316,7 @@ def extract_units(
     return FingertipSpace(
         points=points, normals=normals, normals_source=normals_source, radius=float(radius),
         spacing=float(spacing), candidates=candidates.astype(np.int64), reason=res["reason"],
-        unit_positions=points[candidates[accepted]]
-        + res["surface_height"][accepted, None] * res["unit_normal"][accepted],
+        unit_positions=_unit_positions(points, candidates, res, accepted),
         unit_normals=res["unit_normal"][accepted],
         unit_candidate=accepted.astype(np.int64), centroid=centroid,
         object_radius=object_radius, n_neighbours=res["n_neighbours"],
@@ -328,6 +326,14 @@ def extract_units(
         scan_border=scan_border if scan_border is not None else np.zeros(len(points), bool),
         unit_scan_border=res["scan_border"][accepted], ridge_fallback=widened,
     )
+
+
+def _unit_positions(points: np.ndarray, candidates: np.ndarray, res: dict,
+                    accepted: np.ndarray) -> np.ndarray:
+    """(u, 3) m: the ``accepted`` candidates (indices or mask) moved along their unit normal
+    onto the fitted surface (:func:`surface_height`)."""
+    return (points[candidates[accepted]]
+            + res["surface_height"][accepted, None] * res["unit_normal"][accepted])
 
 
 def evaluate_candidate_reference(

@@ -35,11 +35,6 @@ def extract_config(cfg: PipelineConfig, label: str, radius: float,
             "viewpoint": None if viewpoint is None else [float(v) for v in viewpoint]}
 
 
-#: units up to which the fallback enumerates every triple for force closure (larger spaces are
-#: taken to hold one, as the planner does: fgs.plan.space.SearchSpace.ENUMERATE_UNITS)
-CLOSURE_UNITS = 64
-
-
 def closure_config(cfg: PipelineConfig) -> dict | None:
     """What the ridge fallback's force-closure test depends on (part of an extract artifact's
     freshness key), or None when ``extract.strip_ridge`` is not ``fallback``."""
@@ -52,11 +47,12 @@ def closure_config(cfg: PipelineConfig) -> dict | None:
 def closure_test(cfg: PipelineConfig):
     """The ``closure`` argument of :func:`fgs.extract.core.extract_units` for ``cfg``: whether
     some unordered triple of units at least ``plan.min_contact_distance`` apart has Q > 0
-    with the ``quality`` section's cone (every triple of up to :data:`CLOSURE_UNITS` units)."""
-    from fgs.quality.core import GraspQuality, first_closure, unordered_triples
+    with the ``quality`` section's cone (every triple of up to
+    :data:`fgs.quality.core.ENUMERATE_CONTACTS` units, as the planner tests its spaces)."""
+    from fgs.quality.core import ENUMERATE_CONTACTS, GraspQuality, first_closure, unordered_triples
 
     def closure(positions, normals, centroid, object_radius) -> bool:
-        if len(positions) > CLOSURE_UNITS:
+        if len(positions) > ENUMERATE_CONTACTS:
             return True
         triples = unordered_triples(positions, cfg.plan.min_contact_distance)
         if not len(triples):

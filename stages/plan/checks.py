@@ -352,8 +352,8 @@ class FinalCheck:
             if len(self._memo) + len(rows) > self.MEMO_MAX:
                 self._memo.clear()
             self._memo.update(zip(todo, fresh, strict=True))
-            new = dict(zip(todo, fresh, strict=True))
-            out = [new[key] if hit is None else hit for key, hit in zip(keys, out, strict=True)]
+            out = [self._memo[key] if hit is None else hit
+                   for key, hit in zip(keys, out, strict=True)]
         self.memo_hits += len(keys) - len(todo)
         return out
 

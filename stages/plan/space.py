@@ -13,7 +13,7 @@ from itertools import combinations
 
 import numpy as np
 
-from fgs.quality.core import GraspQuality, first_closure
+from fgs.quality.core import ENUMERATE_CONTACTS, GraspQuality, first_closure
 
 #: Θ of an inadmissible grasp (two fingers on one node, or contacts closer than the pads allow).
 INVALID = -np.inf
@@ -154,8 +154,8 @@ class SearchSpace:
                           sample=out[:, 3].astype(np.int64))
 
     #: Level-0 spaces up to this many units are searched exhaustively for a force-closure
-    #: triple before any round (:meth:`closure_exists`): C(64, 3) = 41 664 triples at most.
-    ENUMERATE_UNITS = 64
+    #: triple before any round (:meth:`closure_exists`).
+    ENUMERATE_UNITS = ENUMERATE_CONTACTS
 
     def closure_exists(self, chunk: int = 512) -> tuple[bool, int]:
         """``(exists, checked)``: whether some admissible level-0 triple has Q > 0, and how many

@@ -137,6 +137,12 @@ def epsilon(wrenches: np.ndarray, chunk: int = 256, signed: bool = False) -> np.
     return np.array([epsilon_reference(g, signed=signed) for g in w], dtype=float)
 
 
+#: contact sets up to this many contacts are searched exhaustively for a force-closure triple
+#: (C(64, 3) = 41 664 triples at most); larger ones are taken to hold one
+#: (:meth:`fgs.plan.space.SearchSpace.closure_exists`, the extraction's ridge fallback)
+ENUMERATE_CONTACTS = 64
+
+
 def first_closure(quality, triples: np.ndarray, chunk: int = 512) -> tuple[bool, int]:
     """``(exists, checked)``: whether some of ``triples (T, 3)`` (contact ids) has ε > 0 under
     ``quality (B, 3) -> (B,)``, and how many were evaluated to decide it. The triples are taken
@@ -195,4 +201,4 @@ class GraspQuality:
 
 
 __all__ = ["tangent_basis", "cone_wrenches", "epsilon", "epsilon_reference", "GraspQuality",
-           "first_closure", "unordered_triples"]
+           "first_closure", "unordered_triples", "ENUMERATE_CONTACTS"]
