@@ -391,3 +391,38 @@ def test_a_descent_that_loses_the_grasp_keeps_the_closed_hand(hand, urdf, spec, 
         np.testing.assert_allclose(res.stage_palm[-1], res.palm2obj)
     else:
         assert not res.stable and res.reason.startswith("pad off the object after descent")
+
+
+def test_the_descent_states_are_its_state_row_by_row(hand, urdf, spec):
+    """The batched palm poses and joints of the Jacobian's 14 states are those of
+    :meth:`_Objective.state`, value for value, at zero rotation and far from it."""
+    from fgs.realize.descent import _Objective
+
+    case = synthetic.box_case(hand)
+    rng = np.random.default_rng(11)
+    with Simulator(urdf, JOINT_NAMES, case.vertices, case.faces) as sim:
+        obj = _Objective(sim, spec, case.palm2obj, case.joints, case.hypothesis.contacts,
+                         RealizeConfig())
+        for scale in (1e-6, 1e-2, 1.0):
+            xs = rng.normal(scale=scale, size=(14, 13))
+            xs[0, :3] = 0.0
+            palms, q = obj.states(xs)
+            for k, x in enumerate(xs):
+                p, qk = obj.state(x)
+                np.testing.assert_array_equal(palms[k], p)
+                np.testing.assert_array_equal(q[k], qk)
+
+
+def test_link_frames_are_those_of_the_current_state(hand, urdf, spec):
+    """Frames asked for by rows are the rows of all frames, and a new state gives new ones."""
+    case = synthetic.box_case(hand)
+    with Simulator(urdf, JOINT_NAMES, case.vertices, case.faces) as sim:
+        sim.set_state(case.palm2obj, case.joints)
+        every = sim.link_frames()
+        np.testing.assert_array_equal(sim.link_frames([3, 0]), every[[3, 0]])
+        moved = case.palm2obj.copy()
+        moved[0, 3] += 0.01
+        sim.set_state(moved, case.joints)
+        shift = sim.link_frames()[:, :3, 3] - every[:, :3, 3]
+        np.testing.assert_allclose(shift, np.tile([0.01, 0.0, 0.0], (len(every), 1)), atol=1e-7)
+

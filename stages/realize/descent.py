@@ -163,6 +163,25 @@ def joints_from(spec: HandSpec, a: np.ndarray, template: np.ndarray) -> np.ndarr
     return q
 
 
+def joints_from_batch(spec: HandSpec, a: np.ndarray, template: np.ndarray) -> np.ndarray:
+    """:func:`joints_from` of every row of ``a (k, 7)``: joints (k, 8)."""
+    k = len(a)
+    q = np.tile(np.asarray(template, dtype=float), (k, 1))
+    for j in spec.spread:
+        q[:, j] = a[:, 0]
+    n = len(spec.fingers)
+    for i, f in enumerate(spec.fingers):
+        q[:, f.proximal] = a[:, 1 + i]
+        q[:, f.distal] = a[:, 1 + n + i]
+    q = np.clip(q, spec.lower, spec.upper)
+    if len(spec.spread) > 1:
+        q[:, list(spec.spread)] = q[:, spec.spread[:1]]
+    for f in spec.fingers:
+        q[:, f.distal] = np.maximum(q[:, f.distal], np.minimum(spec.coupling * q[:, f.proximal],
+                                                               spec.upper[f.distal]))
+    return q
+
+
 class _Objective:
     def __init__(self, world, spec, palm0, q0, targets, cfg, local_points=None,
                  target_normals=None):
@@ -245,13 +264,28 @@ class _Objective:
         n = len(sampled)
         return _Prior(self.w_sampled * d, sampled, np.full(n, self.w_sampled), np.arange(n))
 
+    def states(self, xs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`state` of every row of ``xs (k, 13)``: palms (k,4,4), joints (k,8), value for
+        value the same (the tests compare them)."""
+        rv = xs[:, :3] / LEVER
+        # one norm per row, as state() takes it (a batched reduction may round differently)
+        angle = np.array([np.linalg.norm(r) for r in rv])
+        small = angle < 1e-12
+        safe = np.where(small, 1.0, angle)
+        rot = rot_axis_angle(np.where(small[:, None], 1.0, rv / safe[:, None]), safe)
+        rot[small] = np.eye(3)
+        c = self.centre
+        twist = make_transform(rot, c + xs[:, 3:6] - rot @ c)
+        palms = twist @ self.palm0
+        q = joints_from_batch(self.spec, actuated(self.spec, self.q0) + xs[:, 6:] / LEVER,
+                              self.q0)
+        return palms, q
+
     def velocities(self, x: np.ndarray, rows: np.ndarray, points: np.ndarray) -> np.ndarray:
         """``(n, 3, 13)``: d(point)/dx of world points attached to links ``rows`` (FK, forward
         differences of step H in every variable; the pybullet state is not touched)."""
         xs = x[None, :] + np.vstack([np.zeros(13), H * np.eye(13)])
-        states = [self.state(xk) for xk in xs]
-        q = np.array([s[1] for s in states])
-        palms = np.array([s[0] for s in states])
+        palms, q = self.states(xs)
         frames = palms[:, None] @ self.spec.fk(q)[:, self.fk_rows]  # (14, n_links, 4, 4)
         sel = frames[:, rows]  # (14, n, 4, 4)
         f0 = sel[0]

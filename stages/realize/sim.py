@@ -165,6 +165,9 @@ class Simulator:
         # pybullet's base pose is the root link's inertial frame: keep palm <-> inertial.
         dyn = pb.getDynamicsInfo(self.hand, BASE_LINK, physicsClientId=c)
         self._inertial2palm = _pb_to_pose(dyn[3], dyn[4])
+        self._palm2inertial = invert(self._inertial2palm)
+        #: (n_links, 4, 4) link frames of the current state, computed on first use
+        self._frames: np.ndarray | None = None
 
     # --- lifetime ---------------------------------------------------------------------------
     def close(self) -> None:
@@ -194,21 +197,28 @@ class Simulator:
         pb.resetBasePositionAndOrientation(self.hand, pos, orn, physicsClientId=c)
         for jid, q in zip(self.joint_ids, np.asarray(joints, dtype=float), strict=True):
             pb.resetJointState(self.hand, jid, float(q), physicsClientId=c)
+        self._frames = None
 
     def link_frames(self, rows: Sequence[int] | None = None) -> np.ndarray:
         """(n, 4, 4) link2obj of the URDF frames of links ``rows`` (default all) now."""
+        if self._frames is None:
+            self._frames = self._all_frames()
+        if rows is None:
+            return self._frames.copy()
+        return self._frames[np.asarray(rows, dtype=int)]
+
+    def _all_frames(self) -> np.ndarray:
+        # Every link's frame in one pybullet call and one batched conversion (the descent asks
+        # for the pads' frames several times per state; the frames hold until set_state).
         pb, c = self._pb, self.client
-        rows = range(len(self._link_ids)) if rows is None else rows
-        out = np.empty((len(rows), 4, 4))
-        for k, row in enumerate(rows):
-            lid = self._link_ids[row]
-            if lid == BASE_LINK:
-                pos, orn = pb.getBasePositionAndOrientation(self.hand, physicsClientId=c)
-                out[k] = _pb_to_pose(pos, orn) @ invert(self._inertial2palm)
-            else:
-                st = pb.getLinkState(self.hand, lid, computeForwardKinematics=True,
-                                     physicsClientId=c)
-                out[k] = _pb_to_pose(st[4], st[5])
+        links = self._link_ids[1:]
+        states = pb.getLinkStates(self.hand, links, computeForwardKinematics=True,
+                                  physicsClientId=c)
+        pos0, orn0 = pb.getBasePositionAndOrientation(self.hand, physicsClientId=c)
+        pos = np.array([pos0] + [st[4] for st in states], dtype=float)
+        orn = np.array([orn0] + [st[5] for st in states], dtype=float)
+        out = make_transform(quat_to_matrix(quat_xyzw_to_wxyz(orn)), pos)
+        out[0] = out[0] @ self._palm2inertial
         return out
 
     def surface_points(self, points: np.ndarray, threshold: float) -> tuple[np.ndarray, np.ndarray]:
