@@ -426,3 +426,38 @@ def test_link_frames_are_those_of_the_current_state(hand, urdf, spec):
         shift = sim.link_frames()[:, :3, 3] - every[:, :3, 3]
         np.testing.assert_allclose(shift, np.tile([0.01, 0.0, 0.0], (len(every), 1)), atol=1e-7)
 
+
+def test_the_descent_does_not_try_steps_below_its_floor(hand, urdf, spec, monkeypatch):
+    """No trial of the line search moves less than MIN_MOVE from the accepted point; without
+    the floor the same descent does try such steps (17 of the 29 trials of a sphere grasp
+    turned 2.9 deg away)."""
+    import fgs.realize.descent as descent
+
+    case = synthetic.sphere_case(hand)
+    axis = np.array([0.3, 1.0, 0.2]) / np.linalg.norm([0.3, 1.0, 0.2])
+    palm0 = make_transform(rot_axis_angle(axis, np.asarray(0.05)),
+                           np.array([0.002, 0.001, -0.002])) @ case.palm2obj
+    real = descent._Objective.__call__
+
+    def moves(floor):
+        monkeypatch.setattr(descent, "MIN_MOVE", floor)
+        seen, cur = [], {}
+
+        def recording(self, x):
+            ev = real(self, x)
+            if "x" in cur:
+                seen.append(float(np.abs(x - cur["x"]).max()))
+            if "f" not in cur or ev.f < cur["f"]:
+                cur.update(x=x.copy(), f=ev.f)
+            return ev
+
+        monkeypatch.setattr(descent._Objective, "__call__", recording)
+        with Simulator(urdf, JOINT_NAMES, case.vertices, case.faces) as sim:
+            descent.descend(sim, spec, palm0, case.joints, case.hypothesis.contacts,
+                            RealizeConfig())
+        return np.array(seen)
+
+    floor = descent.MIN_MOVE
+    floored, free = moves(floor), moves(0.0)
+    assert floored.size and (floored >= floor).all()
+    assert (free < floor).any()

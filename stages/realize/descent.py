@@ -17,7 +17,8 @@ the simulated contacts (and at the closest points of links violating the clearan
 differentiated by forward differences of FK, contact errors projected on the contact's tangent
 plane (a pad slides over the surface), distances along the contact normal. These residuals give
 a damped Gauss-Newton direction; the step along it is accepted only if the simulator's
-objective decreases (else halved, up to 8 times; doubled after success up to 1). The error
+objective decreases (else halved, up to 8 times and while it moves some coordinate at least
+:data:`MIN_MOVE`; doubled after success up to 1). The error
 recorded per iteration is the mean |c_i - s_i| (paper Fig. 13 right).
 """
 
@@ -58,6 +59,12 @@ FLUSH_PROBES = 3
 #: From any other state (a pad off the object, a link inside it) a far move may be the rescue
 #: and is tried (a synthetic sphere grasp takes one of 47 mm)
 MAX_MOVE = 0.04
+#: the line search gives up on a direction once its trial would move no coordinate farther
+#: than this (m at the fingertip): such a step cannot bring a contact closer by more, a fifth
+#: of the default descent_tolerance. Measured over 40 runs each of cup r2, bunny r1 and plane
+#: r1: 20 % of the simulator's objective calls were trials below it, and the accepted ones
+#: among them improved the contact error by 52 um at most (most by under 5 um)
+MIN_MOVE = 1e-4
 
 
 @dataclass(frozen=True)
@@ -380,6 +387,8 @@ def descend(world, spec: HandSpec, palm0: np.ndarray, q0: np.ndarray, targets: n
         improved = False
         reach = float(np.abs(d).max())
         for _ in range(8):
+            if step * reach < MIN_MOVE:
+                break
             if ev.done and step * reach > MAX_MOVE:
                 step *= 0.5
                 continue
