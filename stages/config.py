@@ -145,6 +145,27 @@ def _parse_override(item: str) -> tuple[list[str], Any]:
     return parts, value
 
 
+def _duplicate_key(text: str) -> str | None:
+    """``"section.key (lines a and b)"`` for the first key given twice in one mapping of the
+    YAML document ``text``, else None (PyYAML keeps the last silently)."""
+    root = yaml.compose(text, Loader=yaml.SafeLoader)
+    todo = [(root, "")]
+    while todo:
+        node, path = todo.pop()
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[str, int] = {}
+            for key, value in node.value:
+                name = str(key.value) if isinstance(key, yaml.ScalarNode) else "?"
+                line = key.start_mark.line + 1
+                if name in seen:
+                    return f"{path}{name} (lines {seen[name]} and {line})"
+                seen[name] = line
+                todo.append((value, f"{path}{name}."))
+        elif isinstance(node, yaml.SequenceNode):
+            todo.extend((v, f"{path}[{i}].") for i, v in enumerate(node.value))
+    return None
+
+
 def find_config(path: str | Path | None = None) -> Path | None:
     """The config file to use: ``path``, else ./pipeline.yaml, else the package's own."""
     if path is not None:
@@ -173,7 +194,9 @@ def load_config(
             raise ConfigError(f"{cfg_path}: larger than {MAX_CONFIG_BYTES >> 20} MiB "
                               "(expected a pipeline.yaml)")
         try:
-            loaded = yaml.safe_load(cfg_path.read_bytes().decode("utf-8"))
+            text = cfg_path.read_bytes().decode("utf-8")
+            loaded = yaml.safe_load(text)
+            twice = _duplicate_key(text)
         except OSError as exc:
             raise ConfigError(f"{cfg_path}: cannot be read ({exc.strerror})") from None
         except UnicodeDecodeError:
@@ -186,6 +209,8 @@ def load_config(
             raise ConfigError(f"{cfg_path}: not a usable YAML document "
                               f"({exc.__class__.__name__}: nested too deep or a value too long)"
                               ) from None
+        if twice is not None:
+            raise ConfigError(f"{cfg_path}: {twice} is given twice (expected each key once)")
         if loaded is not None and not isinstance(loaded, dict):
             raise ConfigError(f"{cfg_path}: expected a mapping of sections at the top level")
         data = loaded or {}

@@ -39,6 +39,18 @@ def test_unknown_key_names_its_path(tmp_path):
         load_config(write(tmp_path, "extract:\n  planarity: 0.1\n"))
 
 
+def test_a_key_given_twice_names_its_path_and_lines(tmp_path):
+    """PyYAML keeps the last of two equal keys silently; the loader refuses them, nested or
+    at the top, and the project's own file has none."""
+    with pytest.raises(ConfigError, match=r"plan\.lockstep \(lines 3 and 4\) is given twice"):
+        load_config(write(tmp_path, "plan:\n  runs: 3\n  lockstep: 10\n  lockstep: 20\n"))
+    with pytest.raises(ConfigError, match=r"seed \(lines 1 and 2\) is given twice"):
+        load_config(write(tmp_path, "seed: 1\nseed: 2\n"))
+    assert load_config(write(tmp_path, "plan:\n  runs: 3\nrealize:\n  open_steps: 3\n")
+                       ).plan.runs == 3
+    load_config(PROJECT_ROOT / "pipeline.yaml")
+
+
 def test_unknown_section(tmp_path):
     with pytest.raises(ConfigError, match="unknown key extrakt"):
         load_config(write(tmp_path, "extrakt: {}\n"))
