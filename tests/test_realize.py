@@ -461,3 +461,52 @@ def test_the_descent_does_not_try_steps_below_its_floor(hand, urdf, spec, monkey
     floored, free = moves(floor), moves(0.0)
     assert floored.size and (floored >= floor).all()
     assert (free < floor).any()
+
+
+def _sunk_box(hand, sink: float = 0.0003):
+    """The box grasp with the box widened so that every pad starts ``sink`` m inside it."""
+    case = synthetic.box_case(hand)
+    v = case.vertices.copy()
+    width = np.ptp(v[:, 1])
+    v[:, 1] *= (width + 2 * sink) / width
+    return synthetic.Case(case.name, v, case.faces, case.hypothesis, case.joints, case.palm2obj)
+
+
+def test_a_pad_within_the_plans_allowance_stays_in_place(hand, urdf, spec):
+    """Pads 0.3 mm inside the object (the plan lets them rest up to 0.5 mm deep) are not
+    opened and the grasp realizes; opening at the first micrometre (the paper's rule) opens
+    every finger."""
+    case = _sunk_box(hand)
+    kept = _run(case, urdf, spec)
+    assert kept.stable and not kept.opened.any()
+    opened = _run(case, urdf, spec, RealizeConfig(pad_open_depth=1e-6))
+    assert (opened.opened > 0).all()
+
+
+def test_a_kept_pad_that_does_not_hold_is_realized_again_opened(hand, urdf, spec, monkeypatch):
+    """When the hand with its pads kept in place is not stable, the hypothesis is realized as
+    with the paper's rule, and that attempt is the result; without the retry it is not."""
+    import dataclasses
+
+    import fgs.realize.core as core
+
+    case = _sunk_box(hand)
+    real = core._realize_kept
+    calls = []
+
+    def failing(*args, **kw):
+        out = real(*args, **kw)
+        calls.append(out)
+        return dataclasses.replace(out, stable=False, reason="forced") if len(calls) == 1 else out
+
+    monkeypatch.setattr(core, "_realize_kept", failing)
+    res = _run(case, urdf, spec)
+    assert len(calls) == 2 and (res.opened > 0).all() and res.reason != "forced"
+    monkeypatch.setattr(core, "_realize_kept", real)
+    paper = _run(case, urdf, spec, RealizeConfig(pad_open_depth=1e-6))
+    np.testing.assert_array_equal(res.joints, paper.joints)
+    np.testing.assert_array_equal(res.palm2obj, paper.palm2obj)
+    calls.clear()
+    monkeypatch.setattr(core, "_realize_kept", failing)
+    once = _run(case, urdf, spec, RealizeConfig(open_retry=False))
+    assert len(calls) == 1 and once.reason == "forced"

@@ -9,6 +9,9 @@ Steps, each recorded in the :class:`Realization`:
    the open configuration, until it is free (``open_mode``: ``joint``, the default, scales both
    flexion joints towards 0; ``drive`` runs the finger's motor back — the distal follows at
    the coupling ratio, keeping a breakaway offset, so closing retraces the planned posture);
+   a pad no deeper than ``pad_open_depth`` (the plan's own allowance) stays where the plan put
+   it, and with ``open_retry`` a hand so kept that does not end stable is realized again with
+   every penetrating pad's finger opened;
 3. **close** all fingers with the Barrett coupling (distal += step/3 per proximal step); when a
    finger's non-pad link touches, its proximal locks (TorqueSwitch breakaway) and the distal keeps
    closing; a finger stops when its pad touches (a bisection makes the touch exact to
@@ -27,7 +30,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -172,8 +175,11 @@ def crease_normals(mesh_normals: np.ndarray, sim_normals: np.ndarray) -> np.ndar
     return np.where(off[:, None], s, m)
 
 
-def _open_fingers(world, spec, palm2obj, q0, rows, cfg) -> tuple[np.ndarray, np.ndarray, str]:
-    """Step 2: proportional opening of penetrating fingers. Returns (joints, opened, reason)."""
+def _open_fingers(world, spec, palm2obj, q0, rows, cfg
+                  ) -> tuple[np.ndarray, np.ndarray, str, bool]:
+    """Step 2: proportional opening of penetrating fingers. Returns (joints, opened, reason,
+    kept): ``kept``, a pad lay inside the object at the aligned posture but within
+    ``cfg.pad_open_depth``, so its finger was not opened."""
     q = q0.copy()
     opened = np.zeros(len(spec.fingers))
     world.set_state(palm2obj, q)
@@ -187,6 +193,8 @@ def _open_fingers(world, spec, palm2obj, q0, rows, cfg) -> tuple[np.ndarray, np.
                 for r, p in zip(rows, pads, strict=True)]
 
     colliding = collide(d)
+    # a pad inside the object but within pad_open_depth: kept in place (the retry opens it)
+    kept = any(d[p] < -COLLIDE_EPS and not c for p, c in zip(pads, colliding, strict=True))
     for k in range(1, cfg.open_steps + 1):
         if not any(colliding):
             break
@@ -209,8 +217,8 @@ def _open_fingers(world, spec, palm2obj, q0, rows, cfg) -> tuple[np.ndarray, np.
         colliding = collide(d)
     if any(colliding):
         names = ", ".join(f.name for f, c in zip(spec.fingers, colliding, strict=True) if c)
-        return q, opened, f"{REASONS[1]}: {names} collide(s) even fully open"
-    return q, opened, ""
+        return q, opened, f"{REASONS[1]}: {names} collide(s) even fully open", kept
+    return q, opened, "", kept
 
 
 def _advance(spec, f, q, step, locked):
@@ -349,7 +357,24 @@ def realize_hypothesis(
         bad = [world.link_names[r] for r in palm_rows if d[r] < -COLLIDE_EPS]
         return result(f"{REASONS[0]}: {', '.join(bad)}", palm, q_align)
     # 2. open
-    q_open, opened, reason = _open_fingers(world, spec, palm, q_align, rows, cfg)
+    q_open, opened, reason, kept = _open_fingers(world, spec, palm, q_align, rows, cfg)
+    if kept and cfg.open_retry:
+        out = _realize_kept(world, spec, hyp, cfg, quality, surface_normals, palm, q_align, q_open,
+                            opened, reason, rows, stage_j, stage_p, result)
+        if out.stable:
+            return out
+        # The hand as the plan posed it does not hold: realize it as the paper does, every
+        # penetrating pad's finger opened, and charge both attempts' time.
+        again = realize_hypothesis(world, spec, hyp, replace(cfg, pad_open_depth=COLLIDE_EPS),
+                                   quality, surface_normals)
+        return replace(again, time_s=time.perf_counter() - t0)
+    return _realize_kept(world, spec, hyp, cfg, quality, surface_normals, palm, q_align, q_open,
+                         opened, reason, rows, stage_j, stage_p, result)
+
+
+def _realize_kept(world, spec, hyp, cfg, quality, surface_normals, palm, q_align, q_open, opened,
+                  reason, rows, stage_j, stage_p, result) -> Realization:
+    """Steps 2 (its outcome) to 4 of :func:`realize_hypothesis`."""
     stage_j.append(q_open)
     stage_p.append(palm)
     if reason:
