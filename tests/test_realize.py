@@ -491,7 +491,7 @@ def test_a_kept_pad_that_does_not_hold_is_realized_again_opened(hand, urdf, spec
     import fgs.realize.core as core
 
     case = _sunk_box(hand)
-    real = core._realize_kept
+    real = core._close_and_descend
     calls = []
 
     def failing(*args, **kw):
@@ -499,14 +499,14 @@ def test_a_kept_pad_that_does_not_hold_is_realized_again_opened(hand, urdf, spec
         calls.append(out)
         return dataclasses.replace(out, stable=False, reason="forced") if len(calls) == 1 else out
 
-    monkeypatch.setattr(core, "_realize_kept", failing)
+    monkeypatch.setattr(core, "_close_and_descend", failing)
     res = _run(case, urdf, spec)
     assert len(calls) == 2 and (res.opened > 0).all() and res.reason != "forced"
-    monkeypatch.setattr(core, "_realize_kept", real)
+    monkeypatch.setattr(core, "_close_and_descend", real)
     paper = _run(case, urdf, spec, RealizeConfig(pad_open_depth=1e-6))
     np.testing.assert_array_equal(res.joints, paper.joints)
     np.testing.assert_array_equal(res.palm2obj, paper.palm2obj)
     calls.clear()
-    monkeypatch.setattr(core, "_realize_kept", failing)
+    monkeypatch.setattr(core, "_close_and_descend", failing)
     once = _run(case, urdf, spec, RealizeConfig(open_retry=False))
     assert len(calls) == 1 and once.reason == "forced"

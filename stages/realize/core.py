@@ -359,8 +359,8 @@ def realize_hypothesis(
     # 2. open
     q_open, opened, reason, kept = _open_fingers(world, spec, palm, q_align, rows, cfg)
     if kept and cfg.open_retry:
-        out = _realize_kept(world, spec, hyp, cfg, quality, surface_normals, palm, q_align, q_open,
-                            opened, reason, rows, stage_j, stage_p, result)
+        out = _close_and_descend(world, spec, hyp, cfg, palm, q_open, opened, reason, rows,
+                                 stage_j, stage_p, result)
         if out.stable:
             return out
         # The hand as the plan posed it does not hold: realize it as the paper does, every
@@ -368,13 +368,14 @@ def realize_hypothesis(
         again = realize_hypothesis(world, spec, hyp, replace(cfg, pad_open_depth=COLLIDE_EPS),
                                    quality, surface_normals)
         return replace(again, time_s=time.perf_counter() - t0)
-    return _realize_kept(world, spec, hyp, cfg, quality, surface_normals, palm, q_align, q_open,
-                         opened, reason, rows, stage_j, stage_p, result)
+    return _close_and_descend(world, spec, hyp, cfg, palm, q_open, opened, reason, rows, stage_j,
+                              stage_p, result)
 
 
-def _realize_kept(world, spec, hyp, cfg, quality, surface_normals, palm, q_align, q_open, opened,
-                  reason, rows, stage_j, stage_p, result) -> Realization:
-    """Steps 2 (its outcome) to 4 of :func:`realize_hypothesis`."""
+def _close_and_descend(world, spec, hyp, cfg, palm, q_open, opened, reason, rows, stage_j,
+                       stage_p, result) -> Realization:
+    """Steps 3 and 4 of :func:`realize_hypothesis` after step 2's ``(q_open, opened, reason)``;
+    ``result`` makes the record (and the stage lists collect the postures)."""
     stage_j.append(q_open)
     stage_p.append(palm)
     if reason:
