@@ -1,5 +1,7 @@
 """Benchmark of ``fgs plan``: time per round, success rate and rounds for every demo object ×
-{r1, r2}, the three search methods side by side (target: median time per round ≤ 0.1 s).
+{r1, r2}, the three search methods side by side (target: median time per round ≤ 0.1 s), and
+with each multilevel run's grasp realized on the true mesh (plan + realize per round, the
+Fig. 6 protocol: ``eval.runs`` runs per row; target ≤ 0.1 s).
 
 Everything is built in memory with the cores (extract → hierarchy; a reach set of moderate K),
 so the benchmark needs only the demo objects. ``python -m fgs.plan.bench [--quick]``.
@@ -9,7 +11,9 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -45,7 +49,8 @@ def build_spaces(cfg: PipelineConfig, objects, sizes):
                 continue
             tree = build_hierarchy(space.unit_positions, space.unit_normals, space.centroid,
                                    space.object_radius, cfg.hierarchy)
-            out[(name, size)] = (tree, space.points, space.normals)
+            out[(name, size)] = (tree, space.points, space.normals, space.centroid,
+                                 space.object_radius)
     return out
 
 
@@ -77,6 +82,38 @@ def plan_space(cfg: PipelineConfig, tree, points, normals, hand, reach_set, inde
     return result, time.perf_counter() - t0
 
 
+def plan_and_realize(cfg: PipelineConfig, name: str, hand, result, centroid, radius) -> float:
+    """s per round of planning and realizing ``result``'s runs (each run's passing hypothesis
+    executed on the true mesh, as ``fgs eval table`` does): the planning time of every round
+    plus each realization, over the rounds (the Fig. 6 figure)."""
+    from fgs.hand.urdf import write_urdf
+    from fgs.objects.catalogue import resolve_object
+    from fgs.objects.load import load_object
+    from fgs.realize.core import hypotheses_of, realize_run
+    from fgs.realize.handspec import from_hand_model
+    from fgs.realize.sim import Simulator
+    from fgs.realize.surface import SurfaceNormals, quality_function
+
+    src = resolve_object(cfg, name)
+    geom = load_object(src.path, src.scale)
+    spec = from_hand_model(hand)
+    quality = quality_function(centroid, radius, cfg.quality.friction, cfg.quality.cone_edges)
+    normals = SurfaceNormals(geom.vertices, geom.faces)
+    total = sum(r.time_s for r in result.runs)
+    rounds = sum(len(r.rounds) for r in result.runs)
+    with tempfile.TemporaryDirectory() as tmp:
+        urdf = write_urdf(hand, Path(tmp) / "hand.urdf")
+        with Simulator(urdf, hand.joint_names, geom.vertices, geom.faces) as sim:
+            for run in result.runs:
+                if run.success:
+                    hyps, n, t = hypotheses_of(run)
+                    t0 = time.perf_counter()
+                    realize_run(sim, spec, hyps, cfg.realize, quality, normals, rounds_total=n,
+                                plan_time_total=t)
+                    total += time.perf_counter() - t0
+    return total / rounds
+
+
 FIT_TARGET_MS = 2.0
 #: a batch is timed this many times and the fastest counts: one call on a shared machine
 #: varied by +-25 %
@@ -102,7 +139,7 @@ def fit_rows(cfg: PipelineConfig, spaces, hand, reach_set, index, quick: bool) -
     # force closure runs no rounds)
     keys = sorted(spaces, key=lambda k: k != ("bunny", "r1"))
     for key in keys:
-        tree, points, normals = spaces[key]
+        tree, points, normals, *_ = spaces[key]
         calls: list = []
         result, _ = plan_space(cfg, tree, points, normals, hand, reach_set, index, "multilevel",
                                4 if quick else 20, calls=calls, max_rounds=10)
@@ -146,30 +183,47 @@ def run(quick: bool = False) -> list[dict]:
     sizes = ["r1", "r2"] if not quick else ["r2"]
     runs = 10 if not quick else 4
     # A space where the hand finds nothing would spend plan.max_rounds (100) rounds per run; 10
-    # bound the time.
+    # bound the time of the flat and random searches.
     max_rounds = 10
+    # The multilevel search runs the Fig. 6 protocol (eval.runs runs in lockstep, the plan's
+    # round bound): its time per round is the table's, which a group of 10 runs, paying
+    # numpy's per-call cost on fewer problems, would overstate (0.22 s against 0.05 s).
+    protocol = {"multilevel": (cfg.eval.runs, cfg.plan.max_rounds)} if not quick else {}
     hand, reach_set, index = build_reach(cfg, 100_000 if not quick else 30_000)
     spaces = build_spaces(cfg, objects, sizes)
     rows: list[dict] = []
     per_round: dict[str, list[float]] = {m: [] for m in METHODS}
-    for (name, size), (tree, points, normals) in spaces.items():
+    with_realize: list[float] = []
+    for (name, size), (tree, points, normals, centroid, radius) in spaces.items():
         for method in METHODS:
+            n_runs, bound = protocol.get(method, (runs, max_rounds))
             result, wall = plan_space(cfg, tree, points, normals, hand, reach_set, index, method,
-                                      runs, max_rounds=max_rounds)
+                                      n_runs, max_rounds=bound)
             per_round[method].append(result.time_per_round_s)
+            if method == "multilevel" and any(r.success for r in result.runs):
+                t = plan_and_realize(cfg, name, hand, result, centroid, radius)
+                with_realize.append(t)
+                rows.append({"name": f"plan + realize {name} {size}: time per round",
+                             "value": round(t, 4), "unit": "s", "runs": n_runs})
             log.info("plan bench %s %s %s: %.3f s/round, success %.2f, rounds %.2f (%.1f s)",
                      name, size, method, result.time_per_round_s, result.success_rate,
                      result.rounds_mean, wall)
             rows.append({
                 "name": f"plan {name} {size} {method}: time per round",
                 "value": round(result.time_per_round_s, 4), "unit": "s",
-                "units": result.units, "runs": runs,
+                "units": result.units, "runs": n_runs,
                 "success_rate": round(result.success_rate, 3),
                 "rounds_mean": round(result.rounds_mean, 2),
                 "wall_s": round(wall, 2), "reach_samples": reach_set.n_samples,
-                "max_rounds": max_rounds,
+                "max_rounds": bound,
             })
     rows += fit_rows(cfg, spaces, hand, reach_set, index, quick)
+    if with_realize:
+        med = float(np.median(with_realize))
+        rows.append({"name": "plan + realize: median time per round over the objects x sizes "
+                             f"with a grasp ({len(with_realize)}), multilevel",
+                     "value": round(med, 4), "unit": "s", "target": f"<= {TARGET_S}",
+                     "ok": med <= TARGET_S})
     for method in METHODS:
         # a space without force closure runs no rounds (NaN): it has no time per round
         searched = [t for t in per_round[method] if np.isfinite(t)]
