@@ -116,7 +116,14 @@ def epsilon_reference(wrenches: np.ndarray, signed: bool = False) -> float:
     return value if signed else max(0.0, value)
 
 
-def epsilon(wrenches: np.ndarray, chunk: int = 256, signed: bool = False) -> np.ndarray:
+#: grasps per evaluation of the batched ε: its temporaries (chunk x 8³ candidates, 8 bytes each)
+#: then stay in a core's cache. The results do not depend on it (each grasp is its own row);
+#: measured on 4 096 waschmittel r1 triples, one core: 129 µs per grasp at 64, 137 at 128, 189
+#: at 256, 165 at 32 (medians of 6)
+CHUNK = 64
+
+
+def epsilon(wrenches: np.ndarray, chunk: int = CHUNK, signed: bool = False) -> np.ndarray:
     """ε of a batch of grasps.
 
     wrenches : (B, n, k, 6) per-contact cone wrenches (fast exact path when n = 3), or
@@ -185,7 +192,7 @@ class GraspQuality:
         self.polygons = polygons(self.unit_wrenches)
         self.evaluations = 0
 
-    def __call__(self, units: np.ndarray, chunk: int = 256, signed: bool = False) -> np.ndarray:
+    def __call__(self, units: np.ndarray, chunk: int = CHUNK, signed: bool = False) -> np.ndarray:
         """ε of contact sets ``units : (B, n) int`` (indices into the contacts) -> (B,)
         (``signed``: see :func:`epsilon_reference`)."""
         units = np.asarray(units, dtype=np.int64)
