@@ -131,8 +131,8 @@ realize:
   descent_tolerance: 0.0005
   contact_distance: 0.001
   max_penetration: 0.001
-  pad_open_depth: 0.0005        # a pad deeper than this (m) in the object opens its finger (= plan.pad_penetration); any other link at once
-  open_retry: true              # ... and a hand that keeps a shallower pad in place but is not stable is realized again with it opened (docs/realize.md)
+  pad_open_depth: 0.000001      # a pad this deep (m) in the object opens its finger; any other link at once
+  keep_depth: 0.0005            # ... and when that grasp fails, pads this shallow (= plan.pad_penetration) are kept where the plan put them, once (docs/realize.md)
   contact_normal: simulator     # the triangle's normal, the simulator's on creases (docs/realize.md)
   align_backoff: 0.02
   contact_point: sampled        # the fitted finger points stay on the contacts (docs/fit.md)

@@ -472,41 +472,34 @@ def _sunk_box(hand, sink: float = 0.0003):
     return synthetic.Case(case.name, v, case.faces, case.hypothesis, case.joints, case.palm2obj)
 
 
-def test_a_pad_within_the_plans_allowance_stays_in_place(hand, urdf, spec):
-    """Pads 0.3 mm inside the object (the plan lets them rest up to 0.5 mm deep) are not
-    opened and the grasp realizes; opening at the first micrometre (the paper's rule) opens
-    every finger."""
-    case = _sunk_box(hand)
-    kept = _run(case, urdf, spec)
-    assert kept.stable and not kept.opened.any()
-    opened = _run(case, urdf, spec, RealizeConfig(pad_open_depth=1e-6))
-    assert (opened.opened > 0).all()
-
-
-def test_a_kept_pad_that_does_not_hold_is_realized_again_opened(hand, urdf, spec, monkeypatch):
-    """When the hand with its pads kept in place is not stable, the hypothesis is realized as
-    with the paper's rule, and that attempt is the result; without the retry it is not."""
+def test_pads_are_opened_first_and_kept_only_when_that_fails(hand, urdf, spec, monkeypatch):
+    """Pads 0.3 mm inside the object (the plan lets them rest up to 0.5 mm deep) are opened
+    and re-closed first, as the paper does; that grasp holds, so it is the result. When the
+    re-closed hand does not hold, the hypothesis is realized again with the pads kept in place,
+    and that attempt is taken; with ``keep_depth`` 0 it is not tried."""
     import dataclasses
 
     import fgs.realize.core as core
 
     case = _sunk_box(hand)
+    first = _run(case, urdf, spec)
+    assert first.stable and (first.opened > 0).all()
+    kept_only = _run(case, urdf, spec, RealizeConfig(pad_open_depth=0.0005))
+    assert kept_only.stable and not kept_only.opened.any()
+
     real = core._close_and_descend
     calls = []
 
-    def failing(*args, **kw):
+    def failing_first(*args, **kw):
         out = real(*args, **kw)
         calls.append(out)
         return dataclasses.replace(out, stable=False, reason="forced") if len(calls) == 1 else out
 
-    monkeypatch.setattr(core, "_close_and_descend", failing)
+    monkeypatch.setattr(core, "_close_and_descend", failing_first)
     res = _run(case, urdf, spec)
-    assert len(calls) == 2 and (res.opened > 0).all() and res.reason != "forced"
-    monkeypatch.setattr(core, "_close_and_descend", real)
-    paper = _run(case, urdf, spec, RealizeConfig(pad_open_depth=1e-6))
-    np.testing.assert_array_equal(res.joints, paper.joints)
-    np.testing.assert_array_equal(res.palm2obj, paper.palm2obj)
+    assert len(calls) == 2 and res.stable and not res.opened.any()
+    np.testing.assert_array_equal(res.joints, kept_only.joints)
+    np.testing.assert_array_equal(res.palm2obj, kept_only.palm2obj)
     calls.clear()
-    monkeypatch.setattr(core, "_close_and_descend", failing)
-    once = _run(case, urdf, spec, RealizeConfig(open_retry=False))
-    assert len(calls) == 1 and once.reason == "forced"
+    off = _run(case, urdf, spec, RealizeConfig(keep_depth=0.0))
+    assert len(calls) == 1 and off.reason == "forced"

@@ -16,10 +16,14 @@ class RealizeConfig:
         "joint", "how a colliding finger opens: drive = the motor runs back (distal follows at the "
         "coupling ratio, closing retraces the plan's posture); joint = both joints scale to 0",
         choices=("drive", "joint"))
-    # 0.5 mm = plan.pad_penetration: the plan passes pads resting that deep in the cloud, and
-    # the hand is realized as planned (docs/realize.md, "Pads the plan let rest in the object").
-    pad_open_depth: float = param(0.0005, "step 2 opens a finger whose pad (distal link) lies deeper than this (m) in the object, or any of whose other links penetrates at all", ge=1e-6, le=0.01)
-    open_retry: bool = param(True, "when a hand whose pad step 2 left in the object (within pad_open_depth) is not stable, realize the hypothesis again opening every finger whose pad penetrates at all (the paper's procedure); both attempts' time is charged")
+    pad_open_depth: float = param(1e-6, "step 2 opens a finger whose pad (distal link) lies deeper than this (m) in the object, or any of whose other links penetrates at all", ge=1e-6, le=0.01)
+    # 0.5 mm = plan.pad_penetration: the plan passes pads resting that deep in the cloud
+    # (docs/realize.md, "Pads the plan let rest in the object").
+    keep_depth: float = param(
+        0.0005, "when the realized grasp is not stable and a finger was opened only for a pad "
+        "no deeper than this (m) in the object, realize the hypothesis again with such pads "
+        "kept where the plan put them, and take that if it is stable (both attempts' time "
+        "counts); <= pad_open_depth: never", ge=0, le=0.01)
     close_step_deg: float = param(1.0, "proximal increment per closing step, degrees (>= 0.01: a closing sweep stays under ~20 000 steps)", ge=0.01, le=45)
     descent_iters: int = param(50, "gradient-descent iterations on palm pose and joints", ge=0, le=100_000)
     descent_step: float = param(0.5, "initial gradient-descent step size (x -= step * grad, unitless)", gt=0)

@@ -9,9 +9,9 @@ Steps, each recorded in the :class:`Realization`:
    the open configuration, until it is free (``open_mode``: ``joint``, the default, scales both
    flexion joints towards 0; ``drive`` runs the finger's motor back — the distal follows at
    the coupling ratio, keeping a breakaway offset, so closing retraces the planned posture);
-   a pad no deeper than ``pad_open_depth`` (the plan's own allowance) stays where the plan put
-   it, and with ``open_retry`` a hand so kept that does not end stable is realized again with
-   every penetrating pad's finger opened;
+   when the hand so realized is not stable and a finger opened only for a pad no deeper than
+   ``keep_depth`` (the plan's own allowance), the hypothesis is realized again with such pads
+   kept where the plan put them, and that is taken if it is stable;
 3. **close** all fingers with the Barrett coupling (distal += step/3 per proximal step); when a
    finger's non-pad link touches, its proximal locks (TorqueSwitch breakaway) and the distal keeps
    closing; a finger stops when its pad touches (a bisection makes the touch exact to
@@ -178,8 +178,9 @@ def crease_normals(mesh_normals: np.ndarray, sim_normals: np.ndarray) -> np.ndar
 def _open_fingers(world, spec, palm2obj, q0, rows, cfg
                   ) -> tuple[np.ndarray, np.ndarray, str, bool]:
     """Step 2: proportional opening of penetrating fingers. Returns (joints, opened, reason,
-    kept): ``kept``, a pad lay inside the object at the aligned posture but within
-    ``cfg.pad_open_depth``, so its finger was not opened."""
+    shallow): ``shallow``, some finger opens only for its pad, which lies no deeper than
+    ``cfg.keep_depth`` in the object at the aligned posture (a pad the plan's allowance let
+    rest there: :func:`realize_hypothesis` may realize the hand again with it kept)."""
     q = q0.copy()
     opened = np.zeros(len(spec.fingers))
     world.set_state(palm2obj, q)
@@ -193,8 +194,9 @@ def _open_fingers(world, spec, palm2obj, q0, rows, cfg
                 for r, p in zip(rows, pads, strict=True)]
 
     colliding = collide(d)
-    # a pad inside the object but within pad_open_depth: kept in place (the retry opens it)
-    kept = any(d[p] < -COLLIDE_EPS and not c for p, c in zip(pads, colliding, strict=True))
+    shallow = any(c and d[p] >= -cfg.keep_depth
+                  and not any(d[x] < -COLLIDE_EPS for x in r if x != p)
+                  for r, p, c in zip(rows, pads, colliding, strict=True))
     for k in range(1, cfg.open_steps + 1):
         if not any(colliding):
             break
@@ -217,8 +219,8 @@ def _open_fingers(world, spec, palm2obj, q0, rows, cfg
         colliding = collide(d)
     if any(colliding):
         names = ", ".join(f.name for f, c in zip(spec.fingers, colliding, strict=True) if c)
-        return q, opened, f"{REASONS[1]}: {names} collide(s) even fully open", kept
-    return q, opened, "", kept
+        return q, opened, f"{REASONS[1]}: {names} collide(s) even fully open", shallow
+    return q, opened, "", shallow
 
 
 def _advance(spec, f, q, step, locked):
@@ -357,19 +359,17 @@ def realize_hypothesis(
         bad = [world.link_names[r] for r in palm_rows if d[r] < -COLLIDE_EPS]
         return result(f"{REASONS[0]}: {', '.join(bad)}", palm, q_align)
     # 2. open
-    q_open, opened, reason, kept = _open_fingers(world, spec, palm, q_align, rows, cfg)
-    if kept and cfg.open_retry:
-        out = _close_and_descend(world, spec, hyp, cfg, palm, q_open, opened, reason, rows,
-                                 stage_j, stage_p, result)
-        if out.stable:
-            return out
-        # The hand as the plan posed it does not hold: realize it as the paper does, every
-        # penetrating pad's finger opened, and charge both attempts' time.
-        again = realize_hypothesis(world, spec, hyp, replace(cfg, pad_open_depth=COLLIDE_EPS),
-                                   quality, surface_normals)
-        return replace(again, time_s=time.perf_counter() - t0)
-    return _close_and_descend(world, spec, hyp, cfg, palm, q_open, opened, reason, rows, stage_j,
-                              stage_p, result)
+    q_open, opened, reason, shallow = _open_fingers(world, spec, palm, q_align, rows, cfg)
+    out = _close_and_descend(world, spec, hyp, cfg, palm, q_open, opened, reason, rows, stage_j,
+                             stage_p, result)
+    if out.stable or not shallow or cfg.keep_depth <= cfg.pad_open_depth:
+        return out
+    # The re-closed fingers did not hold. The plan posed those pads within its allowance in
+    # the object: realize the hand again with them kept where the plan put them, and take that
+    # if it holds; both attempts' time counts.
+    kept = realize_hypothesis(world, spec, hyp, replace(cfg, pad_open_depth=cfg.keep_depth),
+                              quality, surface_normals)
+    return replace(kept if kept.stable else out, time_s=time.perf_counter() - t0)
 
 
 def _close_and_descend(world, spec, hyp, cfg, palm, q_open, opened, reason, rows, stage_j,
