@@ -362,7 +362,8 @@ def realize_hypothesis(
     q_open, opened, reason, shallow = _open_fingers(world, spec, palm, q_align, rows, cfg)
     out = _close_and_descend(world, spec, hyp, cfg, palm, q_open, opened, reason, rows, stage_j,
                              stage_p, result)
-    if out.stable or not shallow or cfg.keep_depth <= cfg.pad_open_depth:
+    # (shallow is never set when keep_depth <= pad_open_depth: no pad lies in between)
+    if out.stable or not shallow:
         return out
     # The re-closed fingers did not hold. The plan posed those pads within its allowance in
     # the object: realize the hand again with them kept where the plan put them, and take that

@@ -62,8 +62,8 @@ MAX_MOVE = 0.04
 #: the line search gives up on a direction once its trial would move no coordinate farther
 #: than this (m at the fingertip): such a step cannot bring a contact closer by more, a fifth
 #: of the default descent_tolerance. Measured over 40 runs each of cup r2, bunny r1 and plane
-#: r1: 20 % of the simulator's objective calls were trials below it, and the accepted ones
-#: among them improved the contact error by 52 um at most (most by under 5 um)
+#: r1: 17-21 % of the line search's trials were below it, and the accepted ones among them
+#: improved the contact error by 52 um at most
 MIN_MOVE = 1e-4
 
 
