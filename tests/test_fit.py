@@ -250,23 +250,3 @@ def test_cloud_noise_sees_noise_not_curvature():
     # The same noise on the sphere, along its normals.
     noisy = sphere + rng.normal(0, 0.001, (len(sphere), 1)) * sphere / 0.05
     assert cloud_noise(noisy) == pytest.approx(0.001, rel=0.35)
-    # With the normals the estimate is the same where every neighbourhood lies on one side.
-    assert cloud_noise(noisy, normals=sphere / 0.05) == pytest.approx(cloud_noise(noisy), rel=0.05)
-    up = np.tile([0.0, 0.0, 1.0], (len(plane), 1))
-    assert cloud_noise(plane, normals=up) == pytest.approx(0.001, rel=0.25)
-
-
-def test_cloud_noise_with_normals_does_not_count_a_thin_plate_as_noise():
-    from fgs.plan.checks import cloud_noise
-
-    # Both faces of a clean 3 mm plate, ~2 mm apart in the plane: a 24-point neighbourhood
-    # holds points of both faces, which no quadric fits, so without the normals the plate
-    # reads as noise of the order of its thickness; with them each face is its own surface.
-    rng = np.random.default_rng(3)
-    xy = rng.uniform(-0.1, 0.1, (2, 10000, 2))
-    top = np.column_stack([xy[0], np.full(10000, 0.0015)])
-    bottom = np.column_stack([xy[1], np.full(10000, -0.0015)])
-    pts = np.concatenate([top, bottom])
-    nrm = np.concatenate([np.tile([0.0, 0.0, 1.0], (10000, 1)), np.tile([0.0, 0.0, -1.0], (10000, 1))])
-    assert cloud_noise(pts) > 5e-4
-    assert cloud_noise(pts, normals=nrm) < 1e-6

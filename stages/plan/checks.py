@@ -69,37 +69,18 @@ class Alignment:
     observed_gap: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
 
 
-def cloud_noise(points: np.ndarray, k: int = 24, samples: int = 1000,
-                normals: np.ndarray | None = None, same_side_cos: float = 0.5) -> float:
+def cloud_noise(points: np.ndarray, k: int = 24, samples: int = 1000) -> float:
     """m: the cloud's noise, the median over up to ``samples`` points (a regular stride) of the
     RMS residual of their ``k`` nearest neighbours about a least-squares quadric (in the
     neighbourhood's principal frame). The quadric absorbs the surface's curvature, so a cloud
-    sampled from a mesh gives about 0 and a depth scan its noise along the rays.
-
-    ``normals`` (n, 3), the cloud's unit normals: a neighbourhood is then the ``k`` nearest of
-    the points whose normal is within ``arccos(same_side_cos)`` of the probe's (among its
-    ``2k`` nearest; a probe with fewer is left out), so the two sides of a part thinner than a
-    neighbourhood (a 3 mm plate, a mug's wall) do not count as noise; without them such a
-    mesh cloud measures 0.4–2 mm."""
+    sampled from a mesh gives about 0 and a depth scan its noise along the rays."""
     from scipy.spatial import cKDTree
 
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     if len(pts) < 2 * k:
         return 0.0
-    rows = np.arange(0, len(pts), max(1, len(pts) // samples))
-    probe = pts[rows]
-    if normals is None:
-        _, idx = cKDTree(pts).query(probe, k=k)
-    else:
-        nrm = np.asarray(normals, dtype=float).reshape(-1, 3)
-        _, wide = cKDTree(pts).query(probe, k=2 * k)
-        same = np.einsum("mki,mi->mk", nrm[wide], nrm[rows]) >= same_side_cos
-        enough = same.sum(1) >= k
-        if not enough.any():
-            return 0.0
-        # the k nearest on the probe's side, in distance order
-        order = np.argsort(~same[enough], axis=1, kind="stable")[:, :k]
-        idx = np.take_along_axis(wide[enough], order, axis=1)
+    probe = pts[:: max(1, len(pts) // samples)]
+    _, idx = cKDTree(pts).query(probe, k=k)
     nb = pts[idx] - pts[idx].mean(1, keepdims=True)  # (m, k, 3)
     _, _, vt = np.linalg.svd(nb, full_matrices=False)
     local = np.einsum("mkj,mij->mki", nb, vt)  # x, y in the tangent plane, z along the normal
@@ -168,8 +149,7 @@ class FinalCheck:
         self.residual_max = float(residual_max)
         # A cloud resolves its surface only to its noise: a point may lie ~2 sigma nearer the
         # hand than the surface it samples, so the collision and touch tests allow for that.
-        # With the normals a thin part's two sides are not taken for noise (cloud_noise).
-        self.noise = cloud_noise(pts, normals=normals)
+        self.noise = cloud_noise(pts)
         slack = 2.0 * self.noise
         self.link_clearance = float(link_clearance) - slack
         self.pad_penetration = float(pad_penetration) + slack
