@@ -416,32 +416,46 @@ class FinalCheck:
 
     def _batch_fit(self, c: np.ndarray, m: np.ndarray, q: np.ndarray):
         """Fit mode: every seed is fitted; the hypothesis takes, in this order of preference,
-        the lowest-cost seed whose fit is feasible and collision-free, else feasible, else any."""
+        the lowest-cost seed whose fit is feasible and collision-free, else feasible, else any.
+
+        The feasible seeds are tested (collision, touch, unseen space) in that order, a stage
+        at a time, and only until a hypothesis has a free one: the choice testing them all
+        would make (every seed ranked before a free one was tested and failed; a hypothesis
+        without one has all tested), for a fraction of the tests: the fit makes 12 of 16
+        seeds feasible on the bunny, and the first decides most hypotheses."""
         b = len(c)
         fits = self.fit(c, m, best=False)
         s_n = len(fits.cost) // b
         feas = fits.feasible(self.position_max, self.normal_max).reshape(b, s_n)
         feas &= (q > 0)[:, None]
+        cost = fits.cost.reshape(b, s_n)
+        key = cost / (1.0 + cost)  # the order of the rank below
+        # each hypothesis' feasible seeds in rank order (the infeasible after them)
+        order = np.argsort(np.where(feas, key, np.inf), axis=1, kind="stable")
+        n_feas = feas.sum(1)
+        tested = np.zeros((b, s_n), bool)
+        bad = np.zeros(b * s_n, bool)  # tested and not free
         pen = np.zeros(b * s_n)
         link = np.full(b * s_n, -1)
         elsewhere = np.zeros(b * s_n, bool)
         hidden = np.full(b * s_n, -1, np.int64)
-        todo = np.flatnonzero(feas.reshape(-1))
-        if todo.size:
-            frames = self._link2obj(fits.palm2obj[todo], fits.joints[todo])
-            pen[todo], link[todo] = self._violation(frames)
-            hidden[todo] = self._unseen_hit(frames)
-            m_rep = np.repeat(m, s_n, axis=0)[todo]
-            ang, tp, tn = self.clearance.touch(frames, self.hand.pad_links, self.touch_distance,
-                                               m_rep, back_faces=self.one_sided,
-                                               points=self.touch_quality)
-            elsewhere[todo] = ang.max(1) > self.touch_normal_max
-            if self.touch_quality:
-                elsewhere[todo] |= ~(self._touch_q(fits.points[todo], m_rep, tp, tn) > 0)
-        free = feas & (link.reshape(b, s_n) < 0) & ~elsewhere.reshape(b, s_n) \
-            & (hidden.reshape(b, s_n) < 0)
-        cost = fits.cost.reshape(b, s_n)
-        rank = np.where(free, 0.0, np.where(feas, 1.0, 2.0)) * 1e6 + cost / (1.0 + cost)
+        # In rank order, by stages of growing size: the seeds at positions 0, 1-3, then the
+        # rest, of the hypotheses with no free seed yet (each stage's calls cost ~10 ms before
+        # their first posture, and most first seeds decide).
+        going = np.arange(b)
+        for lo, hi in ((0, 1), (1, 4), (4, s_n)):
+            pos = np.arange(lo, min(hi, s_n))
+            take = pos[None, :] < n_feas[going, None]
+            todo = (going[:, None] * s_n + order[going][:, pos])[take]
+            if not todo.size:
+                break
+            self._test_seeds(fits, m, s_n, todo, pen, link, elsewhere, hidden)
+            tested.flat[todo] = True
+            bad[todo] = (link[todo] >= 0) | elsewhere[todo] | (hidden[todo] >= 0)
+            resolved = (tested & ~bad.reshape(b, s_n)).any(1)
+            going = going[~resolved[going]]
+        free = feas & tested & ~bad.reshape(b, s_n)
+        rank = np.where(free, 0.0, np.where(feas, 1.0, 2.0)) * 1e6 + key
         pick = np.arange(b) * s_n + rank.argmin(1)
         f = fits.take(pick)
         q_fit = self.quality(f.points - self.fit_kw["standoff"] * m, m)
@@ -456,6 +470,27 @@ class FinalCheck:
         return self._records(reason, f.palm2obj, f.joints, pen[pick], link_out,
                              f.position_error, f.normal_error, f.local_points, f.local_normals,
                              f.on_tip, q_fit, self.observed(f.points))
+
+    def _test_seeds(self, fits, m: np.ndarray, s_n: int, todo: np.ndarray, pen: np.ndarray,
+                    link: np.ndarray, elsewhere: np.ndarray, hidden: np.ndarray) -> None:
+        """Checks (c) and (d) and the unseen test of the seed fits at flat rows ``todo``
+        (hypothesis · s_n + seed), written into ``pen, link, elsewhere, hidden`` there."""
+        frames = self._link2obj(fits.palm2obj[todo], fits.joints[todo])
+        pen[todo], link[todo] = self._violation(frames)
+        hidden[todo] = self._unseen_hit(frames)
+        # the touch test, the dearest, only where (c) passed: a seed that collides is not
+        # free whatever it touches, and collision is its reason (it ranks before touch)
+        ok = link[todo] < 0
+        todo, frames = todo[ok], frames[ok]
+        if not todo.size:
+            return
+        m_rep = m[todo // s_n]
+        ang, tp, tn = self.clearance.touch(frames, self.hand.pad_links, self.touch_distance,
+                                           m_rep, back_faces=self.one_sided,
+                                           points=self.touch_quality)
+        elsewhere[todo] = ang.max(1) > self.touch_normal_max
+        if self.touch_quality:
+            elsewhere[todo] |= ~(self._touch_q(fits.points[todo], m_rep, tp, tn) > 0)
 
     def _touch_q(self, points: np.ndarray, normals_out: np.ndarray, tp: np.ndarray,
                  tn: np.ndarray) -> np.ndarray:
