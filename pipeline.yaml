@@ -108,6 +108,8 @@ plan:
   fit_pool: 4                    # seeds from the fit_pool x fit_seeds nearest, spread by approach
   fit_keep: 3                    # seeds iterated past the first quarter
   fit_iterations: 40
+  fit_hold: none                 # none | joints | all: an active set at the bounds (all: fits converge, realize worse; docs/fit.md, "The active set")
+  fit_min_gain: 0.000001         # a seed stops when a step gains less than this share of its cost
   fit_normal_weight: 0.0057      # m per rad: 10 deg of normal error ~ 1 mm
   fit_standoff: 0.0005
   fit_across_max: 0.00575

@@ -77,7 +77,69 @@ def test_analytic_jacobian_matches_central_differences():
         np.testing.assert_allclose(jac[:, :, k], (r[0] - r[1]) / (2 * eps), atol=2e-6)
 
 
-def test_fit_recovers_known_postures_from_perturbed_seeds():
+def _dense_step(jac, res, lam, held):
+    """The damped Gauss-Newton step lm_step takes, from the dense 18 x 19 Jacobian: the
+    shared rotation and translation damped by their diagonal's mean, the held variables
+    removed from the system (step 0)."""
+    jtj, g = jac.T @ jac, jac.T @ res
+    d = np.diag(jtj).copy()
+    d[M.W], d[M.T] = d[M.W].mean(), d[M.T].mean()
+    a = jtj + lam * np.diag(d + 1e-9)
+    free = ~held
+    step = np.zeros(M.N_VARS)
+    step[free] = -np.linalg.solve(a[np.ix_(free, free)], g[free])
+    return step
+
+
+@pytest.mark.parametrize("hold", [False, True])
+def test_lm_step_matches_the_dense_solve(hold):
+    from fgs.hand.fit_solve import lm_step, normal_equations
+
+    rng = np.random.default_rng(5)
+    h, x, _, contacts, m = _touching(rng, 6)
+    b = len(x)
+    x = h.project(x + np.r_[np.zeros(6), rng.normal(0, 0.05, 13)])
+    rot, trans = np.repeat(np.eye(3)[None], b, 0), rng.normal(0, 0.02, (b, 3))
+    target = contacts + STANDOFF * m
+    pivot = target.mean(1)
+    geo = M.geometry(h, x, rot, trans)
+    res = M.residual(geo.pts, geo.nrm, target, m, WN)
+    a, mat = normal_equations(M.blocks(h, geo, pivot, WN, res))
+    lam = rng.uniform(1e-4, 1.0, b)
+    held = rng.random((b, M.N_VARS)) < 0.3 if hold else np.zeros((b, M.N_VARS), bool)
+    step = lm_step(a, mat, lam, held if hold else None)
+    jac = M.jacobian(h, geo, pivot, WN)
+    for i in range(b):
+        ref = _dense_step(jac[i], res[i].reshape(18), lam[i], held[i])
+        np.testing.assert_allclose(step[i], ref, rtol=1e-5, atol=1e-9 * np.abs(ref).max())
+
+
+def test_held_variables_are_at_a_bound_pushed_outward():
+    rng = np.random.default_rng(6)
+    h, x, _, contacts, m = _touching(rng, 20)
+    b = len(x)
+    x = h.project(x + np.r_[np.zeros(6), rng.normal(0, 0.5, 13)])  # many at their bounds
+    rot, trans = np.repeat(np.eye(3)[None], b, 0), np.zeros((b, 3))
+    target = contacts + STANDOFF * m
+    geo = M.geometry(h, x, rot, trans)
+    res = M.residual(geo.pts, geo.nrm, target, m, WN)
+    a, mat = F.normal_equations(M.blocks(h, geo, target.mean(1), WN, res))
+    held = F._held(h, x, a, mat)
+    g = M.jacobian(h, geo, target.mean(1), WN).transpose(0, 2, 1) @ res.reshape(b, 18, 1)
+    g = g[..., 0]
+    ex_hi = np.maximum(h.hi[h.dist] - h.ratio * x[:, M.PR], 0.0)
+    upper = np.broadcast_to(h.x_hi, x.shape).copy()
+    upper[:, M.EX] = ex_hi
+    at_lo, at_hi = x <= h.x_lo, x >= upper
+    assert held.any() and not held[:, :6].any()  # the palm is never bounded
+    np.testing.assert_array_equal(held, (at_lo & (g > 0)) | (at_hi & (g < 0)))
+    joints = F._held(h, x, a, mat, "joints")
+    np.testing.assert_array_equal(joints[:, :M.S.start], held[:, :M.S.start])
+    assert not joints[:, M.S.start:].any()
+
+
+@pytest.mark.parametrize("hold", ["none", "all"])
+def test_fit_recovers_known_postures_from_perturbed_seeds(hold):
     rng = np.random.default_rng(3)
     b, s = 40, 3
     h, x, _, contacts, m = _touching(rng, b)
@@ -89,7 +151,7 @@ def test_fit_recovers_known_postures_from_perturbed_seeds():
                                            rng.normal(0, 0.01, 3))
     seeds_q = q_true[:, None] + rng.normal(0, 0.1, (b, s, 8))
     fit = F.fit_hand(HAND, contacts, m, seeds_p, seeds_q, np.repeat(x[:, None, M.S], s, 1),
-                     normal_weight=WN, standoff=STANDOFF)
+                     normal_weight=WN, standoff=STANDOFF, hold=hold)
     ok = fit.feasible(0.001, np.radians(2.0))
     assert ok.mean() >= 0.9
     assert np.median(fit.position_error) < 1e-4

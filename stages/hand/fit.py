@@ -22,8 +22,11 @@ the two to first order (``normal_weight`` m per rad: 10° ↔ 1 mm at the defaul
 
 Solver: projected Levenberg–Marquardt with the analytic Jacobian (revolute joints: ``a × (p −
 o)``), every problem of the batch stepped at once; the step is accepted where it lowers the
-problem's cost. Converged and stalled problems drop out, and after a quarter of the iterations
-only each hypothesis' ``keep`` best seeds go on. The model (chains, residual, the Jacobian in
+problem's cost. A problem stops once an accepted step gains less than ``min_gain`` of its cost
+or its damping grows past 10⁶ (stalled). ``hold`` (an option, off by default: docs/fit.md,
+"The active set") holds the variables at a bound that the descent direction pushes out of it
+for the step, instead of clipping a step solved as if they could move. After a quarter of the
+iterations only each hypothesis' ``keep`` best seeds go on. The model (chains, residual, the Jacobian in
 per-finger blocks) is :mod:`fgs.hand.fit_model`, the step (normal equations, the fingers
 eliminated, the 7 x 7 Schur complement solved) :mod:`fgs.hand.fit_solve`; the normal equations
 are formed once per accepted state, where its geometry is at hand. :func:`residual_reference`
@@ -39,7 +42,9 @@ import numpy as np
 
 from fgs.hand.fit_model import (
     AC,
+    EX,
     N_VARS,
+    PR,
     FitHand,
     Geo,
     S,
@@ -51,7 +56,7 @@ from fgs.hand.fit_model import (
     rotvec,
     state_from_joints,
 )
-from fgs.hand.fit_solve import lm_step, normal_equations
+from fgs.hand.fit_solve import OWN, lm_step, normal_equations
 from fgs.hand.model import HandModel
 
 
@@ -116,6 +121,8 @@ def fit_hand(
     keep: int = 3,
     prune_penalty=None,
     best: bool = True,
+    hold: str = "none",
+    min_gain: float = 1e-6,
 ) -> FitResult:
     """Fit the hand to B contact sets from S seeds each; the best seed's fit is returned (with
     ``best=False`` every seed's, hypothesis-major: row ``b * S + s``).
@@ -125,6 +132,10 @@ def fit_hand(
     seed_palm2obj : (B, S, 4, 4) float64 initial palm poses
     seed_joints   : (B, S, 8) float64 rad initial joints (made drive-reachable by projection)
     seed_surface  : (B, S, 3) float64 m initial ``s`` per finger (None: the pad centre)
+    hold          : none, joints or all: which variables at a bound the descent direction
+                    pushes out of it are held for the step (:func:`_held`)
+    min_gain      : a problem stops when an accepted step lowers its cost by less than this
+                    fraction of it
     keep          : after a quarter of the iterations only the ``keep`` best seeds of each
                     hypothesis are iterated further: lowest cost, after those that
                     ``prune_penalty(palm2obj (n,4,4), joints (n,8)) -> (n,)`` (≥ 0; > 0: worse,
@@ -173,7 +184,8 @@ def fit_hand(
             act = {k: v[going] for k, v in act.items()}
         if act["idx"].size == 0:
             break
-        step = lm_step(act["a"], act["mat"], act["lam"])
+        step = lm_step(act["a"], act["mat"], act["lam"],
+                       None if hold == "none" else _held(h, act["x"], act["a"], act["mat"], hold))
         x_new = act["x"].copy()
         x_new[:, 6:] += step[:, 6:]
         h.project_(x_new)
@@ -200,7 +212,7 @@ def fit_hand(
         act["cost"] = np.where(ok, cost_new, act["cost"])
         lam = act["lam"] = np.minimum(np.maximum(
             np.where(ok, act["lam"] * 0.3, act["lam"] * 10.0), 1e-9), 1e9)
-        done = (act["cost"] < 1e-12) | (lam > 1e6) | (ok & (gain < 1e-6 * act["cost"]))
+        done = (act["cost"] < 1e-12) | (lam > 1e6) | (ok & (gain < min_gain * act["cost"]))
         if done.any():
             leave(done)
             act = {k: v[~done] for k, v in act.items()}
@@ -209,6 +221,25 @@ def fit_hand(
     rows = np.arange(b) * s_n + cost.reshape(b, s_n).argmin(1) if best else np.arange(n)
     return _result(h, x[rows], rot[rows], trans[rows], target[rows], target_n[rows],
                    cost[rows], seed[rows])
+
+
+def _held(h: FitHand, x: np.ndarray, a: np.ndarray, mat: np.ndarray,
+          which: str = "all") -> np.ndarray:
+    """(N, 19) bool: the variables at a bound whose descent direction (−Jᵀr) points out of
+    it, of ``which``: ``all`` or ``joints`` (spread, proximal, extra; not the surface point's
+    ``s`` and ``w``); the step holds them there (an active set) rather than letting the
+    projection cut a step computed as if they could move."""
+    g = np.empty(x.shape)
+    g[:, :7] = a[:, :7, 7]
+    g[:, OWN] = mat[..., 7]
+    ex_hi = np.maximum(h.hi[h.dist] - h.ratio * x[:, PR], 0.0)
+    lo = x <= h.x_lo
+    hi = x >= h.x_hi
+    hi[:, EX] = x[:, EX] >= ex_hi
+    held = (lo & (g > 0)) | (hi & (g < 0))
+    if which == "joints":
+        held[:, S.start:] = False
+    return held
 
 
 def _palm(rot: np.ndarray, trans: np.ndarray) -> np.ndarray:

@@ -8,7 +8,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from fgs.hand.fit_model import T, W
+from fgs.hand.fit_model import FINGER_COLS, T, W
+
+#: (3, 4) the columns of each finger's own variables, block order
+OWN = FINGER_COLS[None, :] + np.arange(3)[:, None]
+#: the diagonal added to a variable held at its bound: its step becomes ~0
+FROZEN = 1e8
 
 
 def chol4(a: np.ndarray, diag: np.ndarray):
@@ -72,7 +77,8 @@ def normal_equations(jt: np.ndarray):
     return a, mat
 
 
-def lm_step(a: np.ndarray, mat: np.ndarray, lam: np.ndarray) -> np.ndarray:
+def lm_step(a: np.ndarray, mat: np.ndarray, lam: np.ndarray,
+            frozen: np.ndarray | None = None) -> np.ndarray:
     """(N, 19) the damped Gauss–Newton step ``−(JᵀJ + λ(diag + 10⁻⁹)I)⁻¹ Jᵀr`` from
     :func:`normal_equations`' pieces and ``lam (N,)``.
 
@@ -91,7 +97,11 @@ def lm_step(a: np.ndarray, mat: np.ndarray, lam: np.ndarray) -> np.ndarray:
     schur = a[:, :7, :7].copy()
     schur.reshape(n, 49)[:, ::8] += lam[:, None] * (d + 1e-9)
     df = mat.reshape(n, 3, 48)[:, :, 8::13]  # (N, 3, 4)
-    chol = chol4(mat[:, :, :, 8:], df + lam[:, None, None] * (df + 1e-9))
+    dd = df + lam[:, None, None] * (df + 1e-9)
+    if frozen is not None:
+        schur.reshape(n, 49)[:, ::8] += FROZEN * frozen[:, :7]
+        dd = dd + FROZEN * frozen[:, OWN]
+    chol = chol4(mat[:, :, :, 8:], dd)
     w = forward4(chol, mat[:, :, :, :8])
     w = w.reshape(n, 12, 8)
     z = w.transpose(0, 2, 1) @ w  # (N, 8, 8): the fingers' sum of WᵀW

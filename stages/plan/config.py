@@ -39,6 +39,8 @@ class PlanConfig:
     fit_pool: int = param(4, "fit: the seeds are chosen among fit_pool x fit_seeds nearest samples, spread over approach directions (1: the nearest)", ge=1, le=64)
     fit_keep: int = param(3, "fit: after a quarter of the iterations only this many best seeds per hypothesis are iterated further", ge=1, le=64)
     fit_iterations: int = param(40, "fit: Levenberg-Marquardt iterations", ge=1, le=1000)
+    fit_hold: str = param("none", "fit: variables at a bound that the descent direction pushes out of it are held there for the step (an active set) instead of clipping a step solved as if they could move: none, joints (spread, proximal, extra) or all (also the surface point's s and w). all makes 4x as many seeds feasible and the fit 20 % faster but its grasps realize worse (Fig. 6 bunny r1 99 -> 96, plane r2 98 -> 92 % stable); joints moved no row by more than a run (docs/fit.md, 'The active set')", choices=("none", "joints", "all"))
+    fit_min_gain: float = param(1e-6, "fit: a seed stops iterating once an accepted step lowers its cost by less than this fraction of it", gt=0, lt=1)
     fit_normal_weight: float = param(0.0057, "fit: metres of position error one radian of normal error costs (0.0057: 10 deg ~ 1 mm)", gt=0, le=1)
     fit_standoff: float = param(0.0005, "fit: the finger surface is placed this far (m) outside the object along its normal, within the simulator's contact distance", ge=0, le=0.01)
     fit_across_max: float = param(0.00575, "fit: how far (m) across the 23 mm face, from its centre line, a contact may lie", ge=0, le=0.0115)
