@@ -13,7 +13,7 @@ DEMO_SIZE ?= r1
 DEMO_RUNS ?= 20
 HAND := barrett_bh8_282
 
-.PHONY: venv data demo test test-fast fuzz bench lint clean reproduce extract hierarchy reach plan realize eval urdf batch hold
+.PHONY: venv data demo test test-fast fuzz bench lint clean reproduce extract hierarchy reach plan realize eval urdf batch hold seeds
 .DEFAULT_GOAL := demo
 
 # --- set-up -------------------------------------------------------------------------------
@@ -118,6 +118,16 @@ HOLD_FILES := $(HOLD_OBJECTS:%=$(ART)/%/$(HOLD_SIZE)/grasps.h5)
 hold: data $(HOLD_FILES) | $(STAMP)
 	OMP_NUM_THREADS=1 $(FGS) eval hold $(HOLD_FILES) -o $(REPORT_DIR) --workers $(HOLD_WORKERS) $(if $(HOLD_SWEEP),--sweep)
 	$(FGS) eval report $(REPORT_DIR)
+
+# Fig. 6 at several root seeds, one table each in $(REPORT_DIR)/seed-S (docs/eval.md, "Other
+# seeds"): a seed changes the cloud's sampling, the units, the reach set (built per seed and
+# cached in that directory), the plans and the realization. Measured at EVAL_RUNS=100: ~4 min
+# per seed alone on the 2-core machine.
+SEEDS ?= 7 8 9
+seeds: data | $(STAMP)
+	@for s in $(SEEDS); do \
+	  OMP_NUM_THREADS=1 $(FGS) eval table -o $(REPORT_DIR)/seed-$$s $(if $(EVAL_RUNS),--runs $(EVAL_RUNS)) --set seed=$$s || exit 1; \
+	done
 
 $(REPORT_DIR)/%.h5: FORCE | $(STAMP)
 	OMP_NUM_THREADS=1 $(FGS) eval $* -o $(REPORT_DIR) $(if $(EVAL_RUNS),--runs $(EVAL_RUNS))
