@@ -26,8 +26,8 @@ problem's cost. A problem stops once an accepted step gains less than ``min_gain
 or its damping grows past 10⁶ (stalled). ``hold`` (an option, off by default: docs/fit.md,
 "The active set") holds the variables at a bound that the descent direction pushes out of it
 for the step, instead of clipping a step solved as if they could move. After a quarter of the
-iterations only each hypothesis' ``keep`` best seeds go on. The model (chains, residual, the Jacobian in
-per-finger blocks) is :mod:`fgs.hand.fit_model`, the step (normal equations, the fingers
+iterations only each hypothesis' ``keep`` best seeds go on. The model (chains, residual, the
+Jacobian in per-finger blocks) is :mod:`fgs.hand.fit_model`, the step (normal equations, the fingers
 eliminated, the 7 x 7 Schur complement solved) :mod:`fgs.hand.fit_solve`; the normal equations
 are formed once per accepted state, where its geometry is at hand. :func:`residual_reference`
 is the scalar cross-check of the residual (the Jacobian is checked against its finite
@@ -44,7 +44,6 @@ from fgs.hand.fit_model import (
     AC,
     EX,
     N_VARS,
-    PR,
     FitHand,
     Geo,
     S,
@@ -232,10 +231,9 @@ def _held(h: FitHand, x: np.ndarray, a: np.ndarray, mat: np.ndarray,
     g = np.empty(x.shape)
     g[:, :7] = a[:, :7, 7]
     g[:, OWN] = mat[..., 7]
-    ex_hi = np.maximum(h.hi[h.dist] - h.ratio * x[:, PR], 0.0)
     lo = x <= h.x_lo
     hi = x >= h.x_hi
-    hi[:, EX] = x[:, EX] >= ex_hi
+    hi[:, EX] = x[:, EX] >= h.extra_max(x)
     held = (lo & (g > 0)) | (hi & (g < 0))
     if which == "joints":
         held[:, S.start:] = False

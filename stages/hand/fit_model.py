@@ -90,9 +90,13 @@ class FitHand:
         """:meth:`project` in place."""
         # np.clip's value, without its per-call overhead
         np.minimum(np.maximum(x, self.x_lo, out=x), self.x_hi, out=x)
-        # extra is already >= 0, so capping it is the clip to [0, ex_hi]
-        ex_hi = np.maximum(self.hi[self.dist] - self.ratio * x[:, PR], 0.0)
-        np.minimum(x[:, EX], ex_hi, out=x[:, EX])
+        # extra is already >= 0, so capping it is the clip to [0, extra_max]
+        np.minimum(x[:, EX], self.extra_max(x), out=x[:, EX])
+
+    def extra_max(self, x: np.ndarray) -> np.ndarray:
+        """(N, 3) rad: extra's upper bound at ``x (N, 19)``, the distal limit less the coupled
+        part of the proximal angle."""
+        return np.maximum(self.hi[self.dist] - self.ratio * x[:, PR], 0.0)
 
     def line_terms(self, s: np.ndarray):
         """Face coordinates of the contact line at arc length ``s (N,3)``: ``u, v`` (m), the

@@ -13,7 +13,7 @@ from fgs.hand.fit_model import FINGER_COLS, T, W
 #: (3, 4) the columns of each finger's own variables, block order
 OWN = FINGER_COLS[None, :] + np.arange(3)[:, None]
 #: the diagonal added to a variable held at its bound: its step becomes ~0
-FROZEN = 1e8
+HELD_DIAGONAL = 1e8
 
 
 def chol4(a: np.ndarray, diag: np.ndarray):
@@ -78,14 +78,16 @@ def normal_equations(jt: np.ndarray):
 
 
 def lm_step(a: np.ndarray, mat: np.ndarray, lam: np.ndarray,
-            frozen: np.ndarray | None = None) -> np.ndarray:
+            held: np.ndarray | None = None) -> np.ndarray:
     """(N, 19) the damped Gauss–Newton step ``−(JᵀJ + λ(diag + 10⁻⁹)I)⁻¹ Jᵀr`` from
     :func:`normal_equations`' pieces and ``lam (N,)``.
 
     JᵀJ is an arrow: the 7 shared variables couple to everything, each finger's 4 only to
     themselves. Eliminating the fingers' 4 x 4 blocks (Cholesky, L⁻¹ applied to their coupling
     and gradient) leaves the 7 x 7 Schur complement, solved by LAPACK: the same system as the
-    dense 19 x 19 solve, for a fraction of its cost."""
+    dense 19 x 19 solve, for a fraction of its cost. ``held (N, 19)`` bool: variables whose
+    diagonal gets :data:`HELD_DIAGONAL`, so they take no step and the others take the step of
+    the system without them (:func:`fgs.hand.fit._held`)."""
     n = len(a)
     # The diagonals as strided views (8 x 8: every 9th entry; the 4 x 4 blocks at columns
     # 8-11 of rows of 12: every 13th from 8), without fancy indexing's copies.
@@ -98,9 +100,9 @@ def lm_step(a: np.ndarray, mat: np.ndarray, lam: np.ndarray,
     schur.reshape(n, 49)[:, ::8] += lam[:, None] * (d + 1e-9)
     df = mat.reshape(n, 3, 48)[:, :, 8::13]  # (N, 3, 4)
     dd = df + lam[:, None, None] * (df + 1e-9)
-    if frozen is not None:
-        schur.reshape(n, 49)[:, ::8] += FROZEN * frozen[:, :7]
-        dd = dd + FROZEN * frozen[:, OWN]
+    if held is not None:
+        schur.reshape(n, 49)[:, ::8] += HELD_DIAGONAL * held[:, :7]
+        dd = dd + HELD_DIAGONAL * held[:, OWN]
     chol = chol4(mat[:, :, :, 8:], dd)
     w = forward4(chol, mat[:, :, :, :8])
     w = w.reshape(n, 12, 8)

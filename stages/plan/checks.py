@@ -420,11 +420,11 @@ class FinalCheck:
         """Fit mode: every seed is fitted; the hypothesis takes, in this order of preference,
         the lowest-cost seed whose fit is feasible and collision-free, else feasible, else any.
 
-        The feasible seeds are tested (collision, touch, unseen space) in that order, a stage
+        The feasible seeds are tested (collision, unseen space, touch) in rank order, a stage
         at a time, and only until a hypothesis has a free one: the choice testing them all
         would make (every seed ranked before a free one was tested and failed; a hypothesis
-        without one has all tested), for a fraction of the tests: the fit makes 12 of 16
-        seeds feasible on the bunny, and the first decides most hypotheses."""
+        without one has all tested), for a fraction of the tests, since the first feasible
+        seed decides most hypotheses."""
         b = len(c)
         fits = self.fit(c, m, best=False)
         s_n = len(fits.cost) // b
@@ -456,7 +456,7 @@ class FinalCheck:
             bad[todo] = (link[todo] >= 0) | elsewhere[todo] | (hidden[todo] >= 0)
             resolved = (tested & ~bad.reshape(b, s_n)).any(1)
             going = going[~resolved[going]]
-        free = feas & tested & ~bad.reshape(b, s_n)
+        free = tested & ~bad.reshape(b, s_n)  # only feasible seeds are tested
         rank = np.where(free, 0.0, np.where(feas, 1.0, 2.0)) * 1e6 + key
         pick = np.arange(b) * s_n + rank.argmin(1)
         f = fits.take(pick)
