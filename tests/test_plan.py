@@ -691,3 +691,26 @@ def test_check_c_finds_deep_postures_as_the_exact_clearance_does(reach_set, hand
     _, exact = check._exact_violation(frames)
     assert 0 < (exact >= 0).sum() < len(s)  # both outcomes occur
     np.testing.assert_array_equal(link >= 0, exact >= 0)
+
+
+def test_q_min_is_a_margin_of_force_closure_at_the_fitted_posture(reach_set, hand, box):
+    """plan.q_min: a hypothesis whose Q at the fitted contacts lies below the margin fails (a)
+    as no_force_closure, however the rest of the check goes; at the margin it passes."""
+    tree, pts = box
+    normals = _box_normals(pts)
+    cfg = PlanConfig(runs=4, maxiter=100, q_min=0.0)
+    space = make_space(tree, ReachIndex(reach_set), cfg, QualityConfig())
+    base = FinalCheck.from_config(reach_set, hand, pts, cfg, QualityConfig(), normals=normals)
+    h = next(run.chosen for run in plan(space, base, cfg, seed=5).runs if run.success)
+    args = (h.contacts[None], h.contact_normals[None], np.array([h.q]), np.array([h.r]),
+            np.array([h.sample]))
+    reason, al = base.batch(*args)[0]
+    assert reason == "" and al.q_fit > 0
+    for margin, want in ((0.5 * al.q_fit, ""), (2.0 * al.q_fit, "no_force_closure")):
+        chk = FinalCheck.from_config(reach_set, hand, pts, dataclasses.replace(cfg, q_min=margin),
+                                     QualityConfig(), normals=normals)
+        assert chk.q_min == margin
+        got, other = chk.batch(*args)[0]
+        assert got == want
+        # the margin may pick another of the fit's seeds, never one below it
+        assert (other.q_fit >= margin) == (want == "")

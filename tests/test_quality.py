@@ -174,3 +174,19 @@ def test_bad_shapes_raise_input_error():
         cone_wrenches(np.full((3, 3), np.nan), np.ones((3, 3)), np.zeros(3), 1.0, 0.5, 8)
     with pytest.raises(InputError):
         epsilon(np.zeros((4, 5)))
+
+
+def test_first_closure_takes_a_margin():
+    """first_closure(q_min=...): only a triple with ε ≥ q_min counts; 0 is plain force closure."""
+    from fgs.quality.core import first_closure
+
+    eps = np.array([0.0, 0.002, 0.0005])
+
+    def quality(part):
+        return eps[part[:, 0]]
+
+    triples = np.array([[0, 1, 2], [1, 2, 0], [2, 0, 1]])
+    assert first_closure(quality, triples)[0]
+    assert first_closure(quality, triples, q_min=0.002)[0]
+    assert not first_closure(quality, triples, q_min=0.0021)[0]
+    assert not first_closure(quality, triples[[0]], q_min=0.0)[0]

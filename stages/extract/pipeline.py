@@ -41,14 +41,15 @@ def closure_config(cfg: PipelineConfig) -> dict | None:
     if cfg.extract.strip_ridge != "fallback":
         return None
     return {"friction": cfg.quality.friction, "cone_edges": cfg.quality.cone_edges,
-            "min_contact_distance": cfg.plan.min_contact_distance}
+            "min_contact_distance": cfg.plan.min_contact_distance, "q_min": cfg.plan.q_min}
 
 
 def closure_test(cfg: PipelineConfig):
     """The ``closure`` argument of :func:`fgs.extract.core.extract_units` for ``cfg``: whether
     some unordered triple of units at least ``plan.min_contact_distance`` apart has Q > 0
-    with the ``quality`` section's cone (every triple of up to
-    :data:`fgs.quality.core.ENUMERATE_CONTACTS` units, as the planner tests its spaces)."""
+    and Q ≥ ``plan.q_min`` (the final check's margin) with the ``quality`` section's cone
+    (every triple of up to :data:`fgs.quality.core.ENUMERATE_CONTACTS` units, as the planner
+    tests its spaces)."""
     from fgs.quality.core import ENUMERATE_CONTACTS, GraspQuality, first_closure, unordered_triples
 
     def closure(positions, normals, centroid, object_radius) -> bool:
@@ -59,7 +60,7 @@ def closure_test(cfg: PipelineConfig):
             return False
         quality = GraspQuality(positions, normals, centroid, object_radius,
                                cfg.quality.friction, cfg.quality.cone_edges)
-        return first_closure(quality, triples)[0]
+        return first_closure(quality, triples, q_min=cfg.plan.q_min)[0]
 
     return closure
 

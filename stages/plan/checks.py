@@ -3,8 +3,8 @@
 ``plan.final_check: fit`` (the default) judges the hand the kinematic fit
 (:func:`fgs.hand.fit.fit_hand`) puts on the contacts — realization step 1 done exactly:
 
-- (a) ``no_force_closure``: Q > 0 of the search's contacts, then of the points where the fitted
-  fingers touch (with the object's normals there);
+- (a) ``no_force_closure``: Q > 0 of the search's contacts, then Q > 0 and Q ≥ ``q_min`` of
+  the points where the fitted fingers touch (with the object's normals there);
 - (b) ``fit``: every finger's surface point within ``fit_position_max`` of its contact and its
   surface normal within ``fit_normal_max_deg`` of the inward object normal;
 - (c) ``collision``: the fitted posture against the **whole** cloud (:class:`CloudClearance`):
@@ -123,6 +123,7 @@ class FinalCheck:
     mode      : ``fit`` or ``code`` (module docstring); ``links``: the links (c) tests
     the remaining keywords: the ``plan`` config fields of the same names (docs/plan.md); the
     collision and touch tolerances widen by twice the cloud's noise (:func:`cloud_noise`)
+    q_min     : the margin of checks (a) and (d) at the fitted posture (0: Q > 0 alone)
     one_sided : the cloud is one view's, its normals facing the camera: the touch check counts
     points that face away from a finger (None: when ``unseen`` holds one view)
     """
@@ -136,7 +137,7 @@ class FinalCheck:
                  fit_standoff: float = 0.0005, fit_across_max: float = 0.00575,
                  fit_position_max: float = 0.002, fit_normal_max: float = np.radians(20.0),
                  touch_normal_max: float = np.radians(60.0), touch_distance: float = 0.001,
-                 touch_quality: bool = True,
+                 touch_quality: bool = True, q_min: float = 0.0,
                  friction: float = 0.5,
                  cone_edges: int = 8, index=None, normals: np.ndarray | None = None,
                  unseen=None, unseen_links: str = "non_fingertip",
@@ -199,6 +200,7 @@ class FinalCheck:
         self.touch_normal_max = float(touch_normal_max)
         self.touch_distance = float(touch_distance) + slack
         self.touch_quality = bool(touch_quality)
+        self.q_min = float(q_min)
         if index is None and mode == "fit":
             from fgs.reach.query import ReachIndex
 
@@ -230,7 +232,7 @@ class FinalCheck:
                    fit_normal_max=np.radians(cfg.fit_normal_max_deg),
                    touch_normal_max=np.radians(cfg.touch_normal_max_deg),
                    touch_distance=cfg.touch_distance, touch_quality=cfg.touch_quality,
-                   index=index,
+                   q_min=cfg.q_min, index=index,
                    normals=normals, unseen=unseen if cfg.unseen_space else None,
                    unseen_links=cfg.unseen_links, one_sided=one_sided,
                    clearance_surface=cfg.clearance_surface, **qkw)
@@ -462,7 +464,7 @@ class FinalCheck:
         f = fits.take(pick)
         q_fit = self.quality(f.points - self.fit_kw["standoff"] * m, m)
         reason = np.full(b, "", dtype=object)
-        reason[~(q > 0) | ~(q_fit > 0)] = "no_force_closure"
+        reason[~(q > 0) | ~self._closes(q_fit)] = "no_force_closure"
         reason[(reason == "") & ~feas.any(1)] = "fit"
         reason[(reason == "") & (link[pick] >= 0)] = "collision"
         reason[(reason == "") & elsewhere[pick]] = "touch"
@@ -492,7 +494,11 @@ class FinalCheck:
                                            points=self.touch_quality)
         elsewhere[todo] = ang.max(1) > self.touch_normal_max
         if self.touch_quality:
-            elsewhere[todo] |= ~(self._touch_q(fits.points[todo], m_rep, tp, tn) > 0)
+            elsewhere[todo] |= ~self._closes(self._touch_q(fits.points[todo], m_rep, tp, tn))
+
+    def _closes(self, q: np.ndarray) -> np.ndarray:
+        """(n,) bool: ε ``q`` in force closure with the margin, ``q > 0`` and ``q ≥ q_min``."""
+        return (q > 0) & (q >= self.q_min)
 
     def _touch_q(self, points: np.ndarray, normals_out: np.ndarray, tp: np.ndarray,
                  tn: np.ndarray) -> np.ndarray:

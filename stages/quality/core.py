@@ -150,18 +150,20 @@ def epsilon(wrenches: np.ndarray, chunk: int = CHUNK, signed: bool = False) -> n
 ENUMERATE_CONTACTS = 64
 
 
-def first_closure(quality, triples: np.ndarray, chunk: int = 512) -> tuple[bool, int]:
-    """``(exists, checked)``: whether some of ``triples (T, 3)`` (contact ids) has ε > 0 under
-    ``quality (B, 3) -> (B,)``, and how many were evaluated to decide it. The triples are taken
-    in strided chunks spread over the whole list and the search stops at the first chunk with
-    force closure, so only a set without it pays for every triple."""
+def first_closure(quality, triples: np.ndarray, chunk: int = 512,
+                  q_min: float = 0.0) -> tuple[bool, int]:
+    """``(exists, checked)``: whether some of ``triples (T, 3)`` (contact ids) has ε > 0 and
+    ε ≥ ``q_min`` under ``quality (B, 3) -> (B,)``, and how many were evaluated to decide it.
+    The triples are taken in strided chunks spread over the whole list and the search stops at
+    the first chunk with force closure, so only a set without it pays for every triple."""
     triples = np.asarray(triples, dtype=np.int64).reshape(-1, 3)
     parts = max(1, -(-len(triples) // chunk))
     checked = 0
     for start in range(parts):
         part = triples[start::parts]
         checked += len(part)
-        if (quality(part) > 0).any():
+        eps = quality(part)
+        if ((eps > 0) & (eps >= q_min)).any():
             return True, checked
     return False, checked
 
