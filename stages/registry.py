@@ -20,6 +20,7 @@ whose provenance records the same configuration sections (and seed) a run would 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import logging
 from collections.abc import Callable, Iterator
@@ -105,6 +106,15 @@ def plan_search(cfg: PipelineConfig, tree, index, points=None, scan: bool = Fals
     return make_space(tree, index, cfg.plan, cfg.quality, points, scan=scan)
 
 
+def plan_space(cfg: PipelineConfig, tree, index, check, points=None, scan: bool = False):
+    """``(SearchSpace, searched)``: :func:`plan_search` over ``tree``, or over its widened
+    hierarchy (the units and the reserve) when no grasp of the units passes ``check``
+    (:func:`fgs.plan.reserve.choose_space`)."""
+    from fgs.plan.reserve import choose_space
+
+    return choose_space(tree, lambda t: plan_search(cfg, t, index, points, scan=scan), check)
+
+
 def plan_check(cfg: PipelineConfig, reach_set, hand, points, normals=None, index=None,
                unseen=None, one_sided: bool | None = None):
     """The planner's final check (the kinematic fit, collision and touch) on the object cloud
@@ -152,7 +162,8 @@ def run_hierarchy(cfg: PipelineConfig, fingertips_path: Path, output: Path, bar:
 
     space, ft_prov = fingertips.read(fingertips_path)
     tree = build_hierarchy(space.unit_positions, space.unit_normals, space.centroid,
-                           space.object_radius, cfg.hierarchy)
+                           space.object_radius, cfg.hierarchy,
+                           reserve=(space.reserve_positions, space.reserve_normals))
     label = fingertips.fingertip_name(fingertips_path)
     prov = Provenance(stage="hierarchy", config=stage_config("hierarchy", cfg), seed=-1,
                       inputs=(InputRef.of("fingertips", fingertips_path),),
@@ -221,11 +232,12 @@ def run_plan(cfg: PipelineConfig, hierarchy: Path, reach: Path, output: Path,
     # a depth image is one view: a scan, one-sided, and the space behind it unseen
     one_sided = h_prov.object.get("source") == "depth-image"
     unseen = depth_view_unseen(h_prov, cfg.plan.unseen_margin) if one_sided else None
-    space = plan_search(cfg, tree, index, points, scan=one_sided)
     check = plan_check(cfg, reach_set, hand, points, normals, index, unseen=unseen,
                        one_sided=one_sided)
+    space, searched = plan_space(cfg, tree, index, check, points, scan=one_sided)
     with bar(pc.runs, f"plan {pc.method}") as b:
         result = plan(space, check, pc, cfg.seed, progress=b.update)
+    result = dataclasses.replace(result, searched=searched)
     prov = Provenance(stage="plan", config=stage_config("plan", cfg), seed=cfg.seed,
                       inputs=(InputRef.of("hierarchy", hierarchy), InputRef.of("reach", reach)),
                       object=dict(h_prov.object))
@@ -340,5 +352,5 @@ def is_fresh(name: str, cfg: PipelineConfig, output: Path, inputs: dict[str, Pat
 
 
 __all__ = ["STAGES", "Stage", "Ran", "get", "producer", "consumers", "is_fresh", "stage_config",
-           "resolve_hand", "build_reach", "hand_of_reach", "plan_search", "plan_check",
+           "resolve_hand", "build_reach", "hand_of_reach", "plan_search", "plan_space", "plan_check",
            "run_extract", "run_hierarchy", "run_reach", "run_plan", "run_realize"]

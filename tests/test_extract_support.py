@@ -273,3 +273,39 @@ def test_border_units_carry_the_fitted_surface_normal_not_the_camera_leaning_mea
     b = on.unit_scan_border
     assert b.sum() >= 5 and np.median(e_on[b]) < 0.5 * np.median(e_off[b])
     np.testing.assert_array_equal(on.unit_normals[~b], off.unit_normals[~b])
+
+
+def test_a_small_space_that_closes_keeps_its_ridges_in_reserve():
+    """extract.ridge_reserve: a space of at most 64 units that does close keeps the units it
+    would gain from ridges beside its own, not among them; a space without closure gets them
+    as units (above), and ridge_reserve: false keeps none."""
+    from fgs.config import PipelineConfig
+    from fgs.extract.pipeline import closure_test
+
+    closure = closure_test(PipelineConfig())
+    bp, bn = cloud_of(rounded_box(0.002, side=0.032))
+    hp, hn = handle()
+    pts = np.concatenate([bp, hp + [0.2, 0.0, 0.0]])
+    nrm = np.concatenate([bn, hn])
+
+    def run(cfg, **kw):
+        return extract_units(pts, nrm, R, cfg, rng=np.random.default_rng(3), **kw)
+
+    kept, off, on = run(CFG, closure=closure), run(NO_RIDGE), run(RIDGE)
+    assert not kept.ridge_fallback and 3 <= kept.n_units <= 64
+    assert closure(kept.unit_positions, kept.unit_normals, kept.centroid, kept.object_radius)
+    # the units are those found without ridges ...
+    np.testing.assert_array_equal(kept.reason, off.reason)
+    np.testing.assert_array_equal(kept.unit_positions, off.unit_positions)
+    # ... and the reserve is what the ridges add, placed as the ridge run places it: the handle
+    extra = np.isin(on.unit_candidate, off.unit_candidate, invert=True)
+    assert extra.sum() > 0
+    np.testing.assert_array_equal(kept.reserve_candidate, on.unit_candidate[extra])
+    np.testing.assert_allclose(kept.reserve_positions, on.unit_positions[extra])
+    np.testing.assert_allclose(kept.reserve_normals, on.unit_normals[extra])
+    assert (kept.reserve_positions[:, 0] > 0.15).all()
+    assert (on.reason[off.unit_candidate] == ACCEPTED).all()
+    none = run(dataclasses.replace(CFG, ridge_reserve=False), closure=closure)
+    assert len(none.reserve_positions) == 0 and none.n_units == kept.n_units
+    # no closure test (strip_ridge: fallback without one): no reserve either
+    assert len(run(CFG).reserve_positions) == 0

@@ -37,11 +37,15 @@ Datasets (object frame; lengths in m; normals unit, pointing **outward**):
 ``candidates/support_mode``         (m,)       int8     how an accepted disc is supported: 0 disc,
                                                         1 strip, 2 scan border (``names`` attr.)
 ``cloud/scan_border``               (n,)       bool     point on a scan border (partial scans)
+``reserve/positions``               (v, 3)     float64  convex-ridge units held in reserve
+                                                        (``extract.ridge_reserve``), placed as
+                                                        the units are; v = 0: none
+``reserve/normals``                 (v, 3)     float64  their normals
+``reserve/candidate``               (v,)       int64    index of each into candidates
 ==================================  =========  =======  ===================================
 
-The last three datasets are absent in files written before they existed; they read as
-False / 0 (disc).
-==================================  =========  =======  ===================================
+The last six datasets are absent in files written before they existed; they read as
+False / 0 (disc) / empty.
 """
 
 from __future__ import annotations
@@ -101,6 +105,12 @@ def write(path: str | Path, space: FingertipSpace, provenance: Provenance,
         ds = write_array(cand, "support_mode", space.support_mode.astype(np.int8))
         ds.attrs["names"] = json.dumps(list(SUPPORT_MODES))
         write_array(cloud, "scan_border", space.scan_border.astype(bool))
+        reserve = f.create_group("reserve")
+        write_array(reserve, "positions", space.reserve_positions.reshape(-1, 3), unit="m",
+                    frame="object")
+        write_array(reserve, "normals", space.reserve_normals.reshape(-1, 3), frame="object",
+                    doc="unit, outward")
+        write_array(reserve, "candidate", space.reserve_candidate.astype(np.int64))
 
     return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
 
@@ -133,6 +143,7 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[FingertipSpace,
             unit_scan_border=_optional(f["units"], "scan_border", bool,
                                        f["units/positions"].shape[0]),
             ridge_fallback=bool(f.attrs.get("ridge_fallback", False)),
+            **_reserve(f),
         )
     _check_space(space, str(path))
     return space, prov
@@ -159,10 +170,25 @@ def _check_space(space: FingertipSpace, path: str) -> None:
     require(space.scan_border, f"{path}: /cloud/scan_border", (n,))
     require(space.unit_scan_border, f"{path}: /units/scan_border", (u,))
     require(space.centroid, f"{path}: /centroid", (3,), finite=True)
+    v = len(space.reserve_positions)
+    require(space.reserve_positions, f"{path}: /reserve/positions", (None, 3), finite=True)
+    require(space.reserve_normals, f"{path}: /reserve/normals", (v, 3), finite=True)
+    require(space.reserve_candidate, f"{path}: /reserve/candidate", (v,),
+            index_range=(0, max(len(space.candidates), 1)))
     for name, value in (("radius", space.radius), ("object_radius", space.object_radius),
                         ("spacing", space.spacing)):
         if not (np.isfinite(value) and value > 0):
             raise ArtifactError(f"{path}: attribute {name} = {value} is not a positive length")
+
+
+def _reserve(f: h5py.File) -> dict[str, np.ndarray]:
+    """The reserve's arrays (empty in files written before it existed)."""
+    if "reserve" not in f:
+        return {}
+    g = f["reserve"]
+    return {"reserve_positions": read_array(g, "positions", np.float64).reshape(-1, 3),
+            "reserve_normals": read_array(g, "normals", np.float64).reshape(-1, 3),
+            "reserve_candidate": read_array(g, "candidate", np.int64).reshape(-1)}
 
 
 def _optional(group: h5py.Group, name: str, dtype: type, n: int) -> np.ndarray:
@@ -185,6 +211,7 @@ def summary(path: str | Path) -> dict:
             "n_points": int(f["cloud/points"].shape[0]),
             "n_candidates": int(len(reason)),
             "n_units": int(f["units/positions"].shape[0]),
+            "n_reserve": int(f["reserve/positions"].shape[0]) if "reserve" in f else 0,
             "radius": float(f.attrs["radius"]),
             "spacing": float(f.attrs["spacing"]),
             "fingertip": attr_str(f.attrs, "fingertip"),

@@ -27,6 +27,13 @@ int64 row pointers + an int64 index array):
 ``levels/<k>/children[_indptr]`` CSR          int64    cells on level k−1 (empty on level 0)
 ``levels/<k>/members[_indptr]``  CSR          int64    level-0 unit ids in each cell
 ``levels/<k>/neighbours[_indptr]`` CSR        int64    siblings ∪ cousins on level k, no self
+``widened/``                     group                 only when the fingertips file holds a
+                                                       reserve (``extract.ridge_reserve``): the
+                                                       hierarchy over the units followed by the
+                                                       reserve, as ``linkage``, ``level_sizes``
+                                                       and ``levels/`` above (attribute
+                                                       ``n_levels``); unit ids below u are the
+                                                       units'
 ===============================  ===========  =======  ======================================
 """
 
@@ -73,20 +80,50 @@ def write(
         f.attrs["object_radius"] = float(hierarchy.object_radius)
         f.attrs["fingertip_radius"] = float(fingertip_radius)
         f.attrs["fingertip"] = fingertip
-        f.attrs["n_levels"] = len(hierarchy.levels)
-        write_array(f, "linkage", hierarchy.linkage)
-        write_array(f, "level_sizes", np.asarray(hierarchy.level_sizes, np.int64))
+        _write_tree(f, hierarchy)
         write_array(f, "centroid", hierarchy.centroid, unit="m", frame="object")
         grp = f.create_group("cloud")
         write_array(grp, "points", cloud[0], unit="m", frame="object")
         write_array(grp, "normals", cloud[1], frame="object", doc="unit, outward")
-        levels = f.create_group("levels")
-        for k, level in enumerate(hierarchy.levels):
-            g = levels.create_group(str(k))
-            for name in _LEVEL_FIELDS:
-                write_array(g, name, getattr(level, name))
+        if hierarchy.widened is not None:
+            _write_tree(f.create_group("widened"), hierarchy.widened)
 
     return write_artifact(path, KIND, SCHEMA_VERSION, provenance, fill)
+
+
+def _write_tree(g: h5py.Group, hierarchy: Hierarchy) -> None:
+    """``n_levels``, ``linkage``, ``level_sizes`` and ``levels/`` of one hierarchy into ``g``."""
+    g.attrs["n_levels"] = len(hierarchy.levels)
+    write_array(g, "linkage", hierarchy.linkage)
+    write_array(g, "level_sizes", np.asarray(hierarchy.level_sizes, np.int64))
+    levels = g.create_group("levels")
+    for k, level in enumerate(hierarchy.levels):
+        lg = levels.create_group(str(k))
+        for name in _LEVEL_FIELDS:
+            write_array(lg, name, getattr(level, name))
+
+
+def _read_tree(g: h5py.Group, path: str, where: str) -> tuple[tuple[Level, ...], np.ndarray]:
+    """The checked levels and linkage stored in ``g`` (``where``: its name in messages)."""
+    if "n_levels" not in g.attrs:
+        raise ArtifactError(f"{path}: attribute {where}n_levels is missing")
+    levels_grp = _need(g, path, "levels")
+    levels = []
+    for k in range(int(g.attrs["n_levels"])):
+        lg = _need(levels_grp, path, str(k))
+        levels.append(Level(**{
+            name: read_array(lg, name, np.float64 if name in ("positions", "normals")
+                             else np.int64)
+            for name in _LEVEL_FIELDS}))
+    _check_levels(levels, path, where)
+    sizes = read_array(g, "level_sizes", np.int64)
+    if sizes.tolist() != [len(level.positions) for level in levels]:
+        raise ArtifactError(f"{path}: /{where}level_sizes {sizes.tolist()[:8]} does not match "
+                            "the levels stored")
+    n_units = len(levels[0].positions)
+    linkage = require(read_array(g, "linkage", np.float64), f"{path}: /{where}linkage",
+                      (max(n_units - 1, 0), 4), finite=True)
+    return tuple(levels), linkage
 
 
 def _need(f: h5py.File, path: str, what: str) -> h5py.Group:
@@ -102,13 +139,13 @@ def _check_csr(level: Level, name: str, where: str, rows: int, targets: int) -> 
         raise ArtifactError(f"{where}/{name}_indptr is not a row-pointer array over {name}")
 
 
-def _check_levels(levels: list[Level], path: str) -> None:
+def _check_levels(levels: list[Level], path: str, prefix: str = "") -> None:
     """Shapes, finiteness and every index of every level in range (the plan trusts them)."""
     if not levels:
-        raise ArtifactError(f"{path}: the hierarchy has no levels")
+        raise ArtifactError(f"{path}: the hierarchy /{prefix} has no levels")
     n_units = len(levels[0].positions)
     for k, level in enumerate(levels):
-        where = f"{path}: /levels/{k}"
+        where = f"{path}: /{prefix}levels/{k}"
         m = len(level.positions)
         require(level.positions, f"{where}/positions", (None, 3), finite=True)
         require(level.normals, f"{where}/normals", (m, 3), finite=True)
@@ -124,31 +161,21 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[Hierarchy, Prov
     """The hierarchy and provenance stored in ``path`` (kind/version/freshness checked)."""
     with open_artifact(path, KIND, (SCHEMA_VERSION,), check_fresh=check_fresh) as (f, prov):
         require_attrs(f, path, ("alpha", "object_radius", "n_levels", "fingertip_radius"))
-        levels_grp = _need(f, str(path), "levels")
-        levels = []
-        for k in range(int(f.attrs["n_levels"])):
-            g = _need(levels_grp, str(path), str(k))
-            levels.append(Level(**{
-                name: read_array(g, name, np.float64 if name in ("positions", "normals")
-                                 else np.int64)
-                for name in _LEVEL_FIELDS}))
-        _check_levels(levels, str(path))
-        sizes = read_array(f, "level_sizes", np.int64)
-        if sizes.tolist() != [len(level.positions) for level in levels]:
-            raise ArtifactError(f"{path}: /level_sizes {sizes.tolist()[:8]} does not match the "
-                                "levels stored")
-        n_units = len(levels[0].positions)
-        require(read_array(f, "linkage", np.float64), f"{path}: /linkage",
-                (max(n_units - 1, 0), 4), finite=True)
-        require(read_array(f, "centroid", np.float64), f"{path}: /centroid", (3,), finite=True)
-        hierarchy = Hierarchy(
-            levels=tuple(levels),
-            centroid=read_array(f, "centroid", np.float64),
-            object_radius=float(f.attrs["object_radius"]),
-            linkage=read_array(f, "linkage", np.float64),
-            alpha=float(f.attrs["alpha"]),
-            method=attr_str(f.attrs, "linkage_method"),
-        )
+        levels, linkage = _read_tree(f, str(path), "")
+        centroid = require(read_array(f, "centroid", np.float64), f"{path}: /centroid", (3,),
+                           finite=True)
+        common = dict(centroid=centroid, object_radius=float(f.attrs["object_radius"]),
+                      alpha=float(f.attrs["alpha"]), method=attr_str(f.attrs, "linkage_method"))
+        widened = None
+        if "widened" in f:
+            wide_levels, wide_link = _read_tree(f["widened"], str(path), "widened/")
+            n = len(levels[0].positions)
+            if len(wide_levels[0].positions) < n or not np.array_equal(
+                    wide_levels[0].positions[:n], levels[0].positions):
+                raise ArtifactError(f"{path}: /widened/levels/0 does not begin with the units "
+                                    "of /levels/0")
+            widened = Hierarchy(levels=wide_levels, linkage=wide_link, **common)
+        hierarchy = Hierarchy(levels=levels, linkage=linkage, widened=widened, **common)
     return hierarchy, prov
 
 
@@ -188,4 +215,5 @@ def summary(path: str | Path) -> dict:
             "alpha": float(f.attrs["alpha"]),
             "linkage_method": attr_str(f.attrs, "linkage_method"),
             "neighbour_edges_per_level": nb,
+            "n_units_widened": (int(f["widened/level_sizes"][0]) if "widened" in f else 0),
         }

@@ -7,7 +7,10 @@ sections ``plan`` and ``quality``; the hierarchy's ``object`` dict) plus
 ==============  ================================================================================
 ``method``      str, ``multilevel``, ``flat`` or ``random``
 ``levels``      int, hierarchy levels searched
-``units``       int, fingertip units (level-0 nodes) of the hierarchy
+``units``       int, fingertip units (level-0 nodes) of the hierarchy searched
+``searched``    str, ``units``, or ``units+reserve``: no grasp of the units passed the final
+                check, and the hierarchy's ``widened/`` one (the units, then the reserve) was
+                searched; unit ids then index its level 0 (absent before it existed: ``units``)
 ==============  ================================================================================
 
 Ragged per-run data are flat arrays with CSR offsets. Object frame; lengths m, angles rad;
@@ -102,6 +105,7 @@ def write(path: str | Path, result: PlanResult, provenance: Provenance) -> Path:
         f.attrs["method"] = result.method
         f.attrs["levels"] = int(result.levels)
         f.attrs["units"] = int(result.units)
+        f.attrs["searched"] = result.searched
         g = f.create_group("runs")
         write_array(g, "run", np.array([r.run for r in runs], dtype=np.int64))
         write_array(g, "success", np.array([r.success for r in runs], dtype=bool))
@@ -237,7 +241,8 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Pro
                 trace_contacts=tr["contacts"][s].astype(np.float64),
                 evaluations=int(evals[i]), time_s=float(times[i])))
         result = PlanResult(method=attr_str(f.attrs, "method"), levels=int(f.attrs["levels"]),
-                            units=int(f.attrs["units"]), runs=tuple(runs))
+                            units=int(f.attrs["units"]), runs=tuple(runs),
+                            searched=attr_str(f.attrs, "searched", "units"))
     return result, prov
 
 

@@ -166,7 +166,7 @@ def table(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
             else:
                 outs = _try_runs(pipe, space, runs, "multilevel", f"eval/table/{name}/{size}",
                                  True, tick, failures)
-                row.update(units=space.units)
+                row.update(units=space.searched_units)
             if outs is not None:
                 row.update(**_summary(outs))
                 row["wall_s"] = time.perf_counter() - t_obj
@@ -256,6 +256,7 @@ def _scanned(pipe: Pipeline, runs: int, tick: Tick, source: str) -> EvalResult:
             row.update(units=space.units, cloud_points=len(space.points))
             outs = _try_runs(pipe, space, runs, "multilevel", f"eval/{source}/{name}", True, tick,
                              failures)
+            row.update(units=space.searched_units)
         if outs is not None:
             row.update(**_summary(outs))
             planned = np.array([o.contacts for o in outs if o.planned]).reshape(-1, 3, 3)
@@ -356,7 +357,7 @@ def _ablation_row(pipe: Pipeline, space: Space | None, name: str, runs: int, met
         return row
     s = _summary(outs)
     first = [o.plan_time_s for o in outs if o.planned]
-    row.update(units=space.units, runs=s["runs"], planned_pct=s["planned_pct"],
+    row.update(units=space.searched_units, runs=s["runs"], planned_pct=s["planned_pct"],
                stable_pct=s["stable_pct"], precision_pct=s["precision_pct"],
                rounds_mean=s["rounds_mean"], time_to_first_s=mean_std(first)[0],
                time_per_round_s=s["time_per_round_s"], fit_position_mm=s["fit_position_mm"],

@@ -37,6 +37,13 @@ class Space:
     observed: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     handles: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def searched_units(self) -> int:
+        """The units the planner searched: with the reserve when it took it
+        (:mod:`fgs.plan.reserve`), else ``units`` (also before any plan)."""
+        search = self.handles.get("search")
+        return search.levels[0].size if search is not None else self.units
+
 
 @dataclass(frozen=True)
 class RunOutcome:

@@ -177,7 +177,8 @@ class EvalPipeline:
         _, geom = self._object(name)
         fs, observed, record = self._fingertips(name, size, radius, source)
         hier = build_hierarchy(fs.unit_positions, fs.unit_normals, fs.centroid, fs.object_radius,
-                               self.cfg.hierarchy)
+                               self.cfg.hierarchy,
+                               reserve=(fs.reserve_positions, fs.reserve_normals))
         sp = Space(name=name, size=size, radius=radius, source=source, vertices=geom.vertices,
                    faces=geom.faces, points=fs.points, normals=fs.normals, units=fs.n_units,
                    centroid=fs.centroid, object_radius=fs.object_radius, observed=observed,
@@ -248,14 +249,9 @@ class EvalPipeline:
     # --- planning and realization ---------------------------------------------------------
     def _plan(self, sp: Space, method: str, run_ids: list[int]) -> list:
         from fgs.plan.core import plan
-        from fgs.registry import plan_check, plan_search
+        from fgs.registry import plan_check, plan_space
 
         reach_set, index = self.reach()
-        search = sp.handles.get("search")
-        if search is None:
-            search = plan_search(self.cfg, sp.handles["hierarchy"], index, sp.points,
-                                 scan="scan" in sp.handles)
-            sp.handles["search"] = search
         check = sp.handles.get("check")
         if check is None:
             unseen = None
@@ -266,6 +262,13 @@ class EvalPipeline:
             check = plan_check(self.cfg, reach_set, self.hand(), sp.points, sp.normals, index,
                                unseen=unseen)
             sp.handles["check"] = check
+        search = sp.handles.get("search")
+        if search is None:
+            # the units, or with their reserve when no grasp of them passes (fgs.plan.reserve)
+            search, sp.handles["searched"] = plan_space(
+                self.cfg, sp.handles["hierarchy"], index, check, sp.points,
+                scan="scan" in sp.handles)
+            sp.handles["search"] = search
         plan_cfg = self.cfg.plan
         if sp.source.startswith("partial"):
             # on a partial view the robot moves after eval.partial_rounds (docs/eval.md)

@@ -58,7 +58,9 @@ def command(object_spec: str, output: Path, fingertip: str | None, viewpoint: st
         ("units", space.n_units),
         ("support", ", ".join(f"{k} {v}" for k, v in space.support_counts().items())
          + (" (convex ridges added: without them no triple of units closes)"
-            if space.ridge_fallback else "")),
+            if space.ridge_fallback else "")
+         + (f" (+ {len(space.reserve_positions)} convex-ridge units in reserve, for fgs plan "
+            "when no grasp of these passes)" if len(space.reserve_positions) else "")),
         ("rejected", ", ".join(f"{k} {v}" for k, v in counts.items() if k != "accepted")),
         ("written", output),
     ])

@@ -31,7 +31,7 @@ import dataclasses
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -50,6 +50,7 @@ from fgs.extract.support import (
 )
 from fgs.geometry.neighbours import radius_neighbourhoods, segment_sum
 from fgs.geometry.sampling import poisson_disk_subsample
+from fgs.quality.core import ENUMERATE_CONTACTS
 
 log = logging.getLogger(__name__)
 
@@ -75,6 +76,9 @@ class FingertipSpace:
     unit_scan_border (u,) bool — the unit's disc holds a scan-border point
     ridge_fallback : the units include convex ridges because without them no triple of units
     was in force closure (``extract.strip_ridge: fallback``)
+    reserve_positions (v, 3) m, reserve_normals (v, 3) unit outward, reserve_candidate (v,)
+    int64 — the convex-ridge units a small space holds in reserve (``extract.ridge_reserve``):
+    placed as the units are, not among them; empty when there are none
     """
 
     points: np.ndarray
@@ -98,6 +102,9 @@ class FingertipSpace:
     scan_border: np.ndarray
     unit_scan_border: np.ndarray
     ridge_fallback: bool = False
+    reserve_positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    reserve_normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    reserve_candidate: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     @property
     def n_units(self) -> int:
@@ -296,18 +303,30 @@ def extract_units(
     judged = dataclasses.replace(cfg, strip_ridge="never") if fallback else cfg
     res = evaluate_candidates(points, normals, candidates, radius, judged, tree, scan_border)
     widened = False
+    reserve = np.zeros(0, np.int64)
+    wide = None
     if fallback and closure is not None:
         accepted = res["reason"] == ACCEPTED
-        if not closure(_unit_positions(points, candidates, res, accepted),
-                       res["unit_normal"][accepted], centroid, object_radius):
+        closes = closure(_unit_positions(points, candidates, res, accepted),
+                         res["unit_normal"][accepted], centroid, object_radius)
+        # a space the closure test enumerates (beyond it every space is taken to close) keeps
+        # its ridges in reserve: a closing triple is no proof that the hand can take one
+        small = int(accepted.sum()) <= ENUMERATE_CONTACTS and cfg.ridge_reserve
+        if not closes or small:
             wide = evaluate_candidates(points, normals, candidates, radius,
                                        dataclasses.replace(cfg, strip_ridge="always"), tree,
                                        scan_border)
-            gained = int((wide["reason"] == ACCEPTED).sum()) - int(accepted.sum())
+            gained = (wide["reason"] == ACCEPTED) & ~accepted
+        if not closes:
             log.info("no force-closure triple among the %d units; convex ridges "
-                     "(extract.strip_ridge: fallback) add %d", int(accepted.sum()), gained)
-            if gained > 0:
+                     "(extract.strip_ridge: fallback) add %d", int(accepted.sum()),
+                     int(gained.sum()))
+            if gained.any():
                 res, widened = wide, True
+        elif small and gained.any():
+            reserve = np.flatnonzero(gained)
+            log.info("%d convex-ridge units held in reserve for the %d units "
+                     "(extract.ridge_reserve)", len(reserve), int(accepted.sum()))
     accepted = np.flatnonzero(res["reason"] == ACCEPTED)
     modes = np.bincount(res["support_mode"][accepted], minlength=len(SUPPORT_MODES))
     log.info("%d points, %d candidates at %.4g m, %d units (%s)", len(points), len(candidates),
@@ -325,6 +344,10 @@ def extract_units(
         support_mode=res["support_mode"],
         scan_border=scan_border if scan_border is not None else np.zeros(len(points), bool),
         unit_scan_border=res["scan_border"][accepted], ridge_fallback=widened,
+        reserve_positions=(_unit_positions(points, candidates, wide, reserve) if len(reserve)
+                           else np.zeros((0, 3))),
+        reserve_normals=wide["unit_normal"][reserve] if len(reserve) else np.zeros((0, 3)),
+        reserve_candidate=reserve.astype(np.int64),
     )
 
 

@@ -30,5 +30,7 @@ def command(fingertips_path: Path, output: Path, record: Path | None, cfg) -> No
         ("units", tree.n_units),
         ("level sizes", " > ".join(map(str, tree.level_sizes))),
         ("linkage", f"{tree.method}, alpha = {tree.alpha:g}"),
+        *([("with reserve", f"{tree.widened.n_units} units: "
+            + " > ".join(map(str, tree.widened.level_sizes)))] if tree.widened else []),
         ("written", output),
     ])

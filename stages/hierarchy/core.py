@@ -19,6 +19,7 @@ top cells are siblings under one virtual root.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass
@@ -69,7 +70,11 @@ class Level:
 
 @dataclass(frozen=True)
 class Hierarchy:
-    """levels[0] = every unit, levels[-1] = the top (≤ top_size cells); linkage (u−1, 4)."""
+    """levels[0] = every unit, levels[-1] = the top (≤ top_size cells); linkage (u−1, 4).
+
+    widened : the hierarchy over the units and, after them, the fingertip space's reserve
+    (``extract.ridge_reserve``): its unit ids 0..u−1 are this one's; None without a reserve
+    """
 
     levels: tuple[Level, ...]
     centroid: np.ndarray
@@ -77,6 +82,7 @@ class Hierarchy:
     linkage: np.ndarray
     alpha: float
     method: str
+    widened: Hierarchy | None = None
 
     @property
     def level_sizes(self) -> tuple[int, ...]:
@@ -196,8 +202,23 @@ def build_hierarchy(
     centroid: np.ndarray,
     object_radius: float,
     cfg: HierarchyConfig,
+    reserve: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Hierarchy:
-    """The hierarchy over ``u`` units. unit_positions (u, 3) m, unit_normals (u, 3) unit."""
+    """The hierarchy over ``u`` units. unit_positions (u, 3) m, unit_normals (u, 3) unit.
+
+    reserve : ``(positions (v, 3) m, normals (v, 3) unit)``, the space's reserve units: the
+    result's ``widened`` is then the hierarchy over the units followed by them (v = 0: None).
+    """
+    base = _build(unit_positions, unit_normals, centroid, object_radius, cfg)
+    if reserve is None or not len(reserve[0]):
+        return base
+    wide = _build(np.concatenate([base.levels[0].positions, np.asarray(reserve[0], float)]),
+                  np.concatenate([base.levels[0].normals, np.asarray(reserve[1], float)]),
+                  centroid, object_radius, cfg)
+    return dataclasses.replace(base, widened=wide)
+
+
+def _build(unit_positions, unit_normals, centroid, object_radius, cfg) -> Hierarchy:
     pos = np.asarray(unit_positions, dtype=float)
     nrm = np.asarray(unit_normals, dtype=float)
     if pos.ndim != 2 or pos.shape[1] != 3 or nrm.shape != pos.shape:

@@ -33,7 +33,8 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
     echo_kv([
         ("written", str(output)),
         ("method", result.method),
-        ("units", result.units),
+        ("units", result.units if result.searched == "units"
+         else f"{result.units} (with the reserve: no grasp of the units alone passes)"),
         ("levels", result.levels),
         ("runs", len(result.runs)),
         ("success rate", f"{100 * result.success_rate:.0f} %"),

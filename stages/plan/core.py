@@ -105,12 +105,17 @@ class RunResult:
 
 @dataclass(frozen=True)
 class PlanResult:
-    """All runs of one plan: method, levels searched and the hierarchy's unit count."""
+    """All runs of one plan: method, levels searched and the searched space's unit count.
+
+    searched : ``units``, or ``units+reserve`` when no grasp of the units passed the final
+    check and the space's reserve was searched with them (:mod:`fgs.plan.reserve`)
+    """
 
     method: str
     levels: int
     units: int
     runs: tuple[RunResult, ...] = field(default_factory=tuple)
+    searched: str = "units"
 
     @property
     def success_rate(self) -> float:

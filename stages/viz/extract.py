@@ -17,6 +17,7 @@ from fgs.extract.core import REASONS, FingertipSpace
 
 BLUE = (40, 90, 230)
 GREY = (170, 170, 170)
+RESERVE = (40, 190, 210)  # units held in reserve: cyan beside the units' blue
 REDS = {"sparse": (120, 0, 0), "planarity": (230, 30, 30), "normal": (250, 120, 60),
         "support": (255, 60, 170)}
 
@@ -50,6 +51,13 @@ def log_fingertip_space(rec, space: FingertipSpace, prefix: str = "object") -> N
         rec.log(f"{prefix}/units/discs",
                 rr.LineStrips3D(list(disc_outlines(space.unit_positions, space.unit_normals, r)),
                                 colors=BLUE, radii=r * 0.01), static=True)
+    if len(space.reserve_positions):  # the convex ridges held for the planner (fgs.plan.reserve)
+        rec.log(f"{prefix}/reserve/points",
+                rr.Points3D(space.reserve_positions, colors=RESERVE, radii=r * 0.12), static=True)
+        rec.log(f"{prefix}/reserve/discs",
+                rr.LineStrips3D(list(disc_outlines(space.reserve_positions,
+                                                   space.reserve_normals, r)),
+                                colors=RESERVE, radii=r * 0.01), static=True)
     cand_pts = space.points[space.candidates]
     for code, name in enumerate(REASONS):
         if code == 0:
