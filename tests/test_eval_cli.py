@@ -44,3 +44,26 @@ def test_eval_report_on_an_empty_directory_is_a_one_line_error(tmp_path, capsys)
 
 def test_unknown_experiment_is_refused(tmp_path):
     assert main(["eval", "nonsense", "-o", str(tmp_path)]) == 2
+
+
+def test_eval_reuses_a_fingertips_artifact_only_of_its_own_seed(tmp_path):
+    """The seed draws the cloud and the candidates: eval's cache of artifacts/<object>/<size>/
+    must not hand seed 7's units to a run at seed 8."""
+    import dataclasses
+
+    from fgs.config import load_config
+    from fgs.eval.pipeline import EvalPipeline
+
+    mesh = tmp_path / "box.stl"
+    trimesh.creation.box(extents=(0.06, 0.06, 0.1)).export(mesh)
+    (tmp_path / "pipeline.yaml").write_text(f"objects:\n  box:\n    path: {mesh}\n")
+    art = tmp_path / "artifacts" / "box" / "r2"
+    art.mkdir(parents=True)
+    cfg = load_config(tmp_path / "pipeline.yaml")
+    assert main(["extract", "box", "--config", str(tmp_path / "pipeline.yaml"),
+                 "--fingertip", "r2", "-o", str(art / "fingertips.h5")]) == 0
+    radius = cfg.fingertips["r2"]
+    same = EvalPipeline(cfg, tmp_path / "out")._cached_fingertips("box", "r2", radius)
+    assert same is not None and same.n_units > 0
+    other = dataclasses.replace(cfg, seed=cfg.seed + 1)
+    assert EvalPipeline(other, tmp_path / "out")._cached_fingertips("box", "r2", radius) is None

@@ -123,7 +123,9 @@ class EvalPipeline:
             return None
         from fgs.extract.pipeline import closure_config
 
-        same = (prov.config.get("extract") == self.cfg.section("extract")
+        # the seed draws the cloud and the candidates: another seed's units are other units
+        same = (prov.seed == self.cfg.seed
+                and prov.config.get("extract") == self.cfg.section("extract")
                 and prov.config.get("closure") == closure_config(self.cfg)
                 and abs(space.radius - radius) < 1e-12
                 and prov.object.get("sha256") == src.provenance()["sha256"])
