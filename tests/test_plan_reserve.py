@@ -117,9 +117,9 @@ def test_passable_stops_at_the_first_pass_and_checks_all_otherwise(box, reach_se
     none = _Check(positions)
     assert passable(space, none, check_max=10 ** 6) == (False, len(g))
     assert sorted(none.asked) == sorted(map(tuple, g.tolist()))
-    # one passing grasp ranked 30th: the first chunk (24) misses it, the second finds it
+    # one passing grasp ranked 30th: the first chunk (8) misses it, the second (32) finds it
     one = _Check(positions, [tuple(g[30])])
-    assert passable(space, one, check_max=10 ** 6) == (True, 24 + 96)
+    assert passable(space, one, check_max=10 ** 6) == (True, 8 + 32)
     # beyond check_max failures a space is taken to pass, as beyond 64 units
     assert passable(space, _Check(positions), check_max=50) == (True, 50)
     space.ENUMERATE_UNITS = 10  # a space larger than the closure test enumerates
@@ -166,7 +166,7 @@ def test_the_real_check_keeps_the_units_of_a_box(box, reach_set, hand):
     tree, pts, normals = box
     check = FinalCheck.from_config(reach_set, hand, pts, CFG, QualityConfig(), normals=normals)
     ok, checked = passable(_space(tree, reach_set), check)
-    assert ok and 0 < checked <= 24
+    assert ok and 0 < checked <= 8
     space, searched = choose_space(tree, lambda t: _space(t, reach_set), check)
     assert searched == UNITS and space.levels[0].size == 30
 

@@ -38,7 +38,7 @@ log = logging.getLogger(__name__)
 CHECK_MAX = 1536
 
 #: the chunks :func:`passable` checks, best Θ first (the first decides a space that passes)
-CHUNKS = (24, 96, 384)
+CHUNKS = (8, 32, 128, 512)
 
 #: ``PlanResult.searched`` values
 UNITS, RESERVE = "units", "units+reserve"
