@@ -141,3 +141,24 @@ def realized_box(tmp_path_factory):
                 "scale": 1.0}))
     assert gs.runs[0].stable  # the known answer the export tests build on
     return path, mesh, urdf, case
+
+
+@pytest.fixture(scope="session")
+def hand():
+    """The Barrett BH8-282 model (modules that need another hand define their own)."""
+    from fgs.hand import load_hand
+
+    return load_hand("barrett_bh8_282")
+
+
+@pytest.fixture(scope="session")
+def reach_set(hand):
+    """A small reach set of ``hand`` (30 000 samples, no pinch samples, seed 0) for the
+    planner's tests."""
+    import numpy as np
+
+    from fgs.reach.config import ReachConfig
+    from fgs.reach.core import build_reach_set
+
+    return build_reach_set(hand, ReachConfig(samples=30_000, batch=30_000, pinch_rounds=0),
+                           np.random.default_rng(0))

@@ -10,7 +10,6 @@ import pytest
 import trimesh
 
 from fgs.errors import NoResultError
-from fgs.hand import load_hand
 from fgs.hierarchy.config import HierarchyConfig
 from fgs.hierarchy.core import build_hierarchy
 from fgs.plan.checks import FinalCheck
@@ -19,22 +18,9 @@ from fgs.plan.core import make_space, plan
 from fgs.plan.search import acceptance, hill_climb, hill_climb_reference
 from fgs.plan.space import Evaluation, LevelSpace
 from fgs.quality.config import QualityConfig
-from fgs.reach.config import ReachConfig
-from fgs.reach.core import build_reach_set
 from fgs.reach.query import ReachIndex
 
 FAST = PlanConfig(runs=20, maxiter=30, max_rounds=15)
-
-
-@pytest.fixture(scope="module")
-def hand():
-    return load_hand("barrett_bh8_282")
-
-
-@pytest.fixture(scope="module")
-def reach_set(hand):
-    return build_reach_set(hand, ReachConfig(samples=30_000, batch=30_000, pinch_rounds=0),
-                           np.random.default_rng(0))
 
 
 def _shape(mesh, n_points=3000, every=10):

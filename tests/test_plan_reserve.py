@@ -11,7 +11,6 @@ import pytest
 import trimesh
 
 from fgs.errors import NoResultError
-from fgs.hand import load_hand
 from fgs.hierarchy.config import HierarchyConfig
 from fgs.hierarchy.core import build_hierarchy
 from fgs.plan.checks import FinalCheck
@@ -19,22 +18,9 @@ from fgs.plan.config import PlanConfig
 from fgs.plan.core import make_space
 from fgs.plan.reserve import RESERVE, UNITS, candidate_grasps, choose_space, passable
 from fgs.quality.config import QualityConfig
-from fgs.reach.config import ReachConfig
-from fgs.reach.core import build_reach_set
 from fgs.reach.query import ReachIndex
 
 CFG = PlanConfig(runs=2, maxiter=50)
-
-
-@pytest.fixture(scope="module")
-def hand():
-    return load_hand("barrett_bh8_282")
-
-
-@pytest.fixture(scope="module")
-def reach_set(hand):
-    return build_reach_set(hand, ReachConfig(samples=30_000, batch=30_000, pinch_rounds=0),
-                           np.random.default_rng(0))
 
 
 @pytest.fixture(scope="module")
