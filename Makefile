@@ -123,11 +123,14 @@ hold: data $(HOLD_FILES) | $(STAMP)
 # seeds"): a seed changes the cloud's sampling, the units, the reach set (built per seed and
 # cached in that directory), the plans and the realization. Measured at EVAL_RUNS=100: ~4 min
 # per seed alone on the 2-core machine.
+# `fgs eval report` then adds the tables side by side to $(REPORT_DIR)/REPORT.md ("Fig. 6 at
+# several seeds") and $(REPORT_DIR)/seeds.csv.
 SEEDS ?= 7 8 9
 seeds: data | $(STAMP)
 	@for s in $(SEEDS); do \
 	  OMP_NUM_THREADS=1 $(FGS) eval table -o $(REPORT_DIR)/seed-$$s $(if $(EVAL_RUNS),--runs $(EVAL_RUNS)) --set seed=$$s || exit 1; \
 	done
+	$(FGS) eval report $(REPORT_DIR)
 
 $(REPORT_DIR)/%.h5: FORCE | $(STAMP)
 	OMP_NUM_THREADS=1 $(FGS) eval $* -o $(REPORT_DIR) $(if $(EVAL_RUNS),--runs $(EVAL_RUNS))

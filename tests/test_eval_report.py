@@ -209,3 +209,54 @@ def test_a_failing_stage_is_a_noted_result_not_a_crash(cfg):
     text = build_report(None, results, {}, {})
     assert "No run to show." in text
     assert "2 fingertip unit(s)" in text
+
+
+def _fig6(rows):
+    from fgs.eval.results import EvalResult
+
+    return EvalResult("table", tables={"table": make_table(rows)}, meta={"runs": 10})
+
+
+def test_seed_tables_are_combined_row_by_row():
+    from fgs.eval.seeds import combine
+
+    rows = combine({
+        7: [{"object": "a", "size": "r1", "runs": 10, "stable_pct": 90.0, "rounds_mean": 2.0,
+             "paper_stable_pct": 95.0, "paper_rounds": 1.5},
+            {"object": "b", "size": "r2", "runs": 10, "stable_pct": None, "rounds_mean": None}],
+        8: [{"object": "a", "size": "r1", "runs": 10, "stable_pct": 100.0, "rounds_mean": 4.0,
+             "paper_stable_pct": 95.0, "paper_rounds": 1.5},
+            {"object": "b", "size": "r2", "runs": 0, "stable_pct": None}]})
+    a, b = rows
+    assert (a["stable_pct_s7"], a["stable_pct_s8"], a["stable_pct_mean"]) == (90, 100, 95)
+    assert (a["stable_pct_min"], a["rounds_mean_mean"], a["rounds_mean_max"]) == (90, 3, 4)
+    # runs without a stable grasp count 0 %; a seed without runs is missing, not 0
+    assert b["stable_pct_s7"] == 0 and np.isnan(b["stable_pct_s8"]) and b["stable_pct_mean"] == 0
+    assert np.isnan(b["rounds_mean_mean"]) and np.isnan(b["paper_stable_pct"])
+
+
+def test_make_seeds_tables_get_a_report_section_and_a_csv(tmp_path):
+    from fgs.eval.store import load_seed_tables, write_report_for
+
+    for seed, stable in ((7, 90.0), (9, 100.0)):
+        (tmp_path / f"seed-{seed}").mkdir()
+        evalresults.write(tmp_path / f"seed-{seed}" / "table.h5", _fig6([
+            {"object": "bunny", "size": "r1", "runs": 10, "stable_pct": stable,
+             "rounds_mean": 2.0, "paper_stable_pct": 100.0, "paper_rounds": 1.64}]),
+            Provenance(stage="eval", config={"eval": {"runs": 10}}, seed=seed))
+    assert sorted(load_seed_tables(tmp_path)) == [7, 9]
+    text = write_report_for(tmp_path).read_text()  # no other results: the seeds alone
+    assert "## Fig. 6 at several seeds" in text
+    assert "| bunny (r1) | 90 | 100 | 95.0 | 100 | 2.00 | 2.00 | 2.00 | 1.64 |" in text
+    assert "90.0 % at seed 7, 100.0 % at seed 9" in text
+    assert "At or above the paper's stable share at every seed: 0 of 1 rows." in text
+    csv_rows = (tmp_path / "seeds.csv").read_text().splitlines()
+    assert len(csv_rows) == 2 and "stable_pct_s9" in csv_rows[0]
+    # a second table of one seed is refused with one line
+    (tmp_path / "seed-7b").mkdir()
+    (tmp_path / "seed-7b" / "table.h5").write_bytes((tmp_path / "seed-7" / "table.h5")
+                                                     .read_bytes())
+    from fgs.errors import InputError
+
+    with pytest.raises(InputError, match="a second table of seed 7"):
+        load_seed_tables(tmp_path)

@@ -375,8 +375,10 @@ def _config_block(results: dict[str, tuple[EvalResult, Any]]) -> str:
 
 
 def build_report(out_dir: Path, results: dict[str, tuple[EvalResult, Any]],
-                 machine: dict, figures: dict[str, list[str]], runtime_s: float | None = None) -> str:
-    """The markdown text. ``results``: experiment -> (EvalResult, Provenance)."""
+                 machine: dict, figures: dict[str, list[str]], runtime_s: float | None = None,
+                 seed_tables: tuple[list[int], list[dict]] | None = None) -> str:
+    """The markdown text. ``results``: experiment -> (EvalResult, Provenance); ``seed_tables``:
+    ``(seeds, rows)`` of :func:`fgs.eval.seeds.combine` over ``make seeds``' tables."""
     now = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     seeds = sorted({prov.seed for _, prov in results.values()})
     total = runtime_s if runtime_s is not None else sum(r.seconds for r, _ in results.values())
@@ -387,12 +389,15 @@ def build_report(out_dir: Path, results: dict[str, tuple[EvalResult, Any]],
         "",
         f"- machine: {machine.get('cpu', '?')}, {machine.get('cores', '?')} cores, Python "
         f"{machine.get('python', '?')}",
-        f"- seed: {', '.join(map(str, seeds)) or '?'}",
-        f"- runtime of the experiments: {total / 60:.1f} min "
-        + "(" + ", ".join(f"{k} {r.seconds / 60:.1f} min" for k, (r, _) in results.items()) + ")",
-        "- runs per object, size and method: "
-        + ", ".join(f"{k} {r.meta.get('runs', '?')}" for k, (r, _) in results.items())
-        + " (the paper: 100)" + _sampling_note(results),
+        f"- seed: {', '.join(map(str, seeds)) or '—'}"
+        + (f" (the several-seed section: {', '.join(map(str, seed_tables[0]))})"
+           if seed_tables else ""),
+        *([f"- runtime of the experiments: {total / 60:.1f} min "
+           + "(" + ", ".join(f"{k} {r.seconds / 60:.1f} min" for k, (r, _) in results.items())
+           + ")",
+           "- runs per object, size and method: "
+           + ", ".join(f"{k} {r.meta.get('runs', '?')}" for k, (r, _) in results.items())
+           + " (the paper: 100)" + _sampling_note(results)] if results else []),
         "",
         "Numbers marked — are not reported (or not readable in our copy of the paper).",
         "",
@@ -428,6 +433,13 @@ def build_report(out_dir: Path, results: dict[str, tuple[EvalResult, Any]],
         names = list(res.tables)
         csvs = [f"`{exp}.csv`"] if len(names) == 1 else [f"`{exp}_{t}.csv`" for t in names]
         lines += [f"Raw results: `{exp}.h5`, tables: {', '.join(csvs)}.", ""]
+    if seed_tables is not None:
+        from fgs.eval.seeds import seeds_section
+
+        body, notes = seeds_section(seed_tables[1], seed_tables[0], _f, md_table)
+        lines += ["## Fig. 6 at several seeds", "", body, "", "Discussion:", ""]
+        lines += [f"- {n}" for n in notes] + ["", "Tables: `seed-S/table.h5`, combined: "
+                                              "`seeds.csv`.", ""]
     missing = [e for e in ORDER if e not in results]
     if missing:
         lines += [f"Not run: {', '.join(missing)}.", ""]
