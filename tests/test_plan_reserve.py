@@ -161,7 +161,7 @@ def test_the_reserve_through_the_cli(tmp_path, tiny_pipeline, capsys):
     """extract -> hierarchy -> plan on a small cube beside a round handle: the cube's units
     close, so the handle's ridges are held in reserve, the hierarchy is built with and without
     them, and the plan records which it searched."""
-    from conftest import rrd_entities
+    from conftest import assert_one_line_error, rrd_entities
     from conftest import run_cli as run
 
     from fgs.artifacts import fingertips, hierarchy, plans
@@ -194,6 +194,16 @@ def test_the_reserve_through_the_cli(tmp_path, tiny_pipeline, capsys):
     np.testing.assert_array_equal(tree.widened.levels[0].positions[space.n_units:],
                                   space.reserve_positions)
     assert hierarchy.summary(hi)["n_units_widened"] == tree.widened.n_units
+    # a malformed reserve is refused on one line, nothing written
+    import h5py
+
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(ft.read_bytes())
+    with h5py.File(bad, "a") as f:
+        del f["reserve/positions"]
+        f["reserve/positions"] = np.zeros(4)
+    code, _, err = run(["hierarchy", str(bad), "-o", str(tmp_path / "bad_h.h5")], capsys)
+    assert_one_line_error(code, err, tmp_path / "bad_h.h5", "/reserve/positions")
     code, out, err = run(["plan", str(hi), str(tiny_pipeline / "reach.h5"), "-o", str(pl),
                           "--runs", "2", "--set", "plan.maxiter=15", "--set",
                           "plan.max_rounds=3"], capsys)

@@ -186,9 +186,10 @@ def _reserve(f: h5py.File) -> dict[str, np.ndarray]:
     if "reserve" not in f:
         return {}
     g = f["reserve"]
-    return {"reserve_positions": read_array(g, "positions", np.float64).reshape(-1, 3),
-            "reserve_normals": read_array(g, "normals", np.float64).reshape(-1, 3),
-            "reserve_candidate": read_array(g, "candidate", np.int64).reshape(-1)}
+    # shapes are checked with the rest (_check_space), so a malformed file fails on one line
+    return {"reserve_positions": read_array(g, "positions", np.float64),
+            "reserve_normals": read_array(g, "normals", np.float64),
+            "reserve_candidate": read_array(g, "candidate", np.int64)}
 
 
 def _optional(group: h5py.Group, name: str, dtype: type, n: int) -> np.ndarray:
