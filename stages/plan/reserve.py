@@ -50,15 +50,16 @@ def candidate_grasps(space) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndar
     Q − β R first. Computed without the space's cache, so its counters stay the search's."""
     lv = space.levels[0]
     tri = np.array(list(combinations(range(lv.size), 3)), np.int64).reshape(-1, 3)
+    # admissibility and Q are functions of the contact set: decided on the unordered triples,
+    # then every finger assignment of those that close (R is not: it is per assignment)
+    tri = tri[space.admissible(0, tri)] if len(tri) else tri
+    q = lv.quality(tri) if len(tri) else np.zeros(0)
+    tri, q = tri[q > 0], q[q > 0]
+    if not len(tri):
+        return tri, q, np.zeros(0), np.zeros(0, np.int64)
     perms = np.array(list(permutations(range(3))), np.int64)
     g = tri[:, perms].reshape(-1, 3)
-    g = g[space.admissible(0, g)] if len(g) else g
-    if not len(g):
-        return g, np.zeros(0), np.zeros(0), np.zeros(0, np.int64)
-    q = lv.quality(g)
-    g, q = g[q > 0], q[q > 0]
-    if not len(g):
-        return g, q, np.zeros(0), np.zeros(0, np.int64)
+    q = np.repeat(q, len(perms))
     r, sample = space.reach_index.query(lv.positions[g], lv.normals[g])
     order = np.lexsort((np.arange(len(g)), -(q - space.beta * r)))
     return g[order], q[order], np.asarray(r)[order], np.asarray(sample, np.int64)[order]
