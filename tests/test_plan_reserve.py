@@ -212,3 +212,4 @@ def test_the_reserve_through_the_cli(tmp_path, tiny_pipeline, capsys):
     assert result.searched in (UNITS, RESERVE)
     want = tree.n_units if result.searched == UNITS else tree.widened.n_units
     assert result.units == want
+    assert plans.summary(pl)["searched"] == result.searched

@@ -265,6 +265,7 @@ def summary(path: str | Path) -> dict:
             "method": attr_str(f.attrs, "method"),
             "levels": int(f.attrs["levels"]),
             "units": int(f.attrs["units"]),
+            "searched": attr_str(f.attrs, "searched", "units"),
             "rounds_total": int(n_rounds.sum()),
             "q_mean_chosen": float(q[chosen].mean()) if len(chosen) else float("nan"),
             "round_failures": {name: reasons.count(name) for name in
