@@ -267,7 +267,7 @@ class EvalPipeline:
         search = sp.handles.get("search")
         if search is None:
             # the units, or with their reserve when no grasp of them passes (fgs.plan.reserve)
-            search, sp.handles["searched"] = plan_space(
+            search, _ = plan_space(
                 self.cfg, sp.handles["hierarchy"], index, check, sp.points,
                 scan="scan" in sp.handles)
             sp.handles["search"] = search

@@ -21,10 +21,9 @@ PER_SEED = ("stable_pct", "rounds_mean", "planned_pct", "units")
 
 def _num(v: Any) -> float:
     try:
-        x = float(v)
+        return float(v)
     except (TypeError, ValueError):
         return float("nan")
-    return x
 
 
 def combine(tables: Mapping[int, Sequence[Mapping[str, Any]]]) -> list[dict[str, Any]]:
@@ -39,9 +38,12 @@ def combine(tables: Mapping[int, Sequence[Mapping[str, Any]]]) -> list[dict[str,
     for s in seeds:
         for r in tables[s]:
             key = (str(r["object"]), str(r["size"]))
+            # every seed's columns NaN until that seed's table has the row
             row = keys.setdefault(key, {"object": key[0], "size": key[1],
                                         "paper_stable_pct": _num(r.get("paper_stable_pct")),
-                                        "paper_rounds": _num(r.get("paper_rounds"))})
+                                        "paper_rounds": _num(r.get("paper_rounds")),
+                                        **{f"{c}_s{t}": float("nan") for t in seeds
+                                           for c in PER_SEED}})
             for c in PER_SEED:
                 v = _num(r.get(c))
                 if c == "stable_pct" and not np.isfinite(v) and _num(r.get("runs")) > 0:
@@ -49,11 +51,8 @@ def combine(tables: Mapping[int, Sequence[Mapping[str, Any]]]) -> list[dict[str,
                 row[f"{c}_s{s}"] = v
     out = []
     for row in keys.values():
-        stable = np.array([row.get(f"stable_pct_s{s}", np.nan) for s in seeds], float)
-        rounds = np.array([row.get(f"rounds_mean_s{s}", np.nan) for s in seeds], float)
-        for c in PER_SEED:
-            for s in seeds:
-                row.setdefault(f"{c}_s{s}", float("nan"))
+        stable = np.array([row[f"stable_pct_s{s}"] for s in seeds], float)
+        rounds = np.array([row[f"rounds_mean_s{s}"] for s in seeds], float)
         row["stable_pct_mean"] = _mean(stable)
         row["stable_pct_min"] = float(np.nanmin(stable)) if np.isfinite(stable).any() else np.nan
         row["rounds_mean_mean"] = _mean(rounds)

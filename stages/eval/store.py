@@ -36,15 +36,26 @@ def save_result(out_dir: Path, result: EvalResult, provenance: Provenance) -> li
     return paths
 
 
+def _eval_dir(out_dir: Path) -> Path:
+    out_dir = Path(out_dir)
+    if not out_dir.is_dir():
+        raise InputError(f"{out_dir} is not a directory (expected the -o DIR of `fgs eval`)")
+    return out_dir
+
+
+def _read_eval(path: Path) -> tuple[EvalResult, Provenance]:
+    kind, _ = peek_kind(path)
+    if kind != evalresults.KIND:
+        raise ArtifactError(f"{path} is a '{kind}' artifact, expected an 'eval' artifact")
+    return evalresults.read(path)
+
+
 def load_seed_tables(out_dir: Path) -> dict[int, EvalResult]:
     """The Fig. 6 tables ``make seeds`` wrote into ``out_dir/seed-S/table.h5``, by the seed
     their provenance records (empty when there are none)."""
     found: dict[int, EvalResult] = {}
-    for path in sorted(Path(out_dir).glob("seed-*/table.h5")):
-        kind, _ = peek_kind(path)
-        if kind != evalresults.KIND:
-            raise ArtifactError(f"{path} is a '{kind}' artifact, expected an 'eval' artifact")
-        res, prov = evalresults.read(path)
+    for path in sorted(_eval_dir(out_dir).glob("seed-*/table.h5")):
+        res, prov = _read_eval(path)
         if res.experiment != "table" or "table" not in res.tables:
             raise ArtifactError(f"{path} is an eval '{res.experiment}' result, expected the "
                                 "Fig. 6 table")
@@ -56,18 +67,13 @@ def load_seed_tables(out_dir: Path) -> dict[int, EvalResult]:
 
 def load_results(out_dir: Path, allow_empty: bool = False) -> dict[str, tuple[EvalResult,
                                                                                Provenance]]:
-    out_dir = Path(out_dir)
-    if not out_dir.is_dir():
-        raise InputError(f"{out_dir} is not a directory (expected the -o DIR of `fgs eval`)")
+    out_dir = _eval_dir(out_dir)
     found = {}
     for name in ORDER:
         path = out_dir / f"{name}.h5"
         if not path.is_file():
             continue
-        kind, _ = peek_kind(path)
-        if kind != evalresults.KIND:
-            raise ArtifactError(f"{path} is a '{kind}' artifact, expected an 'eval' artifact")
-        found[name] = evalresults.read(path)
+        found[name] = _read_eval(path)
     if not found and not allow_empty:
         raise InputError(f"{out_dir} holds no eval results (expected table.h5, tolerance.h5, ...; "
                          "run `fgs eval EXPERIMENT -o DIR` first)")
@@ -77,8 +83,6 @@ def load_results(out_dir: Path, allow_empty: bool = False) -> dict[str, tuple[Ev
 def write_report_for(out_dir: Path, runtime_s: float | None = None) -> Path:
     from fgs.bench import machine
 
-    if not Path(out_dir).is_dir():
-        load_results(out_dir)  # the one-line error for a missing directory
     seeds = load_seed_tables(out_dir)
     results = load_results(out_dir, allow_empty=bool(seeds))
     figures = {name: sorted(p.name for p in Path(out_dir).glob(f"{name}*.png"))

@@ -317,16 +317,16 @@ def extract_units(
                                        dataclasses.replace(cfg, strip_ridge="always"), tree,
                                        scan_border)
             gained = (wide["reason"] == ACCEPTED) & ~accepted
-        if not closes:
-            log.info("no force-closure triple among the %d units; convex ridges "
-                     "(extract.strip_ridge: fallback) add %d", int(accepted.sum()),
-                     int(gained.sum()))
-            if gained.any():
-                res, widened = wide, True
-        elif small and gained.any():
-            reserve = np.flatnonzero(gained)
-            log.info("%d convex-ridge units held in reserve for the %d units "
-                     "(extract.ridge_reserve)", len(reserve), int(accepted.sum()))
+            if not closes:
+                log.info("no force-closure triple among the %d units; convex ridges "
+                         "(extract.strip_ridge: fallback) add %d", int(accepted.sum()),
+                         int(gained.sum()))
+                if gained.any():
+                    res, widened = wide, True
+            elif gained.any():
+                reserve = np.flatnonzero(gained)
+                log.info("%d convex-ridge units held in reserve for the %d units "
+                         "(extract.ridge_reserve)", len(reserve), int(accepted.sum()))
     accepted = np.flatnonzero(res["reason"] == ACCEPTED)
     modes = np.bincount(res["support_mode"][accepted], minlength=len(SUPPORT_MODES))
     log.info("%d points, %d candidates at %.4g m, %d units (%s)", len(points), len(candidates),

@@ -38,7 +38,7 @@ import numpy as np
 from fgs.geometry.transforms import fit_rigid
 from fgs.hand.fit import fit_hand, surface_of
 from fgs.plan.collision import CloudClearance
-from fgs.quality.core import cone_wrenches, epsilon
+from fgs.quality.core import closes, cone_wrenches, epsilon
 
 REASONS = ("", "no_force_closure", "residual", "fit", "collision", "touch", "unseen")
 
@@ -464,7 +464,7 @@ class FinalCheck:
         f = fits.take(pick)
         q_fit = self.quality(f.points - self.fit_kw["standoff"] * m, m)
         reason = np.full(b, "", dtype=object)
-        reason[~(q > 0) | ~self._closes(q_fit)] = "no_force_closure"
+        reason[~(q > 0) | ~closes(q_fit, self.q_min)] = "no_force_closure"
         reason[(reason == "") & ~feas.any(1)] = "fit"
         reason[(reason == "") & (link[pick] >= 0)] = "collision"
         reason[(reason == "") & elsewhere[pick]] = "touch"
@@ -494,11 +494,8 @@ class FinalCheck:
                                            points=self.touch_quality)
         elsewhere[todo] = ang.max(1) > self.touch_normal_max
         if self.touch_quality:
-            elsewhere[todo] |= ~self._closes(self._touch_q(fits.points[todo], m_rep, tp, tn))
-
-    def _closes(self, q: np.ndarray) -> np.ndarray:
-        """(n,) bool: ε ``q`` in force closure with the margin, ``q > 0`` and ``q ≥ q_min``."""
-        return (q > 0) & (q >= self.q_min)
+            elsewhere[todo] |= ~closes(self._touch_q(fits.points[todo], m_rep, tp, tn),
+                                      self.q_min)
 
     def _touch_q(self, points: np.ndarray, normals_out: np.ndarray, tp: np.ndarray,
                  tn: np.ndarray) -> np.ndarray:

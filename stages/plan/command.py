@@ -21,6 +21,7 @@ from fgs.cliutil import config_options, echo_kv, output_option, progress_bar, re
 def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | None,
             output: Path, record: Path | None) -> None:
     """Search the fingertip HIERARCHY for 3-finger grasps the hand of REACH can reach."""
+    from fgs.plan.reserve import UNITS
     from fgs.registry import run_plan
 
     with recording(record, "fgs plan") as rec:
@@ -33,7 +34,7 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
     echo_kv([
         ("written", str(output)),
         ("method", result.method),
-        ("units", result.units if result.searched == "units"
+        ("units", result.units if result.searched == UNITS
          else f"{result.units} (with the reserve: no grasp of the units alone passes)"),
         ("levels", result.levels),
         ("runs", len(result.runs)),

@@ -150,6 +150,13 @@ def epsilon(wrenches: np.ndarray, chunk: int = CHUNK, signed: bool = False) -> n
 ENUMERATE_CONTACTS = 64
 
 
+def closes(eps: np.ndarray, q_min: float = 0.0) -> np.ndarray:
+    """(n,) bool: ε ``eps (n,)`` in force closure with the margin ``q_min``: ε > 0 and
+    ε ≥ ``q_min`` (0: force closure alone)."""
+    eps = np.asarray(eps, dtype=float)
+    return (eps > 0) & (eps >= q_min)
+
+
 def first_closure(quality, triples: np.ndarray, chunk: int = 512,
                   q_min: float = 0.0) -> tuple[bool, int]:
     """``(exists, checked)``: whether some of ``triples (T, 3)`` (contact ids) has ε > 0 and
@@ -162,8 +169,7 @@ def first_closure(quality, triples: np.ndarray, chunk: int = 512,
     for start in range(parts):
         part = triples[start::parts]
         checked += len(part)
-        eps = quality(part)
-        if ((eps > 0) & (eps >= q_min)).any():
+        if closes(quality(part), q_min).any():
             return True, checked
     return False, checked
 
@@ -210,4 +216,4 @@ class GraspQuality:
 
 
 __all__ = ["tangent_basis", "cone_wrenches", "epsilon", "epsilon_reference", "GraspQuality",
-           "first_closure", "unordered_triples", "ENUMERATE_CONTACTS"]
+           "closes", "first_closure", "unordered_triples", "ENUMERATE_CONTACTS"]
