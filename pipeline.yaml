@@ -141,6 +141,8 @@ realize:
   contact_point: sampled        # the fitted finger points stay on the contacts (docs/fit.md)
   keep_closed: true             # a descent that loses the grasp falls back to the closed hand (docs/fit.md)
   sampled_weight: 1.0
+  contact_extent: point         # Q of a realized grasp at one point per pad; line: also the ends of the segment a pad lies along (docs/realize.md, "Line contacts")
+  extent_tolerance: 0.0001
 
 # The dynamic hold test (fgs realize --hold, fgs eval hold; docs/hold.md).
 hold:

@@ -503,3 +503,25 @@ def test_pads_are_opened_first_and_kept_only_when_that_fails(hand, urdf, spec, m
     calls.clear()
     off = _run(case, urdf, spec, RealizeConfig(keep_depth=0.0))
     assert len(calls) == 1 and off.reason == "forced"
+
+
+def test_line_contacts_of_flush_pads_and_the_point_model(hand, urdf, spec):
+    """The box case's pads lie on its faces: with contact_extent line each touches along a
+    segment across the pad (its ends on the face, at most the pad's width apart; the thumb
+    flush, over the whole width, the spread fingers tilted a few degrees) and Q is at
+    least the point model's; with point, Q is the point model's. The record keeps both either
+    way."""
+    case = synthetic.box_case(hand)
+    line = _run(case, urdf, spec, RealizeConfig(contact_extent="line"))
+    point = _run(case, urdf, spec, RealizeConfig(contact_extent="point"))
+    assert line.stable and point.stable
+    assert line.q >= line.q_point > 0
+    assert point.q == point.q_point == pytest.approx(line.q_point)
+    assert line.q == line.q_line == pytest.approx(point.q_line)
+    np.testing.assert_allclose(point.contact_ends, line.contact_ends)
+    length = np.linalg.norm(line.contact_ends[:, 1] - line.contact_ends[:, 0], axis=1)
+    assert (length > 0.002).all() and (length <= hand.pad.width + 1e-9).all()
+    assert length.max() == pytest.approx(hand.pad.width)
+    for f in range(3):  # the ends lie on the face the contact is on
+        n = line.normals[f]
+        np.testing.assert_allclose((line.contact_ends[f] - line.contacts[f]) @ n, 0.0, atol=2e-4)

@@ -51,8 +51,11 @@ def test_round_trip(grasp_set, tmp_path):
         for x, y in zip(a.attempts, b.attempts, strict=True):
             assert (x.ok, x.stable, x.reason, x.touching) == (y.ok, y.stable, y.reason, y.touching)
             for name in ("palm2obj", "joints", "contacts", "normals", "targets", "opened",
-                         "locked", "error_trace", "stage_joints", "stage_palm"):
+                         "locked", "error_trace", "stage_joints", "stage_palm", "q_point",
+                         "q_line", "contact_ends"):
                 np.testing.assert_array_equal(getattr(x, name), getattr(y, name))
+    box = grasp_set.runs[0].final  # the realized box grasp: both models' Q, the segments
+    assert box.q_line >= box.q_point == box.q > 0 and np.isfinite(box.contact_ends).all()
     np.testing.assert_array_equal(back.stable, [True, False, False])
     np.testing.assert_array_equal(back.rounds, [1, 3, 2])
 

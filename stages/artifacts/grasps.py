@@ -31,7 +31,14 @@ unit and **outward**; NaN where a pad does not touch. String datasets are UTF-8.
 ``attempts/ok``                 (A,)           bool     realized collision-free apart from the pads
 ``attempts/reason``             (A,)           str      '' when ok, else why not
 ``attempts/stable``             (A,)           bool     ok and Q > 0 (only the pads touch)
-``attempts/q``                  (A,)           float64  Q of the realized contacts
+``attempts/q``                  (A,)           float64  Q of the realized contacts (q_point, or
+                                                        q_line with realize.contact_extent line)
+``attempts/q_point``            (A,)           float64  Q with one point per pad, the
+                                                        simulator's closest (optional; NaN)
+``attempts/q_line``             (A,)           float64  Q with each pad's contact segment too
+                                                        (optional; NaN: not computed)
+``attempts/contact_ends``       (A, 3, 2, 3)   float64  m, the ends of each pad's contact
+                                                        segment (optional; NaN: not computed)
 ``attempts/max_penetration``    (A,)           float64  m, deepest link penetration
 ``attempts/touching``           (A,)           str      comma-separated links touching the object
 ``attempts/palm2obj``           (A, 4, 4)      float64  final palm pose
@@ -162,6 +169,10 @@ def write(path: str | Path, grasps: GraspSet, provenance: Provenance) -> Path:
         write_array(g, "local_points", np.array(
             [np.full((3, 3), np.nan) if a.local_points is None else a.local_points
              for a in attempts], float).reshape(-1, 3, 3), unit="m", frame="distal link")
+        write_array(g, "q_point", np.array([a.q_point for a in attempts], float))
+        write_array(g, "q_line", np.array([a.q_line for a in attempts], float))
+        write_array(g, "contact_ends", np.array([a.contact_ends for a in attempts], float)
+                    .reshape(-1, 3, 2, 3), unit="m", frame="object")
         write_array(g, "locked", np.array([a.locked for a in attempts], bool).reshape(-1, 3))
         lengths = [len(a.error_trace) for a in attempts]
         write_array(g, "error_indptr", np.cumsum([0] + lengths).astype(np.int64))
@@ -226,6 +237,11 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
         indptr, error = read_array(g, "error_indptr"), read_array(g, "error")
         local = (read_array(g, "local_points", float) if "local_points" in g
                  else np.full((len(ok), 3, 3), np.nan))
+        q_point, q_line = (read_array(g, k, float) if k in g else np.full(len(ok), np.nan)
+                           for k in ("q_point", "q_line"))
+        ends = (require(read_array(g, "contact_ends", float), f"{f.filename}: "
+                        "/attempts/contact_ends", (len(ok), 3, 2, 3))
+                if "contact_ends" in g else np.full((len(ok), 3, 2, 3), np.nan))
         attempts = [
             Realization(
                 ok=bool(ok[a]), reason=reason[a], palm2obj=cols["palm2obj"][a],
@@ -238,6 +254,7 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
                 round=int(rnd[a]), targets=cols["targets"][a],
                 target_normals=cols["target_normals"][a],
                 local_points=local[a] if np.isfinite(local[a]).all() else None,
+                q_point=float(q_point[a]), q_line=float(q_line[a]), contact_ends=ends[a],
             )
             for a in range(len(ok))
         ]
@@ -261,10 +278,12 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
 
 
 def summary(path: str | Path) -> dict:
-    """``runs``, ``stable_rate``, ``distinct_stable`` (stable runs that end in the same grasp
-    counted once, :mod:`fgs.realize.distinct`), ``realized_rate``, ``rounds_mean``, ``time_per_round_s``,
-    ``realize_time_per_attempt_s``, ``contact_error_m_median`` (final descent error of the
-    realized runs) and ``failure_reasons`` (attempts per REASONS category)."""
+    """``runs``, ``stable_rate`` (and ``stable_rate_point`` / ``stable_rate_line``: with one
+    point per pad / with the pads' contact segments), ``distinct_stable`` (stable runs that
+    end in the same grasp counted once, :mod:`fgs.realize.distinct`), ``realized_rate``,
+    ``rounds_mean``, ``time_per_round_s``, ``realize_time_per_attempt_s``,
+    ``contact_error_m_median`` (final descent error of the realized runs) and
+    ``failure_reasons`` (attempts per REASONS category)."""
     grasps, prov = read(path, check_fresh=False)
     runs = grasps.runs
     n = len(runs)
@@ -292,6 +311,8 @@ def summary(path: str | Path) -> dict:
         "contact_model": grasps.contact_model,
         "runs": n,
         "stable_rate": float(stable.mean()) if n else 0.0,
+        # the same runs with one point per pad and with the pads' segments (NaN: not recorded)
+        **{f"stable_rate_{m}": _model_rate(runs, m) for m in ("point", "line")},
         "distinct_stable": distinct,
         "realized_rate": float(realized.mean()) if n else 0.0,
         "rounds_mean": float(rounds.mean()) if n else 0.0,
@@ -302,6 +323,17 @@ def summary(path: str | Path) -> dict:
         "failure_reasons": reasons,
         **_hold_summary(grasps),
     }
+
+
+def _model_rate(runs, model: str) -> float:
+    """Share of ``runs`` whose realized grasp is stable with Q of the contact model ``model``
+    (point or line); NaN when an attempt did not record it (an older file)."""
+    finals = [r.final for r in runs]
+    q = np.array([getattr(f, f"q_{model}") if f is not None else 0.0 for f in finals], float)
+    if not len(q) or np.isnan(q).any():
+        return float("nan")
+    ok = np.array([f is not None and f.ok for f in finals], bool)
+    return float((ok & (q > 0)).mean())
 
 
 def _hold_summary(grasps: GraspSet) -> dict:

@@ -49,6 +49,20 @@ class RealizeConfig:
         "is more than 10 deg from it (a crease, a corner, a triangle wound the wrong way): there "
         "the simulator's",
         choices=("simulator", "mesh"))
+    # point by default: against the dynamic hold test the line model agreed on 18 more of 350
+    # grasps of generated shapes (14 of them a thin disc's), as well on the catalogue, and on 4
+    # fewer of 29 of three thin YCB tools (docs/realize.md, "Line contacts")
+    contact_extent: str = param(
+        "point", "what a pad's contact is for Q of a realized grasp, which decides stable: "
+        "point = the contact point alone (the simulator's closest point, the paper's model); "
+        "line = also the ends of the segment across the pad through it that lies on the "
+        "object (within extent_tolerance: the pad's surface is straight across its width, so "
+        "on a flat part or along a cylinder it touches along a line); the record keeps Q of "
+        "both either way",
+        choices=("point", "line"))
+    extent_tolerance: float = param(
+        1e-4, "the line model: a point across the pad lies on the object when it is within "
+        "this (m) of the surface, beyond the contact's own distance", gt=0, le=0.005)
     contact_point: str = param(
         "sampled", "what the descent brings onto each synthesized contact: touch = wherever the "
         "distal link touches the object; sampled = also the finger point the plan's final "

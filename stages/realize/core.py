@@ -36,6 +36,7 @@ import numpy as np
 
 from fgs.realize.config import RealizeConfig
 from fgs.realize.descent import descend, evaluate_state
+from fgs.realize.extent import extent_contacts, line_ends
 from fgs.realize.handspec import HandSpec
 
 log = logging.getLogger(__name__)
@@ -87,7 +88,8 @@ class Realization:
     contacts (3,3) m, normals (3,3) outward : realized contacts on the object (NaN if a pad is off)
     touching : names of links within ``contact_distance`` of the object
     max_penetration : m (>= 0)
-    q : quality of the realized contacts (0 unless every pad touches)
+    q : quality of the realized contacts (0 unless every pad touches): ``q_point``, or
+        ``q_line`` with ``contact_extent`` line (:mod:`fgs.realize.extent`)
     stable : q > 0 and only the pads touch and max_penetration <= cfg.max_penetration
     opened : (3,) fraction each finger was opened in step 2 (0 = not opened)
     locked : (3,) bool, proximal locked by the TorqueSwitch in step 3
@@ -120,6 +122,13 @@ class Realization:
     #: (3,3) m, distal-link frames: the finger points the descent brought onto the targets
     #: (None: the pad-centre model)
     local_points: np.ndarray | None = None
+    #: Q with one point per pad (the simulator's closest point) and with each pad's contact
+    #: segment (:mod:`fgs.realize.extent`), whichever ``q`` is (NaN: not recorded)
+    q_point: float = float("nan")
+    q_line: float = float("nan")
+    #: (3, 2, 3) m: the ends of each pad's contact segment (NaN: not computed, or the pad does
+    #: not touch)
+    contact_ends: np.ndarray = field(default_factory=lambda: np.full((3, 2, 3), np.nan))
 
 
 @dataclass(frozen=True)
@@ -315,7 +324,18 @@ def realize_hypothesis(
             normals = surface_normals(contacts)
             if cfg.contact_normal == "simulator":
                 normals = crease_normals(normals, ev.normals)
-        q_val = float(quality(contacts, normals)) if pads_on else 0.0
+        q_point = float(quality(contacts, normals)) if pads_on else 0.0
+        # Q of the line model too, whichever decides (the record compares the two)
+        ends, q_line = np.full((3, 2, 3), np.nan), float("nan")
+        if pads_on and spec.pad_across is not None:
+            pad_rows = [world.link_index(n) for n in spec.pad_links]
+            ends = line_ends(world, pad_rows, spec.pad_across, spec.pad_width, contacts,
+                             cfg.extent_tolerance, getattr(surface_normals, "closest", None))
+            # max: the segments' contacts include the points', and qhull may still give up
+            q_line = max(q_point, float(quality(*extent_contacts(contacts, ends, normals))))
+        elif not pads_on:
+            q_line = 0.0
+        q_val = q_line if cfg.contact_extent == "line" and np.isfinite(q_line) else q_point
         pad_set = set(spec.pad_links)
         only_pads = set(ev.touching) <= pad_set
         ok = not reason
@@ -333,7 +353,7 @@ def realize_hypothesis(
         return Realization(
             ok=ok, reason=reason, palm2obj=palm2obj, joints=q, contacts=contacts,
             normals=normals, touching=ev.touching, max_penetration=ev.max_penetration,
-            q=q_val, stable=stable,
+            q=q_val, stable=stable, q_point=q_point, q_line=q_line, contact_ends=ends,
             opened=np.zeros(n) if opened is None else opened,
             locked=np.zeros(n, bool) if locked is None else locked,
             error_trace=np.asarray(trace, dtype=float), stage_joints=sj, stage_palm=sp,

@@ -37,7 +37,9 @@ class HandSpec:
     pad_centres / pad_normals (3,3): each pad's centre (m) and outward face normal in its pad
     link's URDF frame; pad_grid (m,3): probe points spread over the pad face (pad link frame,
     the same for every finger) that locate the contact patch; ``coupling`` = distal/proximal
-    ratio before breakaway (Barrett: 1/3)."""
+    ratio before breakaway (Barrett: 1/3); pad_across (3,) unit: the face's across axis in the
+    pad link's frame, along which its surface is swept straight over ``pad_width`` m (None:
+    unknown; :mod:`fgs.realize.extent`)."""
 
     joint_names: tuple[str, ...]
     lower: np.ndarray
@@ -52,6 +54,8 @@ class HandSpec:
     #: order (the descent's Jacobians); None: not available
     fk: Callable[[np.ndarray], np.ndarray] | None = None
     link_names: tuple[str, ...] = ()
+    pad_across: np.ndarray | None = None
+    pad_width: float = 0.0
 
     @property
     def pad_links(self) -> tuple[str, ...]:
@@ -96,4 +100,6 @@ def from_hand_model(hand: Any) -> HandSpec:
         coupling=float(hand.distal_ratio),
         fk=lambda q: hand.fk(q).link_frames,
         link_names=tuple(names),
+        pad_across=pad.face2link[:3, 2].copy(),
+        pad_width=float(pad.width),
     )

@@ -33,6 +33,15 @@ class SurfaceNormals:
         return n / np.linalg.norm(n, axis=1, keepdims=True)
 
 
+    def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(distance (n,) m, closest (n, 3) m)``: each point's distance to the mesh
+        (unsigned) and the mesh point nearest it, in one batched query."""
+        p = np.asarray(points, float).reshape(-1, 3)
+        q = self._o3d.core.Tensor(p.astype(np.float32))
+        near = self._scene.compute_closest_points(q)["points"].numpy().astype(float)
+        return np.linalg.norm(p - near, axis=1), near
+
+
 def mass_properties(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, float]:
     """``(centroid (3,) m, radius m)``: area-weighted surface centroid and the largest vertex
     distance from it (the paper's c and the torque scale λ = L)."""
