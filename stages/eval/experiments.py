@@ -61,6 +61,10 @@ def _summary(outcomes: list[RunOutcome]) -> dict[str, float]:
     return {
         "runs": n,
         "stable_pct": 100.0 * sum(o.stable for o in outcomes) / n,
+        # the same runs judged with one point per pad (the paper's model of a contact) and
+        # with each pad's contact segment (docs/realize.md, "Line contacts")
+        "stable_point_pct": 100.0 * sum(o.stable_point for o in outcomes) / n,
+        "stable_line_pct": 100.0 * sum(o.stable_line for o in outcomes) / n,
         "distinct_stable": _distinct(outcomes),
         "planned_pct": 100.0 * len(planned) / n,
         # of the hypotheses that passed the final check and were executed, the share stable
@@ -175,7 +179,8 @@ def table(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
             row.update(paper_units=p_units, paper_stable_pct=p_stable, paper_rounds=p_rounds,
                        paper_time_per_round_s=p_time)
             rows.append(row)
-    cols = ["object", "size", "units", "runs", "stable_pct", "distinct_stable", "planned_pct",
+    cols = ["object", "size", "units", "runs", "stable_pct", "stable_point_pct",
+            "stable_line_pct", "distinct_stable", "planned_pct",
             "precision_pct", "rounds_mean", "rounds_std", "time_per_round_s", "realize_time_s",
             "q_real_mean", "fit_position_mm", "fit_normal_deg", "tip_pct", "wall_s",
             "paper_units", "paper_stable_pct", "paper_rounds", "paper_time_per_round_s"]

@@ -53,6 +53,9 @@ class RunOutcome:
     plan_time_s : planning time of those rounds; contacts (3,3) m / contact_normals (3,3) outward
     of the final hypothesis (NaN when none); q_plan, r_plan, theta_plan of it;
     realized : the realization was attempted; stable : the executed grasp is stable;
+    stable_point, stable_line : it is so with one point per pad (realize.contact_extent point),
+    and with each pad's contact segment (line); each the same as ``stable`` when the
+    realization did not record that Q;
     q_real : Q of the realized contacts; realized_contacts (3,3) m (NaN when a pad is off);
     realize_time_s; reason : '' or why the run did not end stable;
     trace : per-iteration arrays of the final round (theta, q, r, level);
@@ -73,6 +76,8 @@ class RunOutcome:
     theta_plan: float = float("nan")
     realized: bool = False
     stable: bool = False
+    stable_point: bool = False
+    stable_line: bool = False
     q_real: float = float("nan")
     realized_contacts: np.ndarray = field(default_factory=lambda: np.full((3, 3), np.nan))
     realize_time_s: float = 0.0

@@ -375,7 +375,10 @@ def _outcome(run, rz) -> RunOutcome:
     if rz is None:
         return RunOutcome(**base)
     reason = rz.reason or ("" if rz.stable else "realized contacts are not force closure (Q = 0)")
-    base.update(realized=True, stable=bool(rz.stable), q_real=float(rz.q),
+    point, line = (bool(rz.stable) if np.isnan(q) else bool(rz.ok and q > 0)
+                   for q in (rz.q_point, rz.q_line))
+    base.update(realized=True, stable=bool(rz.stable), stable_point=point, stable_line=line,
+                q_real=float(rz.q),
                 realized_contacts=np.asarray(rz.contacts, float),
                 realize_time_s=float(rz.time_s), reason=reason,
                 error_trace=np.asarray(rz.error_trace, float),

@@ -90,17 +90,21 @@ def _table_section(res: EvalResult) -> tuple[str, list[str]]:
     rows = table_rows(res.tables["table"])
     body = md_table(
         ["object (size)", "#units fgs", "#units paper", "stable % fgs", "stable % paper",
-         "distinct stable grasps", "precision %", "rounds fgs", "rounds paper", "s/round fgs",
-         "s/round paper", "fit mm / deg"],
+         "stable %, line contacts", "distinct stable grasps", "precision %", "rounds fgs",
+         "rounds paper", "s/round fgs", "s/round paper", "fit mm / deg"],
         [[f"{r['object']} ({r['size']})", _f(r["units"], 0), _f(r["paper_units"], 0),
-          _f(r["stable_pct"], 0), _f(r["paper_stable_pct"], 0), _f(r.get("distinct_stable"), 0),
+          _f(r["stable_pct"], 0), _f(r["paper_stable_pct"], 0),
+          _f(r.get("stable_line_pct"), 0), _f(r.get("distinct_stable"), 0),
           _f(r.get("precision_pct"), 0), _f(r["rounds_mean"]), _f(r["paper_rounds"]),
           _f(r["time_per_round_s"]), _f(r["paper_time_per_round_s"]),
           f"{_f(r.get('fit_position_mm'), 2)} / {_f(r.get('fit_normal_deg'), 1)}"]
          for r in rows])
     notes = ["Precision = the share of executed hypotheses (those that passed the final check) "
              "that realize stable; fit = the median over passing hypotheses of the worst "
-             "finger's fit error (position, normal)."]
+             "finger's fit error (position, normal). Stable with line contacts = the same "
+             "runs judged with each pad's contact the segment across the pad it lies along "
+             "(its ends join the contact point in Q; realize.contact_extent, docs/realize.md, "
+             "'Line contacts')."]
     o, t = _pair([r["stable_pct"] for r in rows], [r["paper_stable_pct"] for r in rows])
     if len(o):
         notes.append(f"Over the {len(o)} rows the paper reports, the mean stable share is "

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+import numpy as np
 
 from fgs.cliutil import config_options, echo_kv, output_option, progress_bar, record_option, recording
 
@@ -43,6 +44,9 @@ def command(plans: Path, output: Path, object_spec: str | None, mesh: Path | Non
         ("runs", s["runs"]),
         ("contacts", s["contact_model"]),
         ("stable", f"{100 * s['stable_rate']:.0f} %"),
+        *([("stable, models", f"point contacts {100 * s['stable_rate_point']:.0f} %, line "
+                              f"contacts {100 * s['stable_rate_line']:.0f} %")]
+          if np.isfinite(s["stable_rate_line"]) else []),
         ("distinct stable", s["distinct_stable"]),
         *([("hold", f"{100 * s['hold_rate']:.0f} % of {s['hold_tested']} stable ("
                     + ", ".join(f"{d} {100 * v:.0f}" for d, v in s["hold_directions"].items())
