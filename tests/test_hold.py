@@ -336,3 +336,46 @@ def test_results_do_not_depend_on_the_other_grasps(realized_box, tmp_path):
                        [(1, rz.palm2obj, rz.joints)], cfg, 0.5, tmp_path)
     np.testing.assert_array_equal(both[1].shift, alone[0].shift)
     np.testing.assert_array_equal(both[1].turn, alone[0].turn)
+
+
+def test_judge_row_counts_each_models_agreement_with_the_hold_test():
+    """judge_row on stand-ins: four judged grasps, three held; the point model calls one stable
+    (a held one: agrees on 2 of 4), the line model three (all held: agrees on 4 of 4); a file
+    without the line model's Q gives NaN for it."""
+    from types import SimpleNamespace as NS
+
+    from fgs.eval.hold import JUDGE_COLUMNS, judge_row
+
+    finals = [NS(q_point=0.01, q_line=0.02), NS(q_point=0.0, q_line=0.01),
+              NS(q_point=0.0, q_line=0.03), NS(q_point=0.0, q_line=0.0)]
+    grasps = NS(runs=[NS(final=f) for f in finals])
+    results = [NS(run=i, holds=h) for i, h in enumerate([True, True, True, False])]
+    row = judge_row(grasps, results)
+    assert set(row) == set(JUDGE_COLUMNS)
+    assert row["judged"] == 4 and row["judged_hold_pct"] == 75.0
+    assert (row["point_stable_pct"], row["point_agree_pct"]) == (25.0, 50.0)
+    assert (row["line_stable_pct"], row["line_agree_pct"]) == (75.0, 100.0)
+    old = NS(runs=[NS(final=NS(q_point=0.01, q_line=float("nan")))])
+    row = judge_row(old, [NS(run=0, holds=True)])
+    assert row["point_agree_pct"] == 100.0 and np.isnan(row["line_agree_pct"])
+
+
+def test_eval_hold_judges_every_realized_grasp(realized_box, tmp_path):
+    """--judge: one more pass per file, over the runs realized with only the pads touching
+    (the box's stable run; the run without a hypothesis is not realized), both models' verdict
+    set against the hold test's."""
+    from fgs.cli import main
+
+    path, *_ = realized_box
+    (tmp_path / "pipeline.yaml").write_text("seed: 7\n")
+    assert main(["eval", "hold", str(path), "--judge", "-o", str(tmp_path / "out"),
+                 "--workers", "1", "--config", str(tmp_path / "pipeline.yaml"),
+                 "--set", f"hold.vhacd_resolution={RES}", "--set", "hold.duration_s=0.5"]) == 0
+    import csv
+
+    with (tmp_path / "out" / "hold.csv").open() as fh:
+        (row,) = list(csv.DictReader(fh))
+    assert float(row["judged"]) == 1 and float(row["judged_hold_pct"]) == 100.0
+    for model in ("point", "line"):
+        assert float(row[f"{model}_stable_pct"]) == 100.0
+        assert float(row[f"{model}_agree_pct"]) == 100.0

@@ -115,14 +115,17 @@ def all_command(runs: int | None, out_dir: Path, cfg) -> None:
 @click.argument("grasps", nargs=-1, type=click.Path(dir_okay=False, path_type=Path))
 @_dir_option
 @click.option("--sweep", is_flag=True, help="Also vary friction, finger torque and mass, one at a time.")
+@click.option("--judge", is_flag=True,
+              help="Also test every realized grasp, stable or not, and report how often Q with "
+                   "point contacts and with line contacts gives the hold test's verdict.")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
               help="Worker processes of an embedded Dask LocalCluster (default: batch.workers); "
                    "1 runs every test in this process.")
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="Run the tests on an existing Dask cluster, e.g. tcp://host:8786.")
 @config_options
-def hold_command(grasps: tuple[Path, ...], out_dir: Path, sweep: bool, workers: int | None,
-                 scheduler: str | None, cfg) -> None:
+def hold_command(grasps: tuple[Path, ...], out_dir: Path, sweep: bool, judge: bool,
+                 workers: int | None, scheduler: str | None, cfg) -> None:
     """The dynamic hold test of every stable grasp in GRASPS (default: the eval objects'
     artifacts/<object>/<size>/grasps.h5), beside the stable share, and the two controls.
     Each pass (the grasps, a control, a sweep setting) is one Dask task."""
@@ -143,17 +146,23 @@ def hold_command(grasps: tuple[Path, ...], out_dir: Path, sweep: bool, workers: 
     n = workers or cfg.batch.workers
     with (contextlib.nullcontext(None) if scheduler is None and n == 1
           else open_client(cfg, n, scheduler)) as client, \
-            progress_bar(len(files) * passes_per_file(sweep), "hold", show_pos=True,
+            progress_bar(len(files) * passes_per_file(sweep, judge), "hold", show_pos=True,
                          item_show_func=lambda s: s) as bar:
         def tick(label: str) -> None:
             bar.update(1, label)
 
-        result = hold(cfg, files, sweep, tick, client=client)
+        result = hold(cfg, files, sweep, tick, client=client, judge=judge)
     prov = Provenance(stage="eval", config={"experiment": "hold", "hold": cfg.section("hold"),
                                             "quality": cfg.section("quality")},
                       seed=cfg.seed, inputs=tuple(InputRef.of("grasps", f) for f in files))
     paths = save_result(out_dir, result, prov)
     for r in table_rows(result.tables["hold"]):
+        if judge and r["judged"]:
+            click.echo(f"{r['object']} {r['size']}: judged {r['judged']:.0f} realized grasps, "
+                       f"hold {r['judged_hold_pct']:.0f} %; point contacts call "
+                       f"{r['point_stable_pct']:.0f} % stable, agree {r['point_agree_pct']:.0f} %;"
+                       f" line contacts {r['line_stable_pct']:.0f} %, agree "
+                       f"{r['line_agree_pct']:.0f} %")
         if not r["tested"]:
             click.echo(f"{r['object']} {r['size']}: stable {r['stable_pct']:.0f} % of "
                        f"{r['runs']:.0f}, no stable grasp to test")

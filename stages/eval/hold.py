@@ -63,14 +63,16 @@ def _load(path: Path):
     return grasps, load_hand(grasps.hand), load_object(mesh, float(obj.get("scale", 1.0))), obj
 
 
-def hold_job(cfg: PipelineConfig, path: str, control: str = "grasp", *_after: Any) -> list:
+def hold_job(cfg: PipelineConfig, path: str, control: str = "grasp", *_after: Any,
+             which: str = "stable") -> list:
     """One pass of the hold test: every stable grasp of ``path`` (grasps.h5) under ``cfg``, as
-    realized or as a control. A plain function of picklable arguments, so a Dask worker can run
+    realized or as a control (``which="realized"``: every grasp realized with only the pads
+    touching, stable or not). A plain function of picklable arguments, so a Dask worker can run
     it (``_after``: futures it waits for, the mesh's decomposition)."""
     from fgs.realize.pipeline import run_holds
 
     grasps, hand, geom, _ = _load(Path(path))
-    return run_holds(cfg, hand, geom, grasps, control)
+    return run_holds(cfg, hand, geom, grasps, control, which)
 
 
 def _decompose(cfg: PipelineConfig, path: str) -> str:
@@ -82,9 +84,13 @@ def _decompose(cfg: PipelineConfig, path: str) -> str:
     return str(convex_parts(geom.vertices, geom.faces, convex_cache(cfg), cfg.hold.vhacd_resolution))
 
 
-def _passes(cfg: PipelineConfig, sweep: bool) -> list[tuple[tuple, PipelineConfig, str]]:
-    """The passes per file: ``(tag, config, control)``, tag ``(control,)`` or ``(key, value)``."""
+def _passes(cfg: PipelineConfig, sweep: bool, judge: bool = False
+            ) -> list[tuple[tuple, PipelineConfig, str]]:
+    """The passes per file: ``(tag, config, control)``, tag ``(control,)``, ``("judge",)`` (every
+    realized grasp, stable or not, as realized) or ``(key, value)``."""
     out = [((c,), cfg, c) for c in ("grasp", "backoff", "open")]
+    if judge:
+        out.append((("judge",), cfg, "grasp"))
     if sweep:
         for key, values in SWEEP:
             for v in values:
@@ -93,32 +99,39 @@ def _passes(cfg: PipelineConfig, sweep: bool) -> list[tuple[tuple, PipelineConfi
     return out
 
 
-def passes_per_file(sweep: bool) -> int:
-    """How many passes :func:`hold` makes per file (the grasps, two controls, the sweep)."""
-    return 3 + (sum(len(v) for _, v in SWEEP) if sweep else 0)
+def passes_per_file(sweep: bool, judge: bool = False) -> int:
+    """How many passes :func:`hold` makes per file (the grasps, two controls, the judge pass,
+    the sweep)."""
+    return 3 + int(judge) + (sum(len(v) for _, v in SWEEP) if sweep else 0)
 
 
 def _run_passes(cfg: PipelineConfig, files: Sequence[Path], loaded: Sequence[tuple],
-                sweep: bool, client: Any, tick: Callable[[str], None]) -> dict[tuple, list]:
+                sweep: bool, client: Any, tick: Callable[[str], None],
+                judge: bool = False) -> dict[tuple, list]:
     """Every pass of every file: ``{(file index, *tag): [HoldResult]}``. In this process when
     ``client`` is None, on the files as ``loaded`` (:func:`_load`), else as Dask tasks that
     load them (the decomposition of each mesh first, one task)."""
     from fgs.realize.pipeline import run_holds
 
     jobs = [(i, tag, c, control) for i, f in enumerate(files)
-            for tag, c, control in _passes(cfg, sweep)]
+            for tag, c, control in _passes(cfg, sweep, judge)]
+
+    def which(tag: tuple) -> str:
+        return "realized" if tag == ("judge",) else "stable"
+
     label = {i: Path(f).parent.parent.name for i, f in enumerate(files)}
     out: dict[tuple, list] = {}
     if client is None:
         for i, tag, c, control in jobs:
             grasps, hand, geom, _ = loaded[i]
-            out[(i, *tag)] = run_holds(c, hand, geom, grasps, control)
+            out[(i, *tag)] = run_holds(c, hand, geom, grasps, control, which(tag))
             tick(f"{label[i]} {'='.join(map(str, tag))}")
         return out
     from distributed import as_completed
 
     warm = {i: client.submit(_decompose, cfg, str(f), pure=False) for i, f in enumerate(files)}
-    futures = {client.submit(hold_job, c, str(files[i]), control, warm[i], pure=False): (i, *tag)
+    futures = {client.submit(hold_job, c, str(files[i]), control, warm[i], which=which(tag),
+                             pure=False): (i, *tag)
                for i, tag, c, control in jobs}
     for fut in as_completed(list(futures)):
         key = futures[fut]
@@ -128,10 +141,15 @@ def _run_passes(cfg: PipelineConfig, files: Sequence[Path], loaded: Sequence[tup
 
 
 def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
-         tick: Callable[[str], None] = lambda _: None, client: Any = None) -> EvalResult:
+         tick: Callable[[str], None] = lambda _: None, client: Any = None,
+         judge: bool = False) -> EvalResult:
     """The hold experiment over ``files`` (grasps.h5); one row per file. Each pass (the grasps,
     each control, each sweep setting) is an independent job: run in this process, or on the
-    Dask ``client`` given (:func:`fgs.batch.runner.open_client`), with the same results."""
+    Dask ``client`` given (:func:`fgs.batch.runner.open_client`), with the same results.
+
+    ``judge``: also every realized grasp with only the pads touching, stable or not, and how
+    often each model of Q (one point per pad, the pads' contact segments: docs/realize.md,
+    "Line contacts") gives the hold test's verdict (:func:`judge_row`)."""
     from fgs.batch.runner import worker_count
     from fgs.realize.distinct import count_distinct
     from fgs.realize.pipeline import hold_friction
@@ -142,7 +160,7 @@ def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
     t0 = time.perf_counter()
     mu = hold_friction(cfg)
     loaded = [_load(Path(p)) for p in files]  # every file's inputs are checked before any test
-    done = _run_passes(cfg, files, loaded, sweep, client, tick)
+    done = _run_passes(cfg, files, loaded, sweep, client, tick, judge)
     rows, sens = [], []
     for i, (path, (grasps, _, _, obj)) in enumerate(zip(files, loaded, strict=True)):
         label = f"{obj.get('name', Path(path).parent.parent.name)}"
@@ -168,6 +186,8 @@ def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
                 row["backoff_gripping_pct"] = _pct(_gripping(ctl))
                 row["backoff_released_hold_pct"] = _pct(hold_rates(
                     [r for r in ctl if 0 <= r.fingers < 3])["hold"])
+        if judge:
+            row.update(judge_row(grasps, done[(i, "judge")]))
         rows.append(row)
         if sweep and stable:
             for tag, c, _ in _passes(cfg, True):
@@ -182,7 +202,8 @@ def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
     cols = (["object", "size", "runs", "stable_pct", "distinct_stable", "tested", "hold_pct"]
             + [f"hold_{d}_pct" for d in DIRECTIONS]
             + ["gripping_pct", "backoff_hold_pct", "backoff_gripping_pct",
-               "backoff_released_hold_pct", "open_hold_pct"])
+               "backoff_released_hold_pct", "open_hold_pct"]
+            + (list(JUDGE_COLUMNS) if judge else []))
     tables = {"hold": make_table(rows, cols)}
     if sens:
         tables["sensitivity"] = make_table(sens, ["object", "size", "parameter", "value",
@@ -194,6 +215,33 @@ def hold(cfg: PipelineConfig, files: Sequence[Path], sweep: bool = False,
                                            "hold": cfg.section("hold"), "workers": workers,
                                            "runs": runs[0] if len(runs) == 1 else "varies"},
                       time.perf_counter() - t0)
+
+
+#: the judge pass's columns (:func:`judge_row`)
+JUDGE_COLUMNS = ("judged", "judged_hold_pct", "point_stable_pct", "point_agree_pct",
+                 "line_stable_pct", "line_agree_pct")
+
+
+def judge_row(grasps, results) -> dict[str, float]:
+    """How the two models of Q judge the grasps the hold test tried (``results``, one
+    :class:`fgs.realize.hold.HoldResult` per realized run of ``grasps``): ``judged`` grasps,
+    the share held, and per model (``point``: ``q_point``; ``line``: ``q_line``) the share it
+    calls stable and the share where that verdict is the hold test's (NaN: not recorded)."""
+    import numpy as np
+
+    held = np.array([r.holds for r in results], bool)
+    finals = [grasps.runs[r.run].final for r in results]
+    out: dict[str, float] = {"judged": len(results), "judged_hold_pct": _pct(
+        float(held.mean())) if len(held) else float("nan")}
+    for model in ("point", "line"):
+        q = np.array([getattr(f, f"q_{model}") for f in finals], float)
+        if not len(q) or np.isnan(q).any():
+            out[f"{model}_stable_pct"] = out[f"{model}_agree_pct"] = float("nan")
+            continue
+        says = q > 0
+        out[f"{model}_stable_pct"] = _pct(float(says.mean()))
+        out[f"{model}_agree_pct"] = _pct(float((says == held).mean()))
+    return out
 
 
 def _gripping(results) -> float:

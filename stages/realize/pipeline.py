@@ -211,12 +211,16 @@ def with_holds(cfg: PipelineConfig, job: RealizeJob, grasps: Any, prov: Provenan
 
 
 def run_holds(cfg: PipelineConfig, hand: Any, geometry: ObjectGeometry, grasps: Any,
-              control: str = "grasp") -> list:
-    """Hold-test the chosen grasp of every stable run of ``grasps`` (a GraspSet)."""
+              control: str = "grasp", which: str = "stable") -> list:
+    """Hold-test the chosen grasp of every stable run of ``grasps`` (a GraspSet), or with
+    ``which="realized"`` of every run realized with only the pads touching, stable or not."""
     from fgs.hand.urdf import write_urdf
     from fgs.realize.holdsim import hold_tests
 
-    todo = [(i, r.final.palm2obj, r.final.joints) for i, r in enumerate(grasps.runs) if r.stable]
+    if which not in ("stable", "realized"):
+        raise ValueError(f"unknown selection {which!r} (stable, realized)")
+    todo = [(i, r.final.palm2obj, r.final.joints) for i, r in enumerate(grasps.runs)
+            if (r.stable if which == "stable" else r.final is not None and r.final.ok)]
     if not todo:
         return []
     with tempfile.TemporaryDirectory(prefix="fgs-hold-") as tmp:
