@@ -242,8 +242,8 @@ def test_eval_hold_cli(realized_box, tmp_path):
 
 
 def test_eval_hold_on_dask_gives_what_one_process_gives(realized_box, tmp_path):
-    """Each pass as a task on a 2-worker LocalCluster: the same table, every mesh decomposed
-    once (its own task) although both workers need it."""
+    """Each pass as a task on a 2-worker LocalCluster (the judge pass too): the same table,
+    every mesh decomposed once (its own task) although both workers need it."""
     from fgs.batch.runner import open_client
     from fgs.config import load_config
     from fgs.eval.hold import hold
@@ -252,12 +252,12 @@ def test_eval_hold_on_dask_gives_what_one_process_gives(realized_box, tmp_path):
     (tmp_path / "pipeline.yaml").write_text("seed: 7\n")
     cfg = load_config(tmp_path / "pipeline.yaml", [f"hold.vhacd_resolution={RES}",
                                                    "hold.duration_s=0.5"])
-    local = hold(cfg, [path])
+    local = hold(cfg, [path], judge=True)
     seen = []
     with open_client(cfg, workers=2) as client:
-        spread = hold(cfg, [path], client=client, tick=seen.append)
+        spread = hold(cfg, [path], client=client, tick=seen.append, judge=True)
     assert local.meta["workers"] == 1 and spread.meta["workers"] == 2
-    assert len(seen) == 3  # the grasps and the two controls, one task each
+    assert len(seen) == 4  # the grasps, the two controls and the judge pass, one task each
     from fgs.eval.results import table_rows
 
     np.testing.assert_equal(local.tables["hold"], spread.tables["hold"])  # NaN == NaN here
