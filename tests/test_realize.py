@@ -520,7 +520,7 @@ def test_line_contacts_of_flush_pads_and_the_point_model(hand, urdf, spec):
     assert line.q == line.q_line == pytest.approx(point.q_line)
     np.testing.assert_allclose(point.contact_ends, line.contact_ends)
     length = np.linalg.norm(line.contact_ends[:, 1] - line.contact_ends[:, 0], axis=1)
-    assert (length > 0.002).all() and (length <= hand.pad.width + 1e-9).all()
+    assert (length > 0).all() and (length <= hand.pad.width + 1e-9).all()
     assert length.max() == pytest.approx(hand.pad.width)
     for f in range(3):  # the ends lie on the face the contact is on
         n = line.normals[f]

@@ -72,6 +72,23 @@ def test_line_ends_stop_at_the_edge_of_a_flat_part():
     np.testing.assert_allclose(segment_lengths(ends)[:2], ends[:2, 1, 0] - ends[:2, 0, 0])
 
 
+def test_line_ends_stop_at_the_edges_of_the_pad():
+    """On a wide strip a pad whose contact lies 6 mm off its centre line touches from edge to
+    edge of the pad itself (±11.5 mm about its centre line), not 11.5 mm either side of the
+    contact, which is what the probes give without the pad's origin."""
+    width = 0.023
+    contacts = np.array([[0.006, 0.0, 0.0]])
+    args = (_Strip(0.05), [0], np.array([1.0, 0, 0]), width, contacts, 1e-4)
+    ends = line_ends(*args, origin=np.zeros(3))
+    np.testing.assert_allclose(ends[0, :, 0], [-width / 2, width / 2], atol=1e-12)
+    free = line_ends(*args)
+    np.testing.assert_allclose(free[0, :, 0], [0.006 - width / 2, 0.006 + width / 2], atol=1e-12)
+    # on the narrow strip the object's edge comes first (to the probes' spacing on that side)
+    narrow = line_ends(_Strip(0.008), *args[1:], origin=np.zeros(3))
+    spacing = (width / 2 - 0.006) / (PROBES // 2)
+    assert 0.008 - spacing <= narrow[0, 1, 0] <= 0.008
+
+
 def test_line_ends_of_a_tilted_pad_shrink_to_the_contact():
     """A pad axis tilted out of the face leaves it at once: no segment beyond the contact."""
     axis = np.array([np.cos(0.3), 0.0, np.sin(0.3)])

@@ -330,7 +330,8 @@ def realize_hypothesis(
         if pads_on and spec.pad_across is not None:
             pad_rows = [world.link_index(n) for n in spec.pad_links]
             ends = line_ends(world, pad_rows, spec.pad_across, spec.pad_width, contacts,
-                             cfg.extent_tolerance, getattr(surface_normals, "closest", None))
+                             cfg.extent_tolerance, getattr(surface_normals, "closest", None),
+                             spec.pad_origin)
             # max: the segments' contacts include the points', and qhull may still give up
             q_line = max(q_point, float(quality(*extent_contacts(contacts, ends, normals))))
         elif not pads_on:

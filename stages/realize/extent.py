@@ -61,19 +61,22 @@ def segment_run_reference(on: np.ndarray) -> tuple[int, int]:
 
 
 def line_ends(world, pad_rows, across_local: np.ndarray, width: float, contacts: np.ndarray,
-              tolerance: float, closest=None) -> np.ndarray:
+              tolerance: float, closest=None, origin: np.ndarray | None = None) -> np.ndarray:
     """``(F, 2, 3)`` m, object frame: the ends of each pad's contact segment (both the contact
     itself where it touches at a point; NaN where the pad does not touch).
 
     pad_rows     : the world's rows of the pads' links, F of them
     across_local : (3,) unit, the across axis of the pad face in its link's frame
-    width        : m, the pad's width (the probes span it, centred on the contact)
+    width        : m, the pad's width across
     contacts     : (F, 3) m, each pad's contact point on the object (NaN: not touching)
     tolerance    : m, a probe lies on the surface when it is within this of it, beyond the
                    contact's own distance
     closest      : ``points (n, 3) -> (distance (n,), closest (n, 3))`` to the object's surface
                    in one call (e.g. :meth:`fgs.realize.surface.SurfaceNormals.closest`);
                    None: the world's ``surface_points`` within the pad's width
+    origin       : (3,) m, link frame: a point of the pad's centre line; the probes then stop
+                   at the pad's own edges, ``width / 2`` across from it (None: they span
+                   ``width`` centred on the contact)
     """
     c = np.asarray(contacts, float)
     out = np.full((len(c), 2, 3), np.nan)
@@ -81,15 +84,24 @@ def line_ends(world, pad_rows, across_local: np.ndarray, width: float, contacts:
     if not touching.any():
         return out
     frames = world.link_frames(list(pad_rows))
-    axis = np.einsum("fij,j->fi", frames[:, :3, :3], np.asarray(across_local, float))
-    t = np.linspace(-width / 2, width / 2, PROBES)
-    probes = c[:, None, :] + t[None, :, None] * axis[:, None, :]
+    across = np.asarray(across_local, float)
+    axis = np.einsum("fij,j->fi", frames[:, :3, :3], across)
+    mid = PROBES // 2
+    # the probes' offsets along the axis, (F, PROBES): the contact in the middle, the ends at
+    # the pad's own edges (or width / 2 either side of the contact without its origin)
+    w = np.zeros(len(c))
+    if origin is not None:
+        local = np.einsum("fji,fj->fi", frames[:, :3, :3], np.nan_to_num(c) - frames[:, :3, 3])
+        w = np.clip((local - np.asarray(origin, float)) @ across, -width / 2, width / 2)
+    frac = np.linspace(0.0, 1.0, mid + 1)
+    t = np.concatenate([(-width / 2 - w)[:, None] * frac[::-1][None, :-1],
+                        (width / 2 - w)[:, None] * frac[None, :]], 1)
+    probes = c[:, None, :] + t[:, :, None] * axis[:, None, :]
     probes[~touching] = 0.0
     dist, near = (world.surface_points(probes.reshape(-1, 3), width) if closest is None
                   else closest(probes.reshape(-1, 3)))
     dist = dist.reshape(len(c), PROBES)
     near = near.reshape(len(c), PROBES, 3)
-    mid = PROBES // 2
     on = np.isfinite(dist) & (dist <= dist[:, mid:mid + 1] + tolerance)
     on[:, mid] = True  # the contact itself, whatever the probe's rounding
     lo, hi = segment_run(on)

@@ -38,8 +38,8 @@ class HandSpec:
     link's URDF frame; pad_grid (m,3): probe points spread over the pad face (pad link frame,
     the same for every finger) that locate the contact patch; ``coupling`` = distal/proximal
     ratio before breakaway (Barrett: 1/3); pad_across (3,) unit: the face's across axis in the
-    pad link's frame, along which its surface is swept straight over ``pad_width`` m (None:
-    unknown; :mod:`fgs.realize.extent`)."""
+    pad link's frame, along which its surface is swept straight over ``pad_width`` m, centred
+    on the point ``pad_origin`` (3,) m of that frame (None: unknown; :mod:`fgs.realize.extent`)."""
 
     joint_names: tuple[str, ...]
     lower: np.ndarray
@@ -56,6 +56,7 @@ class HandSpec:
     link_names: tuple[str, ...] = ()
     pad_across: np.ndarray | None = None
     pad_width: float = 0.0
+    pad_origin: np.ndarray | None = None
 
     @property
     def pad_links(self) -> tuple[str, ...]:
@@ -102,4 +103,5 @@ def from_hand_model(hand: Any) -> HandSpec:
         link_names=tuple(names),
         pad_across=pad.face2link[:3, 2].copy(),
         pad_width=float(pad.width),
+        pad_origin=pad.face2link[:3, 3].copy(),
     )
