@@ -11,8 +11,8 @@ wrench of the friction cones of its points, and those are the cones of its two e
 is linear in the point it acts at), so the line enters Q as two point contacts, at its ends.
 
 The segment is found from the object's distances alone: probes along the finger's across axis
-through the contact point, the contiguous run of them through the contact that lies within
-``tolerance`` of the surface. On a convex curve across the axis the run shrinks to the contact
+from the contact point out to each edge of the pad, the contiguous run of them through the
+contact that lies within ``tolerance`` of the surface. On a convex curve across the axis the run shrinks to the contact
 (radius 30 mm, 0.1 mm: ±2.4 mm); past the object's edge it stops.
 
 :func:`segment_run` is the pure kernel (vectorised over fingers; :func:`segment_run_reference`
