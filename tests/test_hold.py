@@ -342,12 +342,18 @@ def test_judge_row_counts_each_models_agreement_with_the_hold_test():
     """judge_row on stand-ins: four judged grasps, three held; the point model calls one stable
     (a held one: agrees on 2 of 4), the line model three (all held: agrees on 4 of 4); a file
     without the line model's Q gives NaN for it."""
+    from functools import partial
     from types import SimpleNamespace as NS
 
     from fgs.eval.hold import JUDGE_COLUMNS, judge_row
+    from fgs.realize.core import Realization
 
-    finals = [NS(q_point=0.01, q_line=0.02), NS(q_point=0.0, q_line=0.01),
-              NS(q_point=0.0, q_line=0.03), NS(q_point=0.0, q_line=0.0)]
+    def final(q_point, q_line):  # a realized grasp with only the pads touching, both Qs
+        f = NS(q_point=q_point, q_line=q_line, ok=True)
+        f.stable_with = partial(Realization.stable_with, f)
+        return f
+
+    finals = [final(0.01, 0.02), final(0.0, 0.01), final(0.0, 0.03), final(0.0, 0.0)]
     grasps = NS(runs=[NS(final=f) for f in finals])
     results = [NS(run=i, holds=h) for i, h in enumerate([True, True, True, False])]
     row = judge_row(grasps, results)
@@ -355,7 +361,7 @@ def test_judge_row_counts_each_models_agreement_with_the_hold_test():
     assert row["judged"] == 4 and row["judged_hold_pct"] == 75.0
     assert (row["point_stable_pct"], row["point_agree_pct"]) == (25.0, 50.0)
     assert (row["line_stable_pct"], row["line_agree_pct"]) == (75.0, 100.0)
-    old = NS(runs=[NS(final=NS(q_point=0.01, q_line=float("nan")))])
+    old = NS(runs=[NS(final=final(0.01, float("nan")))])
     row = judge_row(old, [NS(run=0, holds=True)])
     assert row["point_agree_pct"] == 100.0 and np.isnan(row["line_agree_pct"])
 

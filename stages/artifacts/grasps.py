@@ -237,7 +237,8 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[GraspSet, Prove
         indptr, error = read_array(g, "error_indptr"), read_array(g, "error")
         local = (read_array(g, "local_points", float) if "local_points" in g
                  else np.full((len(ok), 3, 3), np.nan))
-        q_point, q_line = (read_array(g, k, float) if k in g else np.full(len(ok), np.nan)
+        q_point, q_line = (require(read_array(g, k, float), f"{f.filename}: /attempts/{k}",
+                                   (len(ok),)) if k in g else np.full(len(ok), np.nan)
                            for k in ("q_point", "q_line"))
         ends = (require(read_array(g, "contact_ends", float), f"{f.filename}: "
                         "/attempts/contact_ends", (len(ok), 3, 2, 3))
@@ -327,13 +328,12 @@ def summary(path: str | Path) -> dict:
 
 def _model_rate(runs, model: str) -> float:
     """Share of ``runs`` whose realized grasp is stable with Q of the contact model ``model``
-    (point or line); NaN when an attempt did not record it (an older file)."""
-    finals = [r.final for r in runs]
-    q = np.array([getattr(f, f"q_{model}") if f is not None else 0.0 for f in finals], float)
-    if not len(q) or np.isnan(q).any():
+    (point or line; :meth:`Realization.stable_with`); NaN when a grasp did not record it (an
+    older file)."""
+    says = [False if r.final is None else r.final.stable_with(model) for r in runs]
+    if not says or None in says:
         return float("nan")
-    ok = np.array([f is not None and f.ok for f in finals], bool)
-    return float((ok & (q > 0)).mean())
+    return float(np.mean(says))
 
 
 def _hold_summary(grasps: GraspSet) -> dict:

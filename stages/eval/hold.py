@@ -234,11 +234,11 @@ def judge_row(grasps, results) -> dict[str, float]:
     out: dict[str, float] = {"judged": len(results), "judged_hold_pct": _pct(
         float(held.mean())) if len(held) else float("nan")}
     for model in ("point", "line"):
-        q = np.array([getattr(f, f"q_{model}") for f in finals], float)
-        if not len(q) or np.isnan(q).any():
+        verdicts = [f.stable_with(model) for f in finals]
+        if not verdicts or None in verdicts:
             out[f"{model}_stable_pct"] = out[f"{model}_agree_pct"] = float("nan")
             continue
-        says = q > 0
+        says = np.array(verdicts, bool)
         out[f"{model}_stable_pct"] = _pct(float(says.mean()))
         out[f"{model}_agree_pct"] = _pct(float((says == held).mean()))
     return out

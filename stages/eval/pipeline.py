@@ -375,8 +375,8 @@ def _outcome(run, rz) -> RunOutcome:
     if rz is None:
         return RunOutcome(**base)
     reason = rz.reason or ("" if rz.stable else "realized contacts are not force closure (Q = 0)")
-    point, line = (bool(rz.stable) if np.isnan(q) else bool(rz.ok and q > 0)
-                   for q in (rz.q_point, rz.q_line))
+    point, line = (bool(rz.stable) if says is None else says
+                   for says in (rz.stable_with("point"), rz.stable_with("line")))
     base.update(realized=True, stable=bool(rz.stable), stable_point=point, stable_line=line,
                 q_real=float(rz.q),
                 realized_contacts=np.asarray(rz.contacts, float),

@@ -49,8 +49,8 @@ class RealizeConfig:
         "is more than 10 deg from it (a crease, a corner, a triangle wound the wrong way): there "
         "the simulator's",
         choices=("simulator", "mesh"))
-    # point by default: against the dynamic hold test the line model agreed on 18 more of 350
-    # grasps of generated shapes (14 of them a thin disc's), as well on the catalogue, and on 4
+    # point by default: against the dynamic hold test the line model agreed on 16 more of 343
+    # grasps of generated shapes (12 of them a thin disc's), as well on the catalogue, and on 2
     # fewer of 29 of three thin YCB tools (docs/realize.md, "Line contacts")
     contact_extent: str = param(
         "point", "what a pad's contact is for Q of a realized grasp, which decides stable: "

@@ -130,6 +130,13 @@ class Realization:
     #: not touch)
     contact_ends: np.ndarray = field(default_factory=lambda: np.full((3, 2, 3), np.nan))
 
+    def stable_with(self, model: str) -> bool | None:
+        """Whether the grasp is stable with Q of the contact model ``model`` (``point``:
+        ``q_point``, ``line``: ``q_line``), as ``stable`` is with ``q``; None where that Q was
+        not recorded."""
+        q = {"point": self.q_point, "line": self.q_line}[model]
+        return None if np.isnan(q) else bool(self.ok and q > 0)
+
 
 @dataclass(frozen=True)
 class RunResult:

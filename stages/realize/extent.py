@@ -8,12 +8,13 @@ object is then any point of that line, and a grasp whose force closure hangs on 
 pinch across a thin plate: the thumb must push within a millimetre of the line between the
 other two) comes out stable or not by chance. A rigid line contact with friction transmits any
 wrench of the friction cones of its points, and those are the cones of its two ends (a wrench
-is linear in the point it acts at), so the line enters Q as two point contacts, at its ends.
+is linear in the point it acts at), so the line enters Q as point contacts at its ends, beside
+the contact itself.
 
 The segment is found from the object's distances alone: probes along the finger's across axis
 from the contact point out to each edge of the pad, the contiguous run of them through the
-contact that lies within ``tolerance`` of the surface. On a convex curve across the axis the run shrinks to the contact
-(radius 30 mm, 0.1 mm: ±2.4 mm); past the object's edge it stops.
+contact that lies within ``tolerance`` of the surface. On a convex curve across the axis the
+run shrinks to the contact (radius 30 mm, 0.1 mm: ±2.4 mm); past the object's edge it stops.
 
 :func:`segment_run` is the pure kernel (vectorised over fingers; :func:`segment_run_reference`
 is its scalar twin); :func:`line_ends` asks a world (duck-typed: ``link_frames(rows)``,
@@ -33,7 +34,7 @@ def segment_run(on: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     (bool, m odd) through the middle probe ``m // 2``; lo = hi = m // 2 where the middle probe
     is not on."""
     on = np.asarray(on, bool)
-    f, m = on.shape
+    m = on.shape[1]
     mid = m // 2
     idx = np.arange(m)
     # a probe belongs to the run when every probe between it and the middle is on
@@ -111,8 +112,6 @@ def line_ends(world, pad_rows, across_local: np.ndarray, width: float, contacts:
     # probe's rounding)
     ends[lo == mid, 0] = c[lo == mid]
     ends[hi == mid, 1] = c[hi == mid]
-    bad = ~np.isfinite(ends).all((1, 2))
-    ends[bad] = c[bad, None, :]
     out[touching] = ends[touching]
     return out
 
