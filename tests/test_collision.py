@@ -3,6 +3,7 @@ against brute force."""
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from fgs.hand import load_hand
 from fgs.plan.collision import CloudClearance, DistanceGrid, core_spheres
@@ -30,6 +31,28 @@ def test_distance_grid_brackets_the_true_distance(seed):
     # The band is at most the promised width inside the grid, and narrower near voxel centres.
     width = (upper - lower)[~outside]
     assert (width <= 2 * grid.slack + 1e-12).all() and width.min() < 1.5 * grid.slack
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_refined_bounds_bracket_the_true_distance_and_are_narrower(seed):
+    rng = np.random.default_rng(seed)
+    cloud = rng.normal(0.0, 0.03, (800, 3))
+    grid = DistanceGrid(cloud, margin=0.02, voxels=50_000, tree=cKDTree(cloud))
+    q = np.concatenate([rng.uniform(-0.12, 0.12, (600, 3)), cloud[:200] + 0.004])
+    true = _brute_distance(cloud, q)
+    inside = ((q >= grid.lo) & (q < grid.lo + grid.dims * grid.h)).all(1)
+    # asked twice, in two halves: the second call reads the centres the first computed
+    first, second = np.arange(len(q)) < 400, np.arange(len(q)) >= 400
+    lo1, up1 = grid.refine(q[first])
+    lo2, up2 = grid.refine(q[second])
+    lower, upper = np.r_[lo1, lo2], np.r_[up1, up2]
+    assert (lower <= true).all() and (true <= upper).all()
+    assert np.isinf(upper[~inside]).all() and (lower[~inside] == 0).all()
+    coarse = np.subtract(*grid.bounds(q)[::-1])[inside]
+    fine = (upper - lower)[inside]
+    # d(c) ± |q − c|: at most the voxel's diagonal wide, and never wider than bounds()
+    assert (fine <= grid.h * np.sqrt(3) + 1e-8).all() and (fine <= coarse + 1e-8).all()
+    assert np.count_nonzero(~np.isnan(grid._centre)) <= inside.sum()
 
 
 def _deep_reference(cc: CloudClearance, link2obj: np.ndarray, links, depth) -> int:
