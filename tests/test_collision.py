@@ -53,6 +53,8 @@ def test_refined_bounds_bracket_the_true_distance_and_are_narrower(seed):
     # d(c) ± |q − c|: at most the voxel's diagonal wide, and never wider than bounds()
     assert (fine <= grid.h * np.sqrt(3) + 1e-8).all() and (fine <= coarse + 1e-8).all()
     assert np.count_nonzero(~np.isnan(grid._centre)) <= inside.sum()
+    plain = DistanceGrid(cloud, margin=0.02, voxels=50_000)
+    assert all(np.array_equal(a, b) for a, b in zip(plain.refine(q), plain.bounds(q), strict=True))
 
 
 def _deep_reference(cc: CloudClearance, link2obj: np.ndarray, links, depth) -> int:

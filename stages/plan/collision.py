@@ -159,8 +159,10 @@ class DistanceGrid:
     def refine(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(lower, upper)`` (k,) m: the distance bounds ``d(c) ∓ |q − c|`` (± 1 nm for the
         rounding) from the exact distance of each query's voxel centre to the cloud, for
-        queries ``q (k, 3)`` inside the grid (needs the ``tree``; the triangle inequality makes
-        them hold for any q in the voxel)."""
+        queries ``q (k, 3)``; the triangle inequality makes them hold for any q in the voxel.
+        Outside the grid ``(0, inf)``; without a ``tree``, :meth:`bounds`."""
+        if self.tree is None:
+            return self.bounds(q)
         if self._centre is None:
             self._centre = np.full(self.flat.size, np.nan)
         flat, inside, off = self._cells(q)
