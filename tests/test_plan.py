@@ -221,6 +221,39 @@ def test_a_failing_round_tries_other_finger_assignments(sphere, reach_set, hand,
     assert retried.any()  # the draw had failing rounds to retry
 
 
+class _RecordingCheck(_OrderCheck):
+    """Fails everything and records the contacts asked about."""
+
+    def __init__(self):
+        super().__init__()
+        self.asked = []
+
+    def batch(self, contacts, normals_out, q, r, sample):
+        self.asked.append(np.asarray(contacts))
+        return [("fit", None)] * len(contacts)
+
+
+@pytest.mark.parametrize("limit", [1, 3, 8])
+def test_the_thumb_moves_only_the_first_candidates(sphere, reach_set, hand, limit):
+    from fgs.plan.core import ASSIGNMENT_STAGES, _reassign
+
+    space, _ = _setup(sphere, reach_set, hand)
+    lv = space.levels[0]
+    rng = np.random.default_rng(5)
+    k = 6
+    cands = np.stack([[rng.choice(lv.size, 3, replace=False) for _ in range(k)]
+                      for _ in range(4)])  # (B=4, k=6, 3), every round failing
+    ev = space.evaluate(0, cands.reshape(-1, 3))
+    closing = ev.q.reshape(4, k) > 0
+    assert closing.any()
+    check = _RecordingCheck()
+    _reassign(space, check, cands, ev, [("fit", None)] * (4 * k), np.zeros((4, k), bool),
+              ASSIGNMENT_STAGES["all"], limit)
+    swap_rows = int(closing.sum())  # the swap asks every closing candidate once
+    thumb_rows = 4 * int(closing[:, :min(limit, k)].sum())  # four thumb moves of the first ones
+    assert sum(len(a) for a in check.asked) == swap_rows + thumb_rows
+
+
 def test_the_searchs_assignment_only_skips_the_retry(sphere, reach_set, hand):
     from fgs.plan.core import ASSIGNMENT_STAGES, _reassign
 

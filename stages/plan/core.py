@@ -231,24 +231,27 @@ ASSIGNMENT_STAGES = {"search": [], "swap": [[[1, 0, 2]]],
 
 
 def _reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
-              passed: np.ndarray, stages):
+              passed: np.ndarray, stages, thumb_candidates: int | None = None):
     """Other finger assignments of the round's hypotheses, for the runs none of whose ``k``
     candidates ``cands (B, k, 3)`` passed: the same contacts with the fingers exchanged, each
     with its own reach residual and fit (Q is a set function of the contacts, the same). The
     two spread fingers F1 and F2 are mirror images, so their swap comes first. A run takes the
     first that passes in (stage, candidate, assignment) order, recorded with its units in the
-    new order. Returns ``(cands, ev, checked, passed)`` with those candidates replaced."""
+    new order; stages after the first (the thumb moved) try only the first ``thumb_candidates``
+    candidates (None: all). Returns ``(cands, ev, checked, passed)`` with those candidates
+    replaced."""
     k = cands.shape[1]
     lv = space.levels[0]
     cands, passed, checked = cands.copy(), passed.copy(), list(checked)
     cols = {name: getattr(ev, name).copy() for name in ("theta", "q", "r", "sample")}
     half = (k + 1) // 2
-    for perms in stages:
+    for stage, perms in enumerate(stages):
         p_n = len(perms)
+        last = k if stage == 0 or thumb_candidates is None else min(k, thumb_candidates)
         # In halves of the candidates, as the search's assignment is checked: a run takes the
         # first that passes in (candidate, assignment) order, so the second half is only
         # needed for the runs the first leaves failing.
-        for lo, hi in ((0, half), (half, k)):
+        for lo, hi in ((0, min(half, last)), (half, last)):
             retry = np.flatnonzero(~passed.any(1))
             if hi <= lo or not retry.size:
                 continue
@@ -378,7 +381,8 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
         checked, passed = _check_staged(check, level0, cands, ev)
         if cfg.assignments != "search":
             cands, ev, checked, passed = _reassign(space, check, cands, ev, checked, passed,
-                                                   ASSIGNMENT_STAGES[cfg.assignments])
+                                                   ASSIGNMENT_STAGES[cfg.assignments],
+                                                   cfg.thumb_candidates)
             flat = cands.reshape(-1, 3)
         # The first passing candidate, in order of Θ (the level-0 result first), else that one.
         pick = np.where(passed.any(1), passed.argmax(1), 0)
