@@ -90,8 +90,8 @@ plan:
   round_candidates: 8            # hypotheses per round for the final check (1: the paper; docs/fit.md)
   round_neighbours: true         # ... the places the climb leaves free: its result with one contact moved to a neighbouring unit (docs/fit.md)
   start_samples: 1               # a round climbs from the best of this many random starts (1: the paper; docs/plan.md)
-  assignments: swap              # failing rounds also try F1 and F2 exchanged (docs/plan.md)
-  thumb_candidates: 8            # with assignments: all, the failing round's first N candidates also try the thumb moved (docs/fit.md)
+  assignments: all               # failing rounds also try F1 and F2 exchanged, and the thumb moved (docs/plan.md)
+  thumb_candidates: 1            # with assignments: all, the failing round's first N candidates also try the thumb moved (docs/fit.md)
   lockstep: 100                  # runs searched together in one batch: speed only, never the results (docs/plan.md)
   max_rounds: 100                # a bound that should rarely bind (the paper counts rounds until one passes); 30 left 22 % of the noisy plane's runs without a grasp (docs/plan.md)
   collision_links: all
