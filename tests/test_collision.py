@@ -6,7 +6,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 from fgs.hand import load_hand
-from fgs.plan.collision import CloudClearance, DistanceGrid, core_spheres
+from fgs.plan.collision import CloudClearance, core_spheres
+from fgs.plan.distance_grid import DistanceGrid
 from fgs.reach.core import draw_postures
 
 HAND = load_hand("barrett_bh8_282")
@@ -187,7 +188,8 @@ def test_patch_clearance_sees_a_face_between_its_points():
     from types import SimpleNamespace
 
     from fgs.hand.model import Shape
-    from fgs.plan.collision import clearance_reference, cloud_spacing
+    from fgs.plan.collision import clearance_reference
+    from fgs.plan.distance_grid import cloud_spacing
 
     g = np.arange(-0.1, 0.1, 0.004)
     plane = np.stack(np.meshgrid(g, g, [0.0]), -1).reshape(-1, 3)

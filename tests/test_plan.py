@@ -609,7 +609,7 @@ def test_closure_first_ranks_every_force_closure_grasp_above_the_rest(sphere, re
 
 
 def test_check_c_measures_non_distal_links_to_the_surface_when_asked(reach_set, hand, box):
-    from fgs.plan.collision import cloud_spacing
+    from fgs.plan.distance_grid import cloud_spacing
 
     _, pts = box
     # the box's outward normals: along the axis whose face the point lies on
