@@ -185,7 +185,7 @@ class _OrderCheck:
 
 @pytest.mark.parametrize("mode", ["swap", "all"])
 def test_a_failing_round_tries_other_finger_assignments(sphere, reach_set, hand, mode):
-    from fgs.plan.core import ASSIGNMENT_STAGES, _reassign
+    from fgs.plan.rounds import ASSIGNMENT_STAGES, reassign
 
     space, _ = _setup(sphere, reach_set, hand)
     lv = space.levels[0]
@@ -196,7 +196,7 @@ def test_a_failing_round_tries_other_finger_assignments(sphere, reach_set, hand,
     check = _OrderCheck(thumb=mode == "all")
     checked = check.batch(lv.positions[cands.reshape(-1, 3)], None, None, None, None)
     passed = np.array([r == "" for r, _ in checked]).reshape(6, 2)
-    got, ev2, checked2, passed2 = _reassign(space, check, cands, ev, checked, passed,
+    got, ev2, checked2, passed2 = reassign(space, check, cands, ev, checked, passed,
                                             ASSIGNMENT_STAGES[mode])
     for b in range(6):
         if passed[b].any():  # a passing round is left as it was
@@ -235,7 +235,7 @@ class _RecordingCheck(_OrderCheck):
 
 @pytest.mark.parametrize("limit", [1, 3, 8])
 def test_the_thumb_moves_only_the_first_candidates(sphere, reach_set, hand, limit):
-    from fgs.plan.core import ASSIGNMENT_STAGES, _reassign
+    from fgs.plan.rounds import ASSIGNMENT_STAGES, reassign
 
     space, _ = _setup(sphere, reach_set, hand)
     lv = space.levels[0]
@@ -247,7 +247,7 @@ def test_the_thumb_moves_only_the_first_candidates(sphere, reach_set, hand, limi
     closing = ev.q.reshape(4, k) > 0
     assert closing.any()
     check = _RecordingCheck()
-    _reassign(space, check, cands, ev, [("fit", None)] * (4 * k), np.zeros((4, k), bool),
+    reassign(space, check, cands, ev, [("fit", None)] * (4 * k), np.zeros((4, k), bool),
               ASSIGNMENT_STAGES["all"], limit)
     swap_rows = int(closing.sum())  # the swap asks every closing candidate once
     thumb_rows = 4 * int(closing[:, :min(limit, k)].sum())  # four thumb moves of the first ones
@@ -255,14 +255,14 @@ def test_the_thumb_moves_only_the_first_candidates(sphere, reach_set, hand, limi
 
 
 def test_the_searchs_assignment_only_skips_the_retry(sphere, reach_set, hand):
-    from fgs.plan.core import ASSIGNMENT_STAGES, _reassign
+    from fgs.plan.rounds import ASSIGNMENT_STAGES, reassign
 
     space, _ = _setup(sphere, reach_set, hand)
     cands = np.array([[[0, 1, 2]]])
     check = _OrderCheck()
     ev = space.evaluate(0, cands.reshape(-1, 3))
     passed = np.zeros((1, 1), bool)
-    out = _reassign(space, check, cands, ev, [("fit", None)], passed,
+    out = reassign(space, check, cands, ev, [("fit", None)], passed,
                     ASSIGNMENT_STAGES["search"])
     assert check.calls == 0 and not out[3].any()
 
@@ -516,7 +516,7 @@ def _one_round(box, reach_set, hand, runs: int, seed0: int = 0):
 
 
 def test_round_candidates_start_with_the_paper_hypothesis(box, reach_set, hand):
-    from fgs.plan.core import round_candidates
+    from fgs.plan.rounds import round_candidates
 
     space, _, batch = _one_round(box, reach_set, hand, 3)
     cands, ev = round_candidates(space, batch, 4)
@@ -530,7 +530,7 @@ def test_round_candidates_start_with_the_paper_hypothesis(box, reach_set, hand):
 
 
 def test_round_neighbours_fill_the_free_places_with_one_contact_moved(box, reach_set, hand):
-    from fgs.plan.core import round_candidates
+    from fgs.plan.rounds import round_candidates
 
     space, _, batch = _one_round(box, reach_set, hand, 3)
     k = 24
@@ -565,7 +565,7 @@ def test_round_neighbours_fill_the_free_places_with_one_contact_moved(box, reach
 
 
 def test_staged_check_decides_as_checking_every_candidate(box, reach_set, hand):
-    from fgs.plan.core import _check_staged, round_candidates
+    from fgs.plan.rounds import check_staged, round_candidates
 
     space, check, batch = _one_round(box, reach_set, hand, 6, seed0=10)
     cands, ev = round_candidates(space, batch, 6, neighbours=True)
@@ -573,7 +573,7 @@ def test_staged_check_decides_as_checking_every_candidate(box, reach_set, hand):
     flat = cands.reshape(-1, 3)
     every = check.batch(lv.positions[flat], lv.normals[flat], ev.q, ev.r, ev.sample)
     every_passed = np.array([r == "" for r, _ in every]).reshape(6, 6)
-    staged, passed = _check_staged(check, lv, cands, ev)
+    staged, passed = check_staged(check, lv, cands, ev)
     # the same first passing candidate per run (or none), with the same check of it
     assert every_passed.any() and not every_passed.all()
     for b in range(6):

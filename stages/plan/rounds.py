@@ -1,0 +1,165 @@
+"""A round's hypotheses for the final check (docs/plan.md): the candidates a round offers
+(its level-0 result, the other grasps its climb visited, its result with one contact moved), the
+check of them in halves, and the other finger assignments a failing round tries on the same
+contacts (docs/fit.md, "Other finger assignments"). Vectorised over the runs of a lockstep
+batch; :mod:`fgs.plan.core` runs the rounds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fgs.plan.space import Evaluation, SearchSpace
+
+
+def round_candidates(space: SearchSpace, batch, k: int, neighbours: bool = False):
+    """The hypotheses a round offers the final check: ``(units (B, k, 3) int64, their
+    Evaluation over the B·k rows)``. Candidate 0 is the round's level-0 result (the paper's
+    hypothesis); with ``k`` > 1 the next are the best other distinct grasps the level-0 climb
+    visited (by Θ, force closure first); with ``neighbours`` the places still free go to the
+    result with one contact moved to a neighbouring unit (force closure only, by Θ); a run with
+    fewer repeats its result."""
+    final = batch.units
+    b_n = len(final)
+    out = np.repeat(final[:, None], k, axis=1)
+    if k > 1:
+        lvl0 = np.asarray(batch.trace_level) == 0
+        for b in range(b_n):
+            nodes = batch.trace_nodes[b][lvl0]
+            others: list[np.ndarray] = []
+            if len(nodes):
+                uniq, first = np.unique(nodes, axis=0, return_index=True)
+                theta = batch.trace_theta[b][lvl0][first]
+                q = batch.trace_q[b][lvl0][first]
+                order = np.lexsort((-theta, ~(q > 0)))
+                # admissible grasps (finite Θ) other than the round's result, best first
+                others = [g for g, t in zip(uniq[order], theta[order], strict=True)
+                          if np.isfinite(t) and not np.array_equal(g, final[b])][: k - 1]
+            if neighbours and len(others) < k - 1:
+                others += _moved(space, final[b], others, k - 1 - len(others))
+            for j, g in enumerate(others):
+                out[b, j + 1] = g
+    return out, space.evaluate(0, out.reshape(-1, 3))
+
+
+def _moved(space: SearchSpace, grasp: np.ndarray, taken: list, n: int) -> list[np.ndarray]:
+    """Up to ``n`` grasps that move one contact of ``grasp`` (3,) to a neighbouring level-0
+    unit, with force closure and not in ``taken``, best Θ first. The climb stops on a local
+    optimum of Θ; a fit that fails there often fails for one contact just out of reach."""
+    lv = space.levels[0]
+    parts = []
+    for i in range(3):
+        nb = lv.neighbours[lv.neighbours_indptr[grasp[i]]:lv.neighbours_indptr[grasp[i] + 1]]
+        g = np.repeat(np.asarray(grasp, np.int64)[None], len(nb), axis=0)
+        g[:, i] = nb
+        parts.append(g)
+    moved_arr = np.unique(np.concatenate(parts), axis=0)
+    if not len(moved_arr):
+        return []
+    ev = space.evaluate(0, moved_arr)
+    keep = (ev.q > 0) & np.isfinite(ev.theta)
+    seen = {tuple(int(x) for x in g) for g in taken} | {tuple(int(x) for x in grasp)}
+    out = []
+    for j in np.flatnonzero(keep)[np.argsort(-ev.theta[keep], kind="stable")]:
+        key = tuple(int(x) for x in moved_arr[j])
+        if key not in seen:
+            seen.add(key)
+            out.append(moved_arr[j])
+            if len(out) == n:
+                break
+    return out
+
+
+def check_staged(check, level0, cands: np.ndarray, ev) -> tuple[list, np.ndarray]:
+    """The final check of a round's candidates ``cands (B, k, 3)``: ``(checked (B·k) of
+    (reason, alignment) or None where not checked, passed (B, k) bool)``. The first half of each
+    run's candidates is checked first and the rest only for the runs none of those passed; a
+    candidate repeated within a run is checked once. A run takes its first passing candidate,
+    so the outcome is that of checking all of them; most runs pass on their first ones."""
+    b_n, k = cands.shape[:2]
+    flat = cands.reshape(-1, 3)
+    checked: list = [None] * (b_n * k)
+    passed = np.zeros(b_n * k, bool)
+    todo = np.arange(b_n)
+    half = (k + 1) // 2
+    first: dict[tuple, int] = {}  # (run, triple) -> the row that was checked
+    for lo, hi in ((0, half), (half, k)):
+        if hi <= lo or not todo.size:
+            continue
+        rows = (todo[:, None] * k + np.arange(lo, hi)[None]).ravel().tolist()
+        keys = [(row // k, *flat[row].tolist()) for row in rows]
+        uniq = [row for row, key in zip(rows, keys, strict=True)
+                if first.setdefault(key, row) == row]
+        res = check.batch(level0.positions[flat[uniq]], level0.normals[flat[uniq]],
+                          ev.q[uniq], ev.r[uniq], ev.sample[uniq])
+        for row, r in zip(uniq, res, strict=True):
+            checked[row] = r
+        # a repeat takes the check of the same triple in its run (this stage or the first)
+        for row, key in zip(rows, keys, strict=True):
+            checked[row] = checked[first[key]]
+            passed[row] = checked[row][0] == ""
+        todo = todo[~passed.reshape(b_n, k)[todo].any(1)]
+    return checked, passed.reshape(b_n, k)
+
+
+#: the finger assignments a failing round tries, in stages (each only for the runs still
+#: failing): F1 and F2 exchanged (the thumb keeps its contact), then the thumb on either other
+#: contact
+ASSIGNMENT_STAGES = {"search": [], "swap": [[[1, 0, 2]]],
+                     "all": [[[1, 0, 2]], [[0, 2, 1], [2, 1, 0], [1, 2, 0], [2, 0, 1]]]}
+
+
+def reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
+              passed: np.ndarray, stages, thumb_candidates: int | None = None):
+    """Other finger assignments of the round's hypotheses, for the runs none of whose ``k``
+    candidates ``cands (B, k, 3)`` passed: the same contacts with the fingers exchanged, each
+    with its own reach residual and fit (Q is a set function of the contacts, the same). The
+    two spread fingers F1 and F2 are mirror images, so their swap comes first. A run takes the
+    first that passes in (stage, candidate, assignment) order, recorded with its units in the
+    new order; stages after the first (the thumb moved) try only the first ``thumb_candidates``
+    candidates (None: all). Returns ``(cands, ev, checked, passed)`` with those candidates
+    replaced."""
+    k = cands.shape[1]
+    lv = space.levels[0]
+    cands, passed, checked = cands.copy(), passed.copy(), list(checked)
+    cols = {name: getattr(ev, name).copy() for name in ("theta", "q", "r", "sample")}
+    half = (k + 1) // 2
+    for stage, perms in enumerate(stages):
+        p_n = len(perms)
+        last = k if stage == 0 or thumb_candidates is None else min(k, thumb_candidates)
+        # In halves of the candidates, as the search's assignment is checked: a run takes the
+        # first that passes in (candidate, assignment) order, so the second half is only
+        # needed for the runs the first leaves failing.
+        for lo, hi in ((0, min(half, last)), (half, last)):
+            retry = np.flatnonzero(~passed.any(1))
+            if hi <= lo or not retry.size:
+                continue
+            n_c = hi - lo
+            block = cands[retry][:, lo:hi]
+            moved = np.stack([block[:, :, perm] for perm in perms], 2)  # (R, n_c, P, 3)
+            # Q is the same in every assignment: a candidate without force closure cannot pass.
+            closing = np.repeat(cols["q"].reshape(-1, k)[retry][:, lo:hi] > 0, p_n,
+                                axis=1).reshape(-1)
+            flat = moved.reshape(-1, 3)
+            rows = np.flatnonzero(closing)
+            if not rows.size:
+                continue
+            ev_sw = space.evaluate(0, flat[rows])  # indexed like rows
+            checked_sw = check.batch(lv.positions[flat[rows]], lv.normals[flat[rows]],
+                                     ev_sw.q, ev_sw.r, ev_sw.sample)
+            ok = np.zeros(len(flat), bool)
+            ok[rows] = [reason == "" for reason, _ in checked_sw]
+            slot = np.full(len(flat), -1)
+            slot[rows] = np.arange(rows.size)
+            ok = ok.reshape(len(retry), n_c * p_n)
+            for j, b in enumerate(retry):
+                if not ok[j].any():
+                    continue
+                first = int(ok[j].argmax())
+                c, a = divmod(first, p_n)
+                i = slot[(j * n_c + c) * p_n + a]
+                cands[b, lo + c], passed[b, lo + c] = moved[j, c, a], True
+                checked[b * k + lo + c] = checked_sw[i]
+                for name, col in cols.items():
+                    col[b * k + lo + c] = getattr(ev_sw, name)[i]
+    return cands, Evaluation(**cols), checked, passed
