@@ -37,6 +37,7 @@ import numpy as np
 from fgs.realize.config import RealizeConfig
 from fgs.realize.descent import descend, evaluate_state
 from fgs.realize.extent import extent_contacts, line_ends
+from fgs.realize.fingers import CLOSE_FAILS, COLLIDE_EPS, OPEN_FAILS, close_fingers, open_fingers
 from fgs.realize.handspec import HandSpec
 
 log = logging.getLogger(__name__)
@@ -44,16 +45,14 @@ log = logging.getLogger(__name__)
 #: Why a round does not realize: every reason is "<one of these>: <details>".
 REASONS = (
     "aligned palm intersects the object",  # step 1: palm / knuckles inside the object
-    "aligned finger intersects the object",  # step 2: a finger collides even fully open
-    "pad does not reach the object",  # step 3: a finger closes to its limits untouched
+    OPEN_FAILS,  # step 2: a finger collides even fully open
+    CLOSE_FAILS,  # step 3: a finger closes to its limits untouched
     "pad off the object after descent",  # step 4 result: a pad no longer touches
     "links other than the pads touch",  # step 4 result
     "penetration too deep",  # step 4 result: deeper than cfg.max_penetration
 )
 #: palm withdrawal step of ``align_backoff`` (m)
 BACKOFF_STEP = 0.002
-#: a link deeper than this in the object (m) collides (below it: round-off of an exact touch)
-COLLIDE_EPS = 1e-6
 #: quality(positions (3,3), outward normals (3,3)) -> Q
 QualityFn = Callable[[np.ndarray, np.ndarray], float]
 #: surface_normals(points (n,3)) -> outward unit normals (n,3) of the object there
@@ -191,117 +190,6 @@ def crease_normals(mesh_normals: np.ndarray, sim_normals: np.ndarray) -> np.ndar
     return np.where(off[:, None], s, m)
 
 
-def _open_fingers(world, spec, palm2obj, q0, rows, cfg
-                  ) -> tuple[np.ndarray, np.ndarray, str, bool]:
-    """Step 2: proportional opening of penetrating fingers. Returns (joints, opened, reason,
-    shallow): ``shallow``, some finger opens only for its pad, which lies no deeper than
-    ``cfg.keep_depth`` in the object at the aligned posture (a pad the plan's allowance let
-    rest there: :func:`realize_hypothesis` may realize the hand again with it kept)."""
-    q = q0.copy()
-    opened = np.zeros(len(spec.fingers))
-    world.set_state(palm2obj, q)
-    d = world.distances(cfg.contact_distance).distance
-    pads = [world.link_index(f.pad_link) for f in spec.fingers]
-
-    def collide(d):
-        # A pad may rest up to pad_open_depth in the surface (the final judgment allows
-        # max_penetration); any other link of the finger opens it at the first micrometre.
-        return [bool(any(d[x] < -(cfg.pad_open_depth if x == p else COLLIDE_EPS) for x in r))
-                for r, p in zip(rows, pads, strict=True)]
-
-    colliding = collide(d)
-    shallow = any(c and d[p] >= -cfg.keep_depth
-                  and not any(d[x] < -COLLIDE_EPS for x in r if x != p)
-                  for r, p, c in zip(rows, pads, colliding, strict=True))
-    for k in range(1, cfg.open_steps + 1):
-        if not any(colliding):
-            break
-        frac = k / cfg.open_steps
-        for i, f in enumerate(spec.fingers):
-            if colliding[i]:
-                p, dj = f.proximal, f.distal
-                if cfg.open_mode == "drive":
-                    # The motor runs back: the distal follows the proximal at the coupling ratio,
-                    # so the breakaway offset is kept and closing retraces the planned posture.
-                    dp = frac * (q0[p] - spec.lower[p])
-                    q[p] = q0[p] - dp
-                    q[dj] = max(q0[dj] - spec.coupling * dp, spec.lower[dj])
-                else:
-                    for j in (p, dj):
-                        q[j] = q0[j] + frac * (spec.lower[j] - q0[j])
-                opened[i] = frac
-        world.set_state(palm2obj, q)
-        d = world.distances(cfg.contact_distance).distance
-        colliding = collide(d)
-    if any(colliding):
-        names = ", ".join(f.name for f, c in zip(spec.fingers, colliding, strict=True) if c)
-        return q, opened, f"{REASONS[1]}: {names} collide(s) even fully open", shallow
-    return q, opened, "", shallow
-
-
-def _advance(spec, f, q, step, locked):
-    q = q.copy()
-    if not locked:
-        q[f.proximal] = min(q[f.proximal] + step, spec.upper[f.proximal])
-        q[f.distal] = min(q[f.distal] + step * spec.coupling, spec.upper[f.distal])
-        # The TorqueSwitch only lets the distal lead the coupled value, never lag it.
-        q[f.distal] = max(q[f.distal], min(spec.coupling * q[f.proximal], spec.upper[f.distal]))
-    else:
-        # Breakaway (fgs.hand.coupling.finger_drive): the distal follows the motor at
-        # (1 + ratio) x its coupled speed.
-        q[f.distal] = min(q[f.distal] + step * (1.0 + spec.coupling), spec.upper[f.distal])
-    return q
-
-
-def _close_fingers(world, spec, palm2obj, q0, rows, cfg) -> tuple[np.ndarray, np.ndarray, str]:
-    """Step 3: close every finger until its pad touches. Returns (joints, locked, reason)."""
-    step = np.deg2rad(cfg.close_step_deg)
-    q = q0.copy()
-    locked = np.zeros(len(spec.fingers), bool)
-    done = np.zeros(len(spec.fingers), bool)
-    failed: list[str] = []
-    tol = cfg.contact_distance
-    for i, f in enumerate(spec.fingers):
-        pad_row = world.link_index(f.pad_link)
-        other = [r for r in rows[i] if r != pad_row]
-        world.set_state(palm2obj, q)
-        d = world.distances(tol, rows[i]).distance
-        for _ in range(int(np.ceil(2 * np.pi / step)) + 4):
-            if d[pad_row] <= tol:
-                done[i] = True
-                break
-            if not locked[i] and (d[other] <= tol).any():
-                locked[i] = True
-            nq = _advance(spec, f, q, step, locked[i])
-            if np.array_equal(nq, q):
-                break  # at the limits without touching
-            world.set_state(palm2obj, nq)
-            d = world.distances(tol, rows[i]).distance
-            if (d[rows[i]] < 0).any():
-                # Overshot into the object: bisect the step back to a touching, free state.
-                lo, hi = 0.0, 1.0
-                for _ in range(8):
-                    mid = 0.5 * (lo + hi)
-                    world.set_state(palm2obj, q + mid * (nq - q))
-                    md = world.distances(tol, rows[i]).distance
-                    if (md[rows[i]] < 0).any():
-                        hi = mid
-                    else:
-                        lo = mid
-                        if (md[rows[i]] <= tol).any():
-                            break
-                nq = q + lo * (nq - q)
-                world.set_state(palm2obj, nq)
-                d = world.distances(tol, rows[i]).distance
-            q = nq
-        if not done[i]:
-            failed.append(f.name)
-    world.set_state(palm2obj, q)
-    if failed:
-        return q, locked, f"{REASONS[2]}: {', '.join(failed)} closed to the limits"
-    return q, locked, ""
-
-
 def realize_hypothesis(
     world,
     spec: HandSpec,
@@ -387,7 +275,7 @@ def realize_hypothesis(
         bad = [world.link_names[r] for r in palm_rows if d[r] < -COLLIDE_EPS]
         return result(f"{REASONS[0]}: {', '.join(bad)}", palm, q_align)
     # 2. open
-    q_open, opened, reason, shallow = _open_fingers(world, spec, palm, q_align, rows, cfg)
+    q_open, opened, reason, shallow = open_fingers(world, spec, palm, q_align, rows, cfg)
     out = _close_and_descend(world, spec, hyp, cfg, palm, q_open, opened, reason, rows, stage_j,
                              stage_p, result)
     # (shallow is never set when keep_depth <= pad_open_depth: no pad lies in between)
@@ -410,7 +298,7 @@ def _close_and_descend(world, spec, hyp, cfg, palm, q_open, opened, reason, rows
     if reason:
         return result(reason, palm, q_open, opened=opened)
     # 3. close
-    q_close, locked, reason = _close_fingers(world, spec, palm, q_open, rows, cfg)
+    q_close, locked, reason = close_fingers(world, spec, palm, q_open, rows, cfg)
     stage_j.append(q_close)
     stage_p.append(palm)
     if reason:
