@@ -197,7 +197,7 @@ def test_a_failing_round_tries_other_finger_assignments(sphere, reach_set, hand,
     checked = check.batch(lv.positions[cands.reshape(-1, 3)], None, None, None, None)
     passed = np.array([r == "" for r, _ in checked]).reshape(6, 2)
     got, ev2, checked2, passed2 = reassign(space, check, cands, ev, checked, passed,
-                                            ASSIGNMENT_STAGES[mode])
+                                           ASSIGNMENT_STAGES[mode])
     for b in range(6):
         if passed[b].any():  # a passing round is left as it was
             np.testing.assert_array_equal(got[b], cands[b])
@@ -248,7 +248,7 @@ def test_the_thumb_moves_only_the_first_candidates(sphere, reach_set, hand, limi
     assert closing.any()
     check = _RecordingCheck()
     reassign(space, check, cands, ev, [("fit", None)] * (4 * k), np.zeros((4, k), bool),
-              ASSIGNMENT_STAGES["all"], limit)
+             ASSIGNMENT_STAGES["all"], limit)
     swap_rows = int(closing.sum())  # the swap asks every closing candidate once
     thumb_rows = 4 * int(closing[:, :min(limit, k)].sum())  # four thumb moves of the first ones
     assert sum(len(a) for a in check.asked) == swap_rows + thumb_rows
@@ -263,7 +263,7 @@ def test_the_searchs_assignment_only_skips_the_retry(sphere, reach_set, hand):
     ev = space.evaluate(0, cands.reshape(-1, 3))
     passed = np.zeros((1, 1), bool)
     out = reassign(space, check, cands, ev, [("fit", None)], passed,
-                    ASSIGNMENT_STAGES["search"])
+                   ASSIGNMENT_STAGES["search"])
     assert check.calls == 0 and not out[3].any()
 
 

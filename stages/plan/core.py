@@ -229,8 +229,8 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
         checked, passed = check_staged(check, level0, cands, ev)
         if cfg.assignments != "search":
             cands, ev, checked, passed = reassign(space, check, cands, ev, checked, passed,
-                                                   ASSIGNMENT_STAGES[cfg.assignments],
-                                                   cfg.thumb_candidates)
+                                                  ASSIGNMENT_STAGES[cfg.assignments],
+                                                  cfg.thumb_candidates)
             flat = cands.reshape(-1, 3)
         # The first passing candidate, in order of Θ (the level-0 result first), else that one.
         pick = np.where(passed.any(1), passed.argmax(1), 0)

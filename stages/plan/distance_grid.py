@@ -23,10 +23,10 @@ class DistanceGrid:
     most ±h√3. The grid covers the cloud's bounding box grown by ``margin``; a query outside it
     is at least its distance to the cloud's bounding box (> ``margin``) from every point.
     :meth:`fgs.plan.collision.CloudClearance.deep` settles most of its sphere tests on these
-    bounds and asks the kd-tree only inside the band: same answer, a fraction of the queries. With the cloud's
-    kd-tree, :meth:`refine` narrows the band of a query to ``d(c) ± |q − c|`` with the exact
-    distance d(c) of its voxel's centre, computed the first time a voxel is asked about and
-    kept: a ball test near the surface comes back to the same few thousand voxels (on the
+    bounds and asks the kd-tree only inside the band: same answer, a fraction of the queries.
+    With the cloud's kd-tree, :meth:`refine` narrows the band of a query to ``d(c) ± |q − c|``
+    with the exact distance d(c) of its voxel's centre, computed the first time a voxel is asked
+    about and kept: a ball test near the surface comes back to the same few thousand voxels (on the
     bunny's fit batch 4 420 voxels for 15 000 tests, of which this settles 77 %).
 
     cloud  : (n, 3) float64, m, object frame (n ≥ 1)

@@ -17,7 +17,7 @@ CLOSE_FAILS = "pad does not reach the object"
 
 
 def open_fingers(world, spec, palm2obj, q0, rows, cfg
-                  ) -> tuple[np.ndarray, np.ndarray, str, bool]:
+                 ) -> tuple[np.ndarray, np.ndarray, str, bool]:
     """Step 2: proportional opening of penetrating fingers. Returns (joints, opened, reason,
     shallow): ``shallow``, some finger opens only for its pad, which lies no deeper than
     ``cfg.keep_depth`` in the object at the aligned posture (a pad the plan's allowance let
