@@ -5,8 +5,9 @@ warning; this keeps the list and the tree in step."""
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
+
+import tomllib
 
 ROOT = Path(__file__).resolve().parents[1]
 
