@@ -89,6 +89,7 @@ plan:
   residual_max: 0.15             # final check (b) with final_check: code only
   round_candidates: 8            # hypotheses per round for the final check (1: the paper; docs/fit.md)
   round_neighbours: true         # ... the places the climb leaves free: its result with one contact moved to a neighbouring unit (docs/fit.md)
+  enumerate_max: 0               # > 0: a round on a space of at most this many ordered unit triples (40000: 35 units) draws its hypotheses from all of them, by Theta; 0 = climb (the paper; docs/plan.md, "Small spaces")
   start_samples: 1               # a round climbs from the best of this many random starts (1: the paper; docs/plan.md)
   assignments: all               # failing rounds also try F1 and F2 exchanged, and the thumb moved (docs/plan.md)
   thumb_candidates: 1            # with assignments: all, the failing round's first N candidates also try the thumb moved (docs/fit.md)

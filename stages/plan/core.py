@@ -24,6 +24,7 @@ import numpy as np
 from fgs.errors import NoResultError
 from fgs.plan.checks import FinalCheck
 from fgs.plan.config import PlanConfig
+from fgs.plan.enumerate import EnumeratedSpace, enumerated
 from fgs.plan.rounds import ASSIGNMENT_STAGES, check_staged, reassign, round_candidates
 from fgs.plan.search import draw_round, run_round
 from fgs.plan.space import SearchSpace
@@ -214,16 +215,25 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
         active = []
         for i in run_ids:
             done[i] = (False, reason)
+    # a small space's rounds draw from every triple (fgs.plan.enumerate)
+    small, enum = enumerated(space, cfg.enumerate_max, method), None
     for rnd in range(cfg.max_rounds):
         if not active:
             break
         t0 = time.perf_counter()
-        draws = [draw_round(rngs[i], space, method, cfg.maxiter, cfg.children_cap,
-                            cfg.start_samples)
-                 for i in active]
-        batch = run_round(space, method, draws, cfg.temperature)
-        cands, ev = round_candidates(space, batch, cfg.round_candidates,  # (B, k, 3), (B*k,)
-                                     cfg.round_neighbours)
+        if small and enum is None:  # in the first round's time: its runs share the cost
+            enum = EnumeratedSpace.of(space)
+            small = len(enum.triples) > 0
+        if small:
+            batch, cands, ev = enum.round(space, [rngs[i] for i in active],
+                                          cfg.round_candidates, cfg.temperature)
+        else:
+            draws = [draw_round(rngs[i], space, method, cfg.maxiter, cfg.children_cap,
+                                cfg.start_samples)
+                     for i in active]
+            batch = run_round(space, method, draws, cfg.temperature)
+            cands, ev = round_candidates(space, batch, cfg.round_candidates,  # (B, k, 3)
+                                         cfg.round_neighbours)
         b_n, k = cands.shape[:2]
         flat = cands.reshape(-1, 3)
         checked, passed = check_staged(check, level0, cands, ev)
