@@ -13,7 +13,7 @@ DEMO_SIZE ?= r1
 DEMO_RUNS ?= 20
 HAND := barrett_bh8_282
 
-.PHONY: venv data demo test test-fast fuzz bench lint clean reproduce extract hierarchy reach plan realize eval urdf batch hold seeds
+.PHONY: venv data demo test test-fast fuzz bench lint clean reproduce extract hierarchy reach plan realize eval urdf batch hold hold-seeds seeds
 .DEFAULT_GOAL := demo
 
 # --- set-up -------------------------------------------------------------------------------
@@ -118,6 +118,28 @@ HOLD_FILES := $(HOLD_OBJECTS:%=$(ART)/%/$(HOLD_SIZE)/grasps.h5)
 hold: data $(HOLD_FILES) | $(STAMP)
 	OMP_NUM_THREADS=1 $(FGS) eval hold $(HOLD_FILES) -o $(REPORT_DIR) --workers $(HOLD_WORKERS) $(if $(HOLD_SWEEP),--sweep)
 	$(FGS) eval report $(REPORT_DIR)
+
+# The hold test with each object's pipeline built at other root seeds (docs/hold.md, "The spoon
+# at other seeds"): extract, hierarchy, plan (DEMO_RUNS runs) and realize of HOLD_OBJECTS at
+# HOLD_SIZE with `--set seed=S`, on the default seed's reach set, into
+# $(REPORT_DIR)/hold-seed-S/<object>/, then `fgs eval hold` of those grasps into
+# $(REPORT_DIR)/hold-seed-S (hold.csv). Measured with DEMO_RUNS=24: ~5.5 min per seed on the
+# shared 2-core machine.
+HOLD_SEEDS ?= 8 9
+hold-seeds: data $(ART)/hands/$(HAND)/reach.h5 | $(STAMP)
+	@for s in $(HOLD_SEEDS); do \
+	  d=$(REPORT_DIR)/hold-seed-$$s; files=; \
+	  for o in $(HOLD_OBJECTS); do \
+	    mkdir -p $$d/$$o && \
+	    $(FGS) extract $$o --fingertip $(HOLD_SIZE) -o $$d/$$o/fingertips.h5 --set seed=$$s && \
+	    $(FGS) hierarchy $$d/$$o/fingertips.h5 -o $$d/$$o/hierarchy.h5 --set seed=$$s && \
+	    $(FGS) plan $$d/$$o/hierarchy.h5 $(ART)/hands/$(HAND)/reach.h5 -o $$d/$$o/plans.h5 \
+	      --runs $(DEMO_RUNS) --set seed=$$s && \
+	    $(FGS) realize $$d/$$o/plans.h5 -o $$d/$$o/grasps.h5 --set seed=$$s || exit 1; \
+	    files="$$files $$d/$$o/grasps.h5"; \
+	  done; \
+	  OMP_NUM_THREADS=1 $(FGS) eval hold $$files -o $$d --workers $(HOLD_WORKERS) || exit 1; \
+	done
 
 # Fig. 6 at several root seeds, one table each in $(REPORT_DIR)/seed-S (docs/eval.md, "Other
 # seeds"): a seed changes the cloud's sampling, the units, the reach set (built per seed and
