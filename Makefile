@@ -123,7 +123,7 @@ hold: data $(HOLD_FILES) | $(STAMP)
 # at other seeds"): extract, hierarchy, plan (DEMO_RUNS runs) and realize of HOLD_OBJECTS at
 # HOLD_SIZE with `--set seed=S`, on the default seed's reach set, into
 # $(REPORT_DIR)/hold-seed-S/<object>/, then `fgs eval hold` of those grasps into
-# $(REPORT_DIR)/hold-seed-S (hold.csv). Measured with DEMO_RUNS=24: ~5.5 min per seed on the
+# $(REPORT_DIR)/hold-seed-S (hold.csv). Measured with DEMO_RUNS=24: 14.5 min for seeds 8 and 9 on the
 # shared 2-core machine.
 HOLD_SEEDS ?= 8 9
 hold-seeds: data $(ART)/hands/$(HAND)/reach.h5 | $(STAMP)
