@@ -14,7 +14,7 @@ from fgs.hierarchy.core import build_hierarchy
 from fgs.plan.checks import FinalCheck
 from fgs.plan.config import PlanConfig
 from fgs.plan.core import make_space, plan
-from fgs.plan.enumerate import EnumeratedSpace, enumerated, ordered_triples, triple_count
+from fgs.plan.enumerate import EnumeratedSpace, enumerated, triple_count
 from fgs.quality.config import QualityConfig
 from fgs.reach.query import ReachIndex
 
@@ -22,10 +22,8 @@ CFG = PlanConfig(runs=6, maxiter=30, max_rounds=4, enumerate_max=40_000)
 
 
 @pytest.mark.parametrize("n", [3, 4, 7])
-def test_ordered_triples_are_the_permutations(n):
-    got = ordered_triples(n)
-    assert got.tolist() == [list(p) for p in permutations(range(n), 3)]
-    assert len(got) == triple_count(n)
+def test_triple_count_counts_the_permutations(n):
+    assert triple_count(n) == len(list(permutations(range(n), 3)))
 
 
 def test_draw_is_without_replacement_in_proportion_to_exp_theta():
@@ -77,8 +75,6 @@ def test_a_small_space_draws_its_rounds_from_every_triple(ball, reach_set, hand)
     assert not enumerated(space, CFG.enumerate_max, "flat")
     assert not enumerated(space, 0, "multilevel") and not enumerated(space, n ** 3 // 2, "multilevel")
     res = plan(space, check, CFG, seed=4)
-    # every ordered triple evaluated once (the space remembers them), the climb never ran
-    assert len(space._cache[0]) == triple_count(n)
     k = CFG.round_candidates
     for run in res.runs:
         assert run.rounds
@@ -86,11 +82,13 @@ def test_a_small_space_draws_its_rounds_from_every_triple(ball, reach_set, hand)
         assert len(run.trace_theta) == k * len(run.rounds) and (run.trace_level == 0).all()
         for h in run.rounds:
             assert h.q > 0 and len(set(h.units.tolist())) == 3
+    # the triples drawn from: every admissible ordered triple with force closure, with its Θ
     whole = EnumeratedSpace.of(space)
-    ev = space.evaluate(0, whole.triples)
-    assert (ev.q > 0).all() and np.isfinite(ev.theta).all()
-    fc = space.evaluate(0, ordered_triples(n))
-    assert len(whole.triples) == int((np.isfinite(fc.theta) & (fc.q > 0)).sum())
+    every = np.array(list(permutations(range(n), 3)), np.int64)
+    fc = space.evaluate(0, every)
+    keep = np.isfinite(fc.theta) & (fc.q > 0)
+    np.testing.assert_array_equal(whole.triples, every[keep])
+    np.testing.assert_allclose(whole.theta, fc.theta[keep], rtol=0, atol=1e-12)
 
 
 def test_small_space_rounds_are_deterministic_and_independent_of_the_batch(ball, reach_set, hand):

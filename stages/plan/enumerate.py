@@ -3,13 +3,14 @@
 
 On a space of a few dozen units the stochastic climb (:mod:`fgs.plan.search`) is the wrong
 tool: the spoon's 29 r1 units hold 21 924 ordered triples, of which 216 have force closure and
-10 pass the final check, and a climb of 4 × 100 steps found no force closure at all in 70 of
-its 313 rounds (seed 7, 100 runs). Evaluating every triple costs less than those climbs, once
-per plan (the space remembers every evaluation, so the runs share it).
+10 pass the final check, and a climb of 100 steps on each of its 2 levels ended on a grasp
+without force closure in 52 of its 313 rounds (seed 7, 100 runs; 18 more fell short of the
+margin at the fitted fingers). Finding every closing triple costs less than those climbs, once
+per plan, shared by its runs.
 
 With ``plan.enumerate_max`` ≥ the space's count of ordered level-0 triples, a multilevel round
 draws its ``round_candidates`` hypotheses without replacement from the admissible triples with
-force closure (all admissible ones when none has it), each with probability ∝ exp(Θ / T), T the
+force closure (none: the rounds climb), each with probability ∝ exp(Θ / T), T the
 climb's temperature: the Gumbel-top-k draw, the k largest of Θ / T + Gumbel noise from the run's
 generator. The best grasps come first, runs still differ, and no round is lost to a climb that
 found nothing. The draws of a round do not depend on the other runs of its lockstep batch.
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fgs.plan.reserve import candidate_grasps
 from fgs.plan.search import RoundBatch
 from fgs.plan.space import Evaluation, SearchSpace
 
@@ -37,20 +39,12 @@ def triple_count(n: int) -> int:
     return n * (n - 1) * (n - 2)
 
 
-def ordered_triples(n: int) -> np.ndarray:
-    """(n(n−1)(n−2), 3) int64: every ordered triple of distinct ids below ``n``, in
-    lexicographic order."""
-    i, j, k = np.meshgrid(np.arange(n), np.arange(n), np.arange(n), indexing="ij")
-    g = np.stack([i.ravel(), j.ravel(), k.ravel()], 1).astype(np.int64)
-    return g[(g[:, 0] != g[:, 1]) & (g[:, 0] != g[:, 2]) & (g[:, 1] != g[:, 2])]
-
-
 @dataclass(frozen=True)
 class EnumeratedSpace:
     """The triples a small space's rounds draw from.
 
-    triples (m, 3) int64 level-0 unit ids (F1, F2, F3); theta (m,) their Θ; of the admissible
-    triples those with force closure, or all admissible ones when none has it.
+    triples (m, 3) int64 level-0 unit ids (F1, F2, F3), lexicographic; theta (m,) their Θ: every
+    admissible ordered triple with force closure (:func:`fgs.plan.reserve.candidate_grasps`).
     """
 
     triples: np.ndarray
@@ -58,16 +52,14 @@ class EnumeratedSpace:
 
     @classmethod
     def of(cls, space: SearchSpace) -> EnumeratedSpace:
-        """Evaluate every ordered level-0 triple of ``space`` (each evaluation stays in its
-        cache)."""
-        tri = ordered_triples(space.levels[0].size)
-        ev = space.evaluate(0, tri)
-        ok = np.isfinite(ev.theta)
-        fc = ok & (ev.q > 0)
-        keep = fc if fc.any() else ok
-        log.info("enumerated space: %d ordered triples, %d admissible, %d with force closure",
-                 len(tri), int(ok.sum()), int(fc.sum()))
-        return cls(triples=tri[keep], theta=ev.theta[keep])
+        """Every admissible ordered level-0 grasp of ``space`` with Q > 0 and its Θ = Q − β R
+        (Q once per contact set, R per assignment; like the reserve's check, outside the
+        space's cache and counters)."""
+        g, q, r, _ = candidate_grasps(space)
+        order = np.lexsort(g.T[::-1])  # the draws index this list: keep it independent of Θ
+        log.info("enumerated space: %d ordered grasps with force closure of %d units",
+                 len(g), space.levels[0].size)
+        return cls(triples=g[order], theta=(q - space.beta * r)[order])
 
     def draw(self, rng: np.random.Generator, k: int, temperature: float) -> np.ndarray:
         """``(k,)`` indices into :attr:`triples`, drawn without replacement with probability ∝
@@ -83,7 +75,9 @@ class EnumeratedSpace:
               temperature: float) -> tuple[RoundBatch, np.ndarray, Evaluation]:
         """One round for the runs of ``rngs``: ``(batch, candidates (B, k, 3), their
         Evaluation over the B·k rows)``. The batch's trace is the k candidates (level 0) and
-        its result the first of them, as :func:`fgs.plan.search.run_round` gives a climb's."""
+        its result the first of them, as :func:`fgs.plan.search.run_round` gives a climb's;
+        its evaluations are the candidates' new ones."""
+        evals0 = space.evaluations
         cands = np.stack([self.triples[self.draw(rng, k, temperature)] for rng in rngs])
         ev = space.evaluate(0, cands.reshape(-1, 3))
         b = len(rngs)
@@ -93,7 +87,8 @@ class EnumeratedSpace:
             units=cands[:, 0].copy(),
             final=Evaluation(ev.theta[first], ev.q[first], ev.r[first], ev.sample[first]),
             trace_theta=shaped[0], trace_q=shaped[1], trace_r=shaped[2],
-            trace_level=np.zeros(k, np.int64), trace_nodes=cands, evaluations=0)
+            trace_level=np.zeros(k, np.int64), trace_nodes=cands,
+            evaluations=space.evaluations - evals0)
         return batch, cands, ev
 
 
@@ -103,4 +98,4 @@ def enumerated(space: SearchSpace, limit: int, method: str) -> bool:
     return method == "multilevel" and 0 < triple_count(space.levels[0].size) <= limit
 
 
-__all__ = ["EnumeratedSpace", "enumerated", "ordered_triples", "triple_count"]
+__all__ = ["EnumeratedSpace", "enumerated", "triple_count"]
