@@ -51,8 +51,8 @@ def test_matches_scalar_reference(seed, n):
 
 
 def test_eval_summary_counts_distinct_stable_runs():
-    from fgs.eval.experiments import _summary
     from fgs.eval.outcome import RunOutcome
+    from fgs.eval.summary import summarize
 
     rng = np.random.default_rng(1)
     palms, joints = _grasps(rng, 2)
@@ -63,6 +63,6 @@ def test_eval_summary_counts_distinct_stable_runs():
                           contact_normals=nan3, realized=True, stable=stable,
                           palm2obj=palms[k], joints=joints[k])
 
-    s = _summary([run(0, True), run(0, True), run(1, True), run(1, False)])
+    s = summarize([run(0, True), run(0, True), run(1, True), run(1, False)])
     assert s["stable_pct"] == 75.0 and s["distinct_stable"] == 2
-    assert _summary([run(0, False)])["distinct_stable"] == 0
+    assert summarize([run(0, False)])["distinct_stable"] == 0

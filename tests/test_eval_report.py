@@ -13,8 +13,9 @@ from fgs.config import load_config
 from fgs.eval import experiments
 from fgs.eval.outcome import RunOutcome, Space
 from fgs.eval.plots import PLOTS
-from fgs.eval.report import build_report, md_table
+from fgs.eval.report import build_report
 from fgs.eval.results import make_table, table_rows, write_csv
+from fgs.eval.sections import md_table
 
 
 def sphere_cloud(n: int = 3000, radius: float = 0.05) -> tuple[np.ndarray, np.ndarray]:

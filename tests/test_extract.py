@@ -16,10 +16,10 @@ from fgs.extract.core import (
     REASONS,
     SPARSE,
     SUPPORT,
-    evaluate_candidate_reference,
     evaluate_candidates,
     extract_units,
 )
+from fgs.extract.reference import evaluate_candidate_reference
 from fgs.geometry.sampling import min_distance_for, sample_surface_poisson
 from fgs.geometry.transforms import rot_axis_angle
 

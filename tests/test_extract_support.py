@@ -14,10 +14,10 @@ from fgs.extract.core import (
     ACCEPTED,
     REASONS,
     SUPPORT,
-    evaluate_candidate_reference,
     evaluate_candidates,
     extract_units,
 )
+from fgs.extract.reference import evaluate_candidate_reference
 from fgs.extract.support import DISC, SCAN_BORDER, STRIP
 from fgs.geometry.sampling import min_distance_for, sample_surface_poisson
 from fgs.sensor.depth import depth_jumps

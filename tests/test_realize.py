@@ -10,8 +10,8 @@ from fgs.hand import JOINT_NAMES, load_hand
 from fgs.hand.urdf import write_urdf
 from fgs.realize import synthetic
 from fgs.realize.config import RealizeConfig
+from fgs.realize.contacts import pad_centres
 from fgs.realize.core import Hypothesis, realize_hypothesis, realize_run
-from fgs.realize.descent import pad_centres
 from fgs.realize.handspec import from_hand_model
 from fgs.realize.sim import Simulator
 from fgs.realize.surface import SurfaceNormals, mass_properties, quality_function

@@ -21,6 +21,7 @@ from fgs.errors import FgsError
 from fgs.eval import paper
 from fgs.eval.outcome import RunOutcome, Space
 from fgs.eval.results import EvalResult, make_table, mean_std
+from fgs.eval.summary import reasons_of, series_of, summarize
 from fgs.eval.tolerance import observed_share, perturbed_quality
 from fgs.rng import run_rng
 
@@ -43,80 +44,6 @@ class Pipeline(Protocol):
 
 def _noop(_: str) -> None:
     pass
-
-
-def _summary(outcomes: list[RunOutcome]) -> dict[str, float]:
-    """Stable %, planning success %, rounds (mean over runs that produced a grasp), time/round."""
-    n = len(outcomes)
-    if n == 0:
-        return {"runs": 0}
-    planned = [o for o in outcomes if o.planned]
-    rounds = [o.rounds for o in planned]
-    total_rounds = sum(o.rounds for o in outcomes)
-    total_time = sum(o.plan_time_s for o in outcomes)
-    rm, rs = mean_std(rounds)
-    realized = [o for o in planned if o.realized]
-    pos = [float(np.max(o.fit_position_error)) for o in planned]
-    nrm = [float(np.max(o.fit_normal_error)) for o in planned]
-    return {
-        "runs": n,
-        "stable_pct": 100.0 * sum(o.stable for o in outcomes) / n,
-        # the same runs judged with one point per pad (the paper's model of a contact) and
-        # with each pad's contact segment (docs/realize.md, "Line contacts")
-        "stable_point_pct": 100.0 * sum(o.stable_point for o in outcomes) / n,
-        "stable_line_pct": 100.0 * sum(o.stable_line for o in outcomes) / n,
-        "distinct_stable": _distinct(outcomes),
-        "planned_pct": 100.0 * len(planned) / n,
-        # of the hypotheses that passed the final check and were executed, the share stable
-        "precision_pct": 100.0 * sum(o.stable for o in realized) / len(realized)
-        if realized else np.nan,
-        "fit_position_mm": 1e3 * float(np.nanmedian(pos)) if planned and np.isfinite(pos).any()
-        else np.nan,
-        "fit_normal_deg": float(np.degrees(np.nanmedian(nrm))) if planned and
-        np.isfinite(nrm).any() else np.nan,
-        "tip_pct": 100.0 * float(np.mean([o.on_tip.mean() for o in planned])) if planned
-        else np.nan,
-        "rounds_mean": rm,
-        "rounds_std": rs,
-        # no rounds (a space without force closure is not searched): no time per round
-        "time_per_round_s": total_time / total_rounds if total_rounds else np.nan,
-        "realize_time_s": mean_std([o.realize_time_s for o in outcomes if o.realized])[0],
-        "q_real_mean": mean_std([o.q_real for o in outcomes if o.stable])[0],
-    }
-
-
-def _distinct(outcomes: list[RunOutcome]) -> int:
-    """Stable runs that end in the same grasp counted once (:mod:`fgs.realize.distinct`)."""
-    from fgs.realize.distinct import count_distinct
-
-    st = [o for o in outcomes if o.stable]
-    return count_distinct(np.array([o.palm2obj for o in st]).reshape(-1, 4, 4),
-                          np.array([o.joints for o in st]).reshape(len(st), 8) if st else np.zeros((0, 8)))
-
-
-def _reasons(outcomes: list[RunOutcome]) -> dict[str, Any]:
-    """Why runs did not end stable, and the final-check outcome of every round."""
-    runs: dict[str, int] = {}
-    rounds: dict[str, int] = {}
-    for o in outcomes:
-        if not o.stable:
-            key = (o.reason or "unstable")[:100]
-            runs[key] = runs.get(key, 0) + 1
-        for r in o.round_reasons:
-            rounds[r or "passed"] = rounds.get(r or "passed", 0) + 1
-    return {"runs": runs, "rounds": rounds}
-
-
-def _series(prefix: str, outcomes: list[RunOutcome]) -> dict[str, np.ndarray]:
-    return {
-        f"{prefix}/stable": np.array([o.stable for o in outcomes], bool),
-        f"{prefix}/planned": np.array([o.planned for o in outcomes], bool),
-        f"{prefix}/rounds": np.array([o.rounds for o in outcomes], np.int64),
-        f"{prefix}/plan_time_s": np.array([o.plan_time_s for o in outcomes]),
-        f"{prefix}/q_real": np.array([o.q_real for o in outcomes]),
-        f"{prefix}/contacts": np.array([o.contacts for o in outcomes]).reshape(-1, 3, 3),
-        f"{prefix}/realized_contacts": np.array([o.realized_contacts for o in outcomes]).reshape(-1, 3, 3),
-    }
 
 
 def _space_or_none(pipe: Pipeline, name: str, size: str, source: str,
@@ -172,10 +99,10 @@ def table(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
                                  True, tick, failures)
                 row.update(units=space.searched_units)
             if outs is not None:
-                row.update(**_summary(outs))
+                row.update(**summarize(outs))
                 row["wall_s"] = time.perf_counter() - t_obj
-                series.update(_series(f"{name}/{size}", outs))
-                reasons[f"{name}/{size}"] = _reasons(outs)
+                series.update(series_of(f"{name}/{size}", outs))
+                reasons[f"{name}/{size}"] = reasons_of(outs)
             row.update(paper_units=p_units, paper_stable_pct=p_stable, paper_rounds=p_rounds,
                        paper_time_per_round_s=p_time)
             rows.append(row)
@@ -263,7 +190,7 @@ def _scanned(pipe: Pipeline, runs: int, tick: Tick, source: str) -> EvalResult:
                              failures)
             row.update(units=space.searched_units)
         if outs is not None:
-            row.update(**_summary(outs))
+            row.update(**summarize(outs))
             planned = np.array([o.contacts for o in outs if o.planned]).reshape(-1, 3, 3)
             realized = np.array([o.realized_contacts for o in outs if o.realized]).reshape(-1, 3, 3)
             tol = cfg.observed_distance
@@ -272,11 +199,11 @@ def _scanned(pipe: Pipeline, runs: int, tick: Tick, source: str) -> EvalResult:
                 # realized ones may slide off them onto parts the camera never saw.
                 row["planned_observed_pct"] = _share_pct(planned, space.observed, tol)
                 row["realized_observed_pct"] = _share_pct(realized, space.observed, tol)
-            series.update(_series(name, outs))
+            series.update(series_of(name, outs))
             # A regular subsample of the scanned cloud, for the figure (the eval file stays small).
             stride = max(1, len(space.points) // 20000)
             series[f"{name}/cloud"] = np.hstack([space.points, space.normals])[::stride]
-            reasons[name] = _reasons(outs)
+            reasons[name] = reasons_of(outs)
         rows.append(row)
     cols = ["object", "size", "units", "cloud_points", "runs", "stable_pct", "planned_pct",
             "rounds_mean", "rounds_std", "time_per_round_s", "realize_time_s"]
@@ -300,7 +227,7 @@ def partial(pipe: Pipeline, runs: int, tick: Tick = _noop) -> EvalResult:
         from fgs.eval.views import partial_views
 
         return partial_views(pipe, runs, tick, {
-            "summary": _summary, "series": _series, "reasons": _reasons,
+            "summary": summarize, "series": series_of, "reasons": reasons_of,
             "space_or_none": _space_or_none, "share_pct": _share_pct})
     return _scanned(pipe, runs, tick, "partial")
 
@@ -360,7 +287,7 @@ def _ablation_row(pipe: Pipeline, space: Space | None, name: str, runs: int, met
     outs = _try_runs(pipe, space, runs, method, stream, True, tick, failures)
     if outs is None:
         return row
-    s = _summary(outs)
+    s = summarize(outs)
     first = [o.plan_time_s for o in outs if o.planned]
     row.update(units=space.searched_units, runs=s["runs"], planned_pct=s["planned_pct"],
                stable_pct=s["stable_pct"], precision_pct=s["precision_pct"],
@@ -368,7 +295,7 @@ def _ablation_row(pipe: Pipeline, space: Space | None, name: str, runs: int, met
                time_per_round_s=s["time_per_round_s"], fit_position_mm=s["fit_position_mm"],
                fit_normal_deg=s["fit_normal_deg"],
                theta_mean=mean_std([o.theta_plan for o in outs if o.planned])[0])
-    series.update(_series(key, outs))
+    series.update(series_of(key, outs))
     return row
 
 

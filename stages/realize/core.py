@@ -35,7 +35,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from fgs.realize.config import RealizeConfig
-from fgs.realize.descent import descend, evaluate_state
+from fgs.realize.contacts import evaluate_state
+from fgs.realize.descent import descend
 from fgs.realize.extent import extent_contacts, line_ends
 from fgs.realize.fingers import CLOSE_FAILS, COLLIDE_EPS, OPEN_FAILS, close_fingers, open_fingers
 from fgs.realize.handspec import HandSpec
