@@ -90,6 +90,10 @@ plan:
   round_candidates: 8            # hypotheses per round for the final check (1: the paper; docs/fit.md)
   round_neighbours: true         # ... the places the climb leaves free: its result with one contact moved to a neighbouring unit (docs/fit.md)
   enumerate_max: 0               # > 0: a round on a space of at most this many ordered unit triples (40000: 35 units) draws its hypotheses from all of them, by Theta; 0 = climb (the paper; docs/plan.md, "Small spaces")
+  sparse_closure: 0.01           # a space whose triples close in fewer than this share: a run whose climbs end without closure sparse_rounds times in a row draws from the closing ones (docs/plan.md, "Sparse closure")
+  sparse_rounds: 3
+  closure_probe: 4096            # triples drawn to estimate the closure share
+  closure_sample: 2000000        # a sparse space's closing triples are found among this many (all, on a smaller space)
   start_samples: 1               # a round climbs from the best of this many random starts (1: the paper; docs/plan.md)
   assignments: all               # failing rounds also try F1 and F2 exchanged, and the thumb moved (docs/plan.md)
   thumb_candidates: 1            # with assignments: all, the failing round's first N candidates also try the thumb moved (docs/fit.md)

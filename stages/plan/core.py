@@ -24,10 +24,10 @@ import numpy as np
 from fgs.errors import NoResultError
 from fgs.plan.checks import FinalCheck
 from fgs.plan.config import PlanConfig
-from fgs.plan.enumerate import EnumeratedSpace, enumerated
+from fgs.plan.enumerate import EnumeratedSpace, enumerated, sparse
 from fgs.plan.rounds import ASSIGNMENT_STAGES, check_staged, reassign, round_candidates
 from fgs.plan.search import draw_round, run_round
-from fgs.plan.space import SearchSpace
+from fgs.plan.space import Evaluation, SearchSpace
 from fgs.quality.config import QualityConfig
 from fgs.rng import run_rng
 
@@ -215,8 +215,12 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
         active = []
         for i in run_ids:
             done[i] = (False, reason)
-    # a small space's rounds draw from every triple (fgs.plan.enumerate)
-    small, enum = enumerated(space, cfg.enumerate_max, method), None
+    # a small space's rounds draw from every triple; on a space whose triples seldom close, a
+    # run whose climbs keep ending without force closure draws from its closing ones
+    # (fgs.plan.enumerate)
+    small, enum, pool = enumerated(space, cfg.enumerate_max, method), None, None
+    few = bool(active) and not small and sparse(space, cfg, seed, method)
+    streak = dict.fromkeys(run_ids, 0)  # rounds in a row ended without force closure
     for rnd in range(cfg.max_rounds):
         if not active:
             break
@@ -224,16 +228,32 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
         if small and enum is None:  # in the first round's time: its runs share the cost
             enum = EnumeratedSpace.of(space)
             small = len(enum.triples) > 0
-        if small:
-            batch, cands, ev = enum.round(space, [rngs[i] for i in active],
-                                          cfg.round_candidates, cfg.temperature)
-        else:
+        # once a run's climbs have failed that often, it draws for the rest of its rounds
+        drawing = active if small else \
+            [i for i in active if few and streak[i] >= cfg.sparse_rounds]
+        if drawing and not small and pool is None:  # once, in the time of the first to need it
+            pool = EnumeratedSpace.of(space, cfg.closure_sample, run_rng(seed, "plan-closure", 1))
+            few = len(pool.triples) > 0
+            drawing = drawing if few else []
+        parts = []  # (runs, batch, candidates (B, k, 3), their Evaluation)
+        if drawing:
+            parts.append((drawing, *(enum if small else pool).round(
+                space, [rngs[i] for i in drawing], cfg.round_candidates, cfg.temperature)))
+        climbing = [i for i in active if i not in set(drawing)]
+        if climbing:
             draws = [draw_round(rngs[i], space, method, cfg.maxiter, cfg.children_cap,
                                 cfg.start_samples)
-                     for i in active]
+                     for i in climbing]
             batch = run_round(space, method, draws, cfg.temperature)
-            cands, ev = round_candidates(space, batch, cfg.round_candidates,  # (B, k, 3)
-                                         cfg.round_neighbours)
+            parts.append((climbing, batch, *round_candidates(space, batch, cfg.round_candidates,
+                                                             cfg.round_neighbours)))
+        active = [i for part in parts for i in part[0]]  # in the order of their candidates
+        of_run = {i: (part[1], b) for part in parts for b, i in enumerate(part[0])}
+        cands = np.concatenate([part[2] for part in parts])  # (B, k, 3)
+        ev = parts[0][3] if len(parts) == 1 else Evaluation(*(
+            np.concatenate([getattr(part[3], f) for part in parts])
+            for f in ("theta", "q", "r", "sample")))
+        new_evals = sum(part[1].evaluations for part in parts)
         b_n, k = cands.shape[:2]
         flat = cands.reshape(-1, 3)
         checked, passed = check_staged(check, level0, cands, ev)
@@ -252,7 +272,7 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
                              (float(ev.theta[j]), float(ev.q[j]), float(ev.r[j]),
                               int(ev.sample[j]))))
         share = (time.perf_counter() - t0) / len(active)
-        per_run_evals = batch.evaluations / len(active)
+        per_run_evals = new_evals / len(active)
         still = []
         for b, i in enumerate(active):
             u, contacts, normals, reason, al, (theta, q, r, sample) = outcomes[b]
@@ -267,11 +287,14 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
                 contact_observed=np.asarray(al.observed_gap) <= cfg.observed_distance,
             ))
             lv_pos = [space.levels[lv].positions for lv in range(space.n_levels)]
+            batch, j = of_run[i]
             contacts_trace = np.stack([lv_pos[lv][nodes] for lv, nodes in
-                                       zip(batch.trace_level, batch.trace_nodes[b], strict=True)])
-            traces[i].append((batch.trace_theta[b], batch.trace_q[b], batch.trace_r[b],
+                                       zip(batch.trace_level, batch.trace_nodes[j], strict=True)])
+            traces[i].append((batch.trace_theta[j], batch.trace_q[j], batch.trace_r[j],
                               batch.trace_level, np.full(len(batch.trace_level), rnd),
                               contacts_trace))
+            if streak[i] < cfg.sparse_rounds:
+                streak[i] = streak[i] + 1 if reason == "no_force_closure" else 0
             evals[i] += int(round(per_run_evals))
             times[i] += share
             if reason == "":

@@ -18,18 +18,27 @@ found nothing. The draws of a round do not depend on the other runs of its locks
 Off by default (``enumerate_max: 0``): on the spoon it takes 1.00 round at seeds 7–9 instead of
 3–16, but the runs gather on the few best grasps by Θ, and those held worse in the dynamic test
 than the climb's wider spread (docs/plan.md, "Small spaces").
+
+The same draw serves a space whose triples seldom close (:func:`sparse`, on by default,
+docs/plan.md "Sparse closure"): fewer than ``plan.sparse_closure`` of its admissible triples have
+force closure (:func:`closure_share`), as on a single view, where the climb ends without it in
+most rounds. There a run whose climbs ended without force closure ``plan.sparse_rounds`` times in
+a row draws from the closing triples for the rest of its rounds: all of them, or those among
+``plan.closure_sample`` unordered triples drawn once per plan (:func:`random_triples`).
 """
 
 from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from itertools import combinations
 
 import numpy as np
 
 from fgs.plan.reserve import candidate_grasps
 from fgs.plan.search import RoundBatch
 from fgs.plan.space import Evaluation, SearchSpace
+from fgs.rng import run_rng
 
 log = logging.getLogger(__name__)
 
@@ -51,11 +60,16 @@ class EnumeratedSpace:
     theta: np.ndarray
 
     @classmethod
-    def of(cls, space: SearchSpace) -> EnumeratedSpace:
+    def of(cls, space: SearchSpace, sample: int = 0,
+           rng: np.random.Generator | None = None) -> EnumeratedSpace:
         """Every admissible ordered level-0 grasp of ``space`` with Q > 0 and its Θ = Q − β R
         (Q once per contact set, R per assignment; like the reserve's check, outside the
-        space's cache and counters)."""
-        g, q, r, _ = candidate_grasps(space)
+        space's cache and counters). ``sample`` > 0 and fewer than the space's unordered
+        triples: only those among ``sample`` unordered triples drawn from ``rng``
+        (:func:`random_triples`)."""
+        n = space.levels[0].size
+        some = 0 < sample < triple_count(n) // 6
+        g, q, r, _ = candidate_grasps(space, random_triples(n, sample, rng) if some else None)
         order = np.lexsort(g.T[::-1])  # the draws index this list: keep it independent of Θ
         log.info("enumerated space: %d ordered grasps with force closure of %d units",
                  len(g), space.levels[0].size)
@@ -92,10 +106,60 @@ class EnumeratedSpace:
         return batch, cands, ev
 
 
+def random_triples(n: int, count: int, rng: np.random.Generator) -> np.ndarray:
+    """``(≤ count, 3) int64``: unordered triples of distinct units among ``n``, sorted within
+    and without repeats, from ``count`` uniform draws (the few draws with a repeated unit or a
+    repeated triple are dropped, not drawn again)."""
+    t = np.sort(rng.integers(0, n, size=(count, 3)), axis=1)
+    t = t[(t[:, 0] < t[:, 1]) & (t[:, 1] < t[:, 2])]
+    return np.unique(t, axis=0)
+
+
+def closure_share(space: SearchSpace, rng: np.random.Generator, probe: int,
+                  enough: float = 1.0, chunk: int = 512) -> float:
+    """The share of admissible unordered level-0 triples of ``space`` with Q > 0: exact when
+    the space has at most ``probe`` unordered triples, else estimated on ``probe`` drawn from
+    ``rng``; 0 when none is admissible. Q is evaluated ``chunk`` triples at a time and the count
+    stops once the share reaches ``enough`` (the share then returned is the count so far over
+    all of them, a lower bound ≥ ``enough``): a dense space is told from a sparse one after a
+    chunk or two."""
+    n = space.levels[0].size
+    tri = (np.array(list(combinations(range(n), 3)), np.int64).reshape(-1, 3)
+           if triple_count(n) // 6 <= probe else random_triples(n, probe, rng))
+    tri = tri[space.admissible(0, tri)] if len(tri) else tri
+    if not len(tri):
+        return 0.0
+    lv = space.levels[0]
+    maybe = tri[lv.quality.may_close(tri)]
+    closing = 0
+    for lo in range(0, len(maybe), chunk):
+        closing += int((lv.quality(maybe[lo:lo + chunk]) > 0).sum())
+        if closing >= enough * len(tri):
+            break
+    return closing / len(tri)
+
+
+def sparse(space: SearchSpace, cfg, seed: int, method: str) -> bool:
+    """Whether the multilevel rounds on ``space`` draw from its closing triples because the
+    climb would seldom find one: fewer than ``cfg.sparse_closure`` of its admissible level-0
+    triples close (:func:`closure_share` on ``cfg.closure_probe`` of them, drawn from the plan
+    stream ``closure``, so the runs' own generators are untouched)."""
+    if method != "multilevel" or cfg.sparse_closure <= 0:
+        return False
+    share = closure_share(space, run_rng(seed, "plan-closure", 0), cfg.closure_probe,
+                          enough=cfg.sparse_closure)
+    if share < cfg.sparse_closure:
+        log.info("%d level-0 units: %.4f of their admissible triples close (< %g): a run whose "
+                 "climbs end without force closure %d rounds in a row draws from the closing "
+                 "ones", space.levels[0].size, share, cfg.sparse_closure, cfg.sparse_rounds)
+    return share < cfg.sparse_closure
+
+
 def enumerated(space: SearchSpace, limit: int, method: str) -> bool:
     """Whether rounds of ``method`` on ``space`` draw from every triple: multilevel rounds on
     a space of at most ``limit`` ordered level-0 triples (0: never, the paper)."""
     return method == "multilevel" and 0 < triple_count(space.levels[0].size) <= limit
 
 
-__all__ = ["EnumeratedSpace", "enumerated", "triple_count"]
+__all__ = ["EnumeratedSpace", "closure_share", "enumerated", "random_triples", "sparse",
+           "triple_count"]

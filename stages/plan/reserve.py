@@ -44,15 +44,20 @@ CHUNKS = (8, 32, 128, 512)
 UNITS, RESERVE = "units", "units+reserve"
 
 
-def candidate_grasps(space) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def candidate_grasps(space, triples: np.ndarray | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(grasps (G, 3) int64, q (G,), r (G,), sample (G,))``: every admissible ordered
     level-0 grasp of ``space`` (a :class:`fgs.plan.space.SearchSpace`) with Q > 0, best Θ =
-    Q − β R first. Computed without the space's cache, so its counters stay the search's."""
+    Q − β R first; of the unordered ``triples (T, 3)`` only (distinct unit ids), when given.
+    Computed without the space's cache, so its counters stay the search's."""
     lv = space.levels[0]
-    tri = np.array(list(combinations(range(lv.size), 3)), np.int64).reshape(-1, 3)
+    tri = (np.array(list(combinations(range(lv.size), 3)), np.int64) if triples is None
+           else np.asarray(triples, np.int64)).reshape(-1, 3)
     # admissibility and Q are functions of the contact set: decided on the unordered triples,
-    # then every finger assignment of those that close (R is not: it is per assignment)
+    # then every finger assignment of those that close (R is not: it is per assignment);
+    # triples whose normals rule closure out (fgs.quality.core.may_close) skip ε, exactly
     tri = tri[space.admissible(0, tri)] if len(tri) else tri
+    tri = tri[lv.quality.may_close(tri)] if len(tri) else tri
     q = lv.quality(tri) if len(tri) else np.zeros(0)
     tri, q = tri[q > 0], q[q > 0]
     if not len(tri):

@@ -174,6 +174,66 @@ def first_closure(quality, triples: np.ndarray, chunk: int = 512,
     return False, checked
 
 
+def cap_radius(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """(B,) rad: the angular radius of the smallest spherical cap holding the unit vectors
+    ``a, b, c (B, 3)``. As for the smallest circle of three points: the cap on the farthest
+    pair as diameter when it holds the third vector, else the cap through all three (its
+    centre the normal of their plane, on their side); π/2 or more when no open hemisphere
+    holds them."""
+    a, b, c = (np.asarray(v, dtype=float).reshape(-1, 3) for v in (a, b, c))
+
+    def angle(u, v):
+        return np.arccos(np.clip(np.einsum("bi,bi->b", u, v), -1.0, 1.0))
+
+    best = np.full(len(a), np.inf)
+    for u, v, w in ((a, b, c), (a, c, b), (b, c, a)):
+        m = u + v
+        norm = np.linalg.norm(m, axis=1)
+        m = m / np.maximum(norm, 1e-300)[:, None]
+        r = 0.5 * angle(u, v)
+        holds = (norm > 1e-12) & (angle(m, w) <= r + 1e-12)
+        best = np.where(holds & (r < best), r, best)
+    centre = np.cross(a - c, b - c)
+    centre /= np.maximum(np.linalg.norm(centre, axis=1), 1e-300)[:, None]
+    centre *= np.where(np.einsum("bi,bi->b", centre, a) < 0, -1.0, 1.0)[:, None]
+    return np.where(np.isfinite(best), best, angle(centre, a))
+
+
+def may_close(inward_normals: np.ndarray, mu: float) -> np.ndarray:
+    """(B,) bool: a necessary condition of force closure for three contacts with inward normals
+    ``(B, 3, 3)`` and friction ``mu``, false only where ε = 0 for certain. Each cone lies within
+    the circular cone of half-angle α = atan(μ) about its normal (its edges are on it), so when
+    one cap of radius 90° − α holds all three normals, a direction d exists (the cap's centre,
+    negated) that no contact force has a positive component along: the forces alone do not
+    span, whatever the torques. ~1 µs per triple against ~120 µs for ε; on a single view's
+    units it rules out 94–98 % of the admissible triples (docs/plan.md, "Sparse closure")."""
+    n = np.asarray(inward_normals, dtype=float).reshape(-1, 3, 3)
+    n = n / np.linalg.norm(n, axis=-1, keepdims=True)
+    limit = 0.5 * np.pi - np.arctan(mu)
+    return cap_radius(n[:, 0], n[:, 1], n[:, 2]) >= limit - 1e-9
+
+
+def cap_radius_reference(a: np.ndarray, b: np.ndarray, c: np.ndarray,
+                         grid: int = 200) -> float:
+    """Scalar reference of :func:`cap_radius` for one triple, by its definition: the smallest
+    largest angle from a centre to the three vectors, the centre searched over a fine grid of
+    the sphere and then refined (Nelder–Mead); approximate, to ~1e-6 rad."""
+    from scipy.optimize import minimize
+
+    vs = np.array([a, b, c], dtype=float)
+
+    def worst(x):
+        d = np.array([np.cos(x[0]) * np.cos(x[1]), np.sin(x[0]) * np.cos(x[1]), np.sin(x[1])])
+        return float(np.max(np.arccos(np.clip(vs @ d, -1.0, 1.0))))
+
+    lon, lat = np.meshgrid(np.linspace(-np.pi, np.pi, grid), np.linspace(-np.pi / 2, np.pi / 2,
+                                                                        grid // 2))
+    start = min(zip(lon.ravel(), lat.ravel(), strict=True), key=worst)
+    res = minimize(worst, np.array(start), method="Nelder-Mead",
+                   options={"xatol": 1e-10, "fatol": 1e-12, "maxiter": 4000})
+    return float(res.fun)
+
+
 def unordered_triples(positions: np.ndarray, min_distance: float) -> np.ndarray:
     """``(T, 3) int64``: every unordered triple of the contacts ``positions (n, 3)`` (m) whose
     pairwise distances are all ≥ ``min_distance`` (Q is a function of the contact set)."""
@@ -194,11 +254,17 @@ class GraspQuality:
 
     def __init__(self, positions: np.ndarray, outward_normals: np.ndarray, centroid: np.ndarray,
                  torque_scale: float, mu: float = 0.5, k: int = 8) -> None:
-        self.unit_wrenches = cone_wrenches(positions, -np.asarray(outward_normals, dtype=float),
-                                           centroid, torque_scale, mu, k)
+        self.inward = -np.asarray(outward_normals, dtype=float)
+        self.mu = float(mu)
+        self.unit_wrenches = cone_wrenches(positions, self.inward, centroid, torque_scale, mu, k)
         # Each unit's cone as a wrench-space polygon, so a grasp only gathers three of them.
         self.polygons = polygons(self.unit_wrenches)
         self.evaluations = 0
+
+    def may_close(self, units: np.ndarray) -> np.ndarray:
+        """(B,) bool of triples ``units (B, 3)``: :func:`may_close` of their normals (False:
+        ε = 0 for certain, without evaluating it; not counted as evaluations)."""
+        return may_close(self.inward[np.asarray(units, dtype=np.int64)], self.mu)
 
     def __call__(self, units: np.ndarray, chunk: int = CHUNK, signed: bool = False) -> np.ndarray:
         """ε of contact sets ``units : (B, n) int`` (indices into the contacts) -> (B,)
@@ -216,4 +282,5 @@ class GraspQuality:
 
 
 __all__ = ["tangent_basis", "cone_wrenches", "epsilon", "epsilon_reference", "GraspQuality",
-           "closes", "first_closure", "unordered_triples", "ENUMERATE_CONTACTS"]
+           "cap_radius", "cap_radius_reference", "may_close", "closes", "first_closure",
+           "unordered_triples", "ENUMERATE_CONTACTS"]

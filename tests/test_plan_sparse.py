@@ -1,0 +1,121 @@
+"""Spaces whose triples seldom close (fgs.plan.enumerate.sparse): a run whose climbs keep
+ending without force closure draws its rounds from the closing triples; a dense space climbs
+exactly as before."""
+
+from __future__ import annotations
+
+import dataclasses
+from itertools import combinations
+
+import numpy as np
+import pytest
+
+from fgs.hierarchy.config import HierarchyConfig
+from fgs.hierarchy.core import build_hierarchy
+from fgs.plan.checks import FinalCheck
+from fgs.plan.config import PlanConfig
+from fgs.plan.core import make_space, plan
+from fgs.plan.enumerate import EnumeratedSpace, closure_share, random_triples, sparse
+from fgs.quality.config import QualityConfig
+from fgs.reach.query import ReachIndex
+
+CFG = PlanConfig(runs=5, maxiter=30, max_rounds=6, sparse_rounds=2)
+
+
+def _sphere(z_min, n=240, radius=0.07):
+    """Units of a sphere seen from above: a Fibonacci lattice's points with z ≥ z_min (unit
+    sphere), outward normals; what one view of a ball gives."""
+    i = np.arange(n) + 0.5
+    z = 1 - 2 * i / n
+    phi = np.pi * (1 + 5 ** 0.5) * i
+    nrm = np.stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z], 1)
+    nrm = nrm[z >= z_min]
+    pts = radius * nrm
+    return build_hierarchy(pts, nrm, pts.mean(0), radius, HierarchyConfig()), pts
+
+
+@pytest.fixture(scope="module")
+def cap():
+    return _sphere(0.4)  # 72 units, 11 of their 46 952 admissible triples close
+
+
+@pytest.fixture(scope="module")
+def ball():
+    return _sphere(-1.0, n=40)
+
+
+def _setup(tree_pts, reach_set, hand, cfg):
+    tree, pts = tree_pts
+    space = make_space(tree, ReachIndex(reach_set), cfg, QualityConfig())
+    return space, FinalCheck.from_config(reach_set, hand, pts, cfg, QualityConfig())
+
+
+def test_random_triples_are_distinct_sorted_and_unique():
+    t = random_triples(9, 500, np.random.default_rng(2))
+    assert (t[:, 0] < t[:, 1]).all() and (t[:, 1] < t[:, 2]).all()
+    assert len(np.unique(t, axis=0)) == len(t) and 0 < len(t) <= 84
+
+
+def test_closure_share_counts_the_closing_triples(cap, reach_set, hand):
+    space, _ = _setup(cap, reach_set, hand, CFG)
+    n = space.levels[0].size
+    tri = np.array(list(combinations(range(n), 3)))
+    tri = tri[space.admissible(0, tri)]
+    exact = (space.levels[0].quality(tri) > 0).mean()
+    assert 0 < exact < CFG.sparse_closure
+    assert closure_share(space, np.random.default_rng(0), 10 ** 6) == pytest.approx(exact, abs=1e-12)
+    estimate = closure_share(space, np.random.default_rng(0), 4096)
+    assert estimate < CFG.sparse_closure
+    assert sparse(space, CFG, 0, "multilevel") and not sparse(space, CFG, 0, "flat")
+    assert not sparse(space, dataclasses.replace(CFG, sparse_closure=0), 0, "multilevel")
+
+
+def _drawn(run, k):
+    """Per round: whether it drew (its trace is its k candidates on level 0)."""
+    return [int((run.trace_round == r).sum()) == k and (run.trace_level[run.trace_round == r] == 0)
+            .all() for r in range(len(run.rounds))]
+
+
+def test_runs_draw_from_the_closing_triples_after_their_climbs_fail(cap, reach_set, hand):
+    space, check = _setup(cap, reach_set, hand, CFG)
+    pool = EnumeratedSpace.of(space)
+    res = plan(space, check, CFG, seed=3)
+    k, drew = CFG.round_candidates, 0
+    for run in res.runs:
+        drawn = _drawn(run, k)
+        for r, d in enumerate(drawn):
+            before = [h.reason for h in run.rounds[:r]]
+            streak = next((j for j, x in enumerate(reversed(before)) if x != "no_force_closure"),
+                          len(before))
+            # a run draws once its last sparse_rounds rounds ended without force closure, and
+            # keeps drawing; its drawn hypotheses are closing triples of the space
+            assert d == (streak >= CFG.sparse_rounds or (r > 0 and drawn[r - 1]))
+            assert not (r > 0 and drawn[r - 1]) or d
+            if d:
+                drew += 1
+                h = run.rounds[r]
+                assert h.q > 0
+                assert any((pool.triples == h.units).all(1))
+    assert drew > 0
+
+
+def test_sparse_rounds_are_deterministic_and_independent_of_the_batch(cap, reach_set, hand):
+    space, check = _setup(cap, reach_set, hand, CFG)
+    a = plan(space, check, CFG, seed=5)
+    for group in (1, 2):
+        g = plan(space, check, dataclasses.replace(CFG, lockstep=group), seed=5)
+        for x, y in zip(a.runs, g.runs, strict=True):
+            assert [h.units.tolist() for h in x.rounds] == [h.units.tolist() for h in y.rounds]
+            np.testing.assert_array_equal(x.trace_theta, y.trace_theta)
+
+
+def test_a_dense_space_climbs_as_without_the_rule(ball, reach_set, hand):
+    cfg = dataclasses.replace(CFG, runs=3)
+    space, check = _setup(ball, reach_set, hand, cfg)
+    assert not sparse(space, cfg, 0, "multilevel")
+    a = plan(space, check, cfg, seed=4)
+    space, check = _setup(ball, reach_set, hand, cfg)
+    b = plan(space, check, dataclasses.replace(cfg, sparse_closure=0.0), seed=4)
+    for x, y in zip(a.runs, b.runs, strict=True):
+        assert [h.units.tolist() for h in x.rounds] == [h.units.tolist() for h in y.rounds]
+        np.testing.assert_array_equal(x.trace_theta, y.trace_theta)
