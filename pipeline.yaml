@@ -94,6 +94,7 @@ plan:
   sparse_rounds: 3
   closure_probe: 4096            # triples drawn to estimate the closure share
   closure_sample: 2000000        # a sparse space's closing triples are found among this many (all, on a smaller space)
+  closure_budget: 40000          # ... Q evaluated on at most this many of them that may close
   start_samples: 1               # a round climbs from the best of this many random starts (1: the paper; docs/plan.md)
   assignments: all               # failing rounds also try F1 and F2 exchanged, and the thumb moved (docs/plan.md)
   thumb_candidates: 1            # with assignments: all, the failing round's first N candidates also try the thumb moved (docs/fit.md)

@@ -119,3 +119,19 @@ def test_a_dense_space_climbs_as_without_the_rule(ball, reach_set, hand):
     for x, y in zip(a.runs, b.runs, strict=True):
         assert [h.units.tolist() for h in x.rounds] == [h.units.tolist() for h in y.rounds]
         np.testing.assert_array_equal(x.trace_theta, y.trace_theta)
+
+
+def test_a_budget_bounds_the_triples_whose_q_is_evaluated(cap, reach_set, hand):
+    space, _ = _setup(cap, reach_set, hand, CFG)
+    whole = EnumeratedSpace.of(space)
+    lv = space.levels[0]
+    before = lv.quality.evaluations
+    part = EnumeratedSpace.of(space, rng=np.random.default_rng(1), budget=1000)
+    assert lv.quality.evaluations - before <= 1000
+    # a subset of the closing triples, each with its Θ
+    rows = {tuple(t): th for t, th in zip(whole.triples.tolist(), whole.theta, strict=True)}
+    assert 0 < len(part.triples) <= len(whole.triples)
+    for t, th in zip(part.triples.tolist(), part.theta, strict=True):
+        assert rows[tuple(t)] == pytest.approx(th, abs=1e-12)
+    again = EnumeratedSpace.of(space, rng=np.random.default_rng(1), budget=1000)
+    np.testing.assert_array_equal(part.triples, again.triples)

@@ -232,7 +232,8 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
         drawing = active if small else \
             [i for i in active if few and streak[i] >= cfg.sparse_rounds]
         if drawing and not small and pool is None:  # once, in the time of the first to need it
-            pool = EnumeratedSpace.of(space, cfg.closure_sample, run_rng(seed, "plan-closure", 1))
+            pool = EnumeratedSpace.of(space, cfg.closure_sample, run_rng(seed, "plan-closure", 1),
+                                      cfg.closure_budget)
             few = len(pool.triples) > 0
             drawing = drawing if few else []
         parts = []  # (runs, batch, candidates (B, k, 3), their Evaluation)

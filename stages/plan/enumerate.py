@@ -24,7 +24,8 @@ docs/plan.md "Sparse closure"): fewer than ``plan.sparse_closure`` of its admiss
 force closure (:func:`closure_share`), as on a single view, where the climb ends without it in
 most rounds. There a run whose climbs ended without force closure ``plan.sparse_rounds`` times in
 a row draws from the closing triples for the rest of its rounds: all of them, or those among
-``plan.closure_sample`` unordered triples drawn once per plan (:func:`random_triples`).
+``plan.closure_sample`` unordered triples drawn once per plan (:func:`random_triples`), Q
+evaluated on at most ``plan.closure_budget`` of those that may close.
 """
 
 from __future__ import annotations
@@ -60,16 +61,26 @@ class EnumeratedSpace:
     theta: np.ndarray
 
     @classmethod
-    def of(cls, space: SearchSpace, sample: int = 0,
-           rng: np.random.Generator | None = None) -> EnumeratedSpace:
+    def of(cls, space: SearchSpace, sample: int = 0, rng: np.random.Generator | None = None,
+           budget: int = 0) -> EnumeratedSpace:
         """Every admissible ordered level-0 grasp of ``space`` with Q > 0 and its Θ = Q − β R
         (Q once per contact set, R per assignment; like the reserve's check, outside the
         space's cache and counters). ``sample`` > 0 and fewer than the space's unordered
         triples: only those among ``sample`` unordered triples drawn from ``rng``
-        (:func:`random_triples`)."""
+        (:func:`random_triples`). ``budget`` > 0: of the triples that may close
+        (:func:`fgs.quality.core.may_close`), Q is evaluated on at most that many, drawn from
+        ``rng`` (a thin plate's two faces oppose, so most of its triples may close)."""
         n = space.levels[0].size
         some = 0 < sample < triple_count(n) // 6
-        g, q, r, _ = candidate_grasps(space, random_triples(n, sample, rng) if some else None)
+        tri = None
+        if some or budget > 0:
+            tri = (random_triples(n, sample, rng) if some else
+                   np.array(list(combinations(range(n), 3)), np.int64).reshape(-1, 3))
+            tri = tri[space.admissible(0, tri)] if len(tri) else tri
+            tri = tri[space.levels[0].quality.may_close(tri)] if len(tri) else tri
+            if 0 < budget < len(tri):
+                tri = tri[np.sort(rng.choice(len(tri), budget, replace=False))]
+        g, q, r, _ = candidate_grasps(space, tri)
         order = np.lexsort(g.T[::-1])  # the draws index this list: keep it independent of Θ
         log.info("enumerated space: %d ordered grasps with force closure of %d units",
                  len(g), space.levels[0].size)
