@@ -74,6 +74,33 @@ def test_missing_planned_file_and_cloud_are_refused(meshes, tmp_path):
         load_mesh(src)
 
 
+@pytest.mark.parametrize("source", ["cloud", "depth-image"])
+def test_a_scan_is_realized_on_the_mesh_given(meshes, tmp_path, source):
+    """Plans of a scan (a cloud or a depth image) name the scan's file; --mesh gives the truth,
+    whatever its content. Without --mesh the scan itself is refused as not a mesh."""
+    a, _ = meshes
+    cloud = tmp_path / "scan.xyz"
+    np.savetxt(cloud, np.random.default_rng(1).normal(size=(50, 3)))
+    planned = {**_planned(cloud), "source": source}
+    assert resolve_mesh(load_config(), planned, None, a).path == a.resolve()
+    with pytest.raises(InputError, match="point cloud"):
+        load_mesh(resolve_mesh(load_config(), planned, None, None))
+
+
+def test_extract_marks_a_cloud_as_a_scan(tmp_path):
+    from fgs.extract.pipeline import run_extract
+
+    sphere = trimesh.creation.icosphere(subdivisions=4, radius=0.05)
+    cloud = tmp_path / "ball.npy"
+    np.save(cloud, np.hstack([sphere.vertices, sphere.vertex_normals]))
+    mesh = tmp_path / "ball.stl"
+    sphere.export(mesh)
+    _, prov = run_extract(load_config(), str(cloud), 0.0115, "r1")
+    assert prov.object["source"] == "cloud"
+    _, prov = run_extract(load_config(), str(mesh), 0.0115, "r1")
+    assert "source" not in prov.object
+
+
 def _plans_file(tmp_path, mesh_path, cases, reach=None):
     """A plans.h5 whose runs each have one failed and one passing round (the synthetic cases)."""
     from fgs.artifacts import plans

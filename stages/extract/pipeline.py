@@ -141,6 +141,8 @@ def run_extract(
             scan_border = grazing(points, normals, np.asarray(viewpoint, float),
                                   cfg.extract.border_grazing_deg)
         name, obj = source.name, source.provenance()
+        if not geometry.is_mesh:  # a scan of the object, not its file: realize takes --mesh
+            obj["source"] = "cloud"
         inputs = [InputRef.of("object", source.path)]
     space = extract_units(points, normals, radius, cfg.extract, normals_source=normals_source,
                           rng=run_rng(cfg.seed, "extract.candidates"), scan_border=scan_border,

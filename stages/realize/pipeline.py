@@ -29,6 +29,10 @@ from fgs.realize.surface import SurfaceNormals, mass_properties, quality_functio
 log = logging.getLogger(__name__)
 
 
+#: provenance ``object.source`` values of a planned object that is a scan of the real one
+SCANS = ("depth-image", "cloud")
+
+
 def resolve_mesh(cfg: PipelineConfig, planned: dict, object_spec: str | None,
                  mesh: Path | None) -> ObjectSource:
     """The object to realize on; one-line error when it is not the planned object's file."""
@@ -49,8 +53,9 @@ def resolve_mesh(cfg: PipelineConfig, planned: dict, object_spec: str | None,
         src = ObjectSource(str(planned.get("name", Path(path).stem)), Path(path),
                            float(planned.get("scale", 1.0)))
     want = planned.get("sha256")
-    # A depth image is a view of the object, not its file: the mesh given is the truth.
-    if want and not (mesh is not None and planned.get("source") == "depth-image"):
+    # A depth image or a point cloud is a scan of the object, not its file: the mesh given is
+    # the truth.
+    if want and not (mesh is not None and planned.get("source") in SCANS):
         got = file_sha256(src.path)
         if got != want:
             raise InputError(
