@@ -43,6 +43,8 @@ extract:
   support_sectors: 6             # outer-ring azimuth gap <= 360/6 deg
   support_ring_inner: 0.6        # outer ring = [0.6 r, r]
   normals_k: 20
+  depth_smooth: 1                # a depth image: mean over the 3x3 pixels within depth_smooth_tol before back-projection (16-bit PNGs hold whole mm)
+  depth_smooth_tol: 0.003
   max_cloud_points: 2000000
 
 hierarchy:

@@ -183,3 +183,20 @@ def test_depth_image_round_trip_scan_extract_plan_realize(tmp_path, capsys):
     np.testing.assert_array_equal(unseen.inside(pts[:, :3]), [True, False])
     (tmp_path / "view.png").unlink()  # the image gone: no unseen test, and a logged note
     assert depth_view_unseen(h_prov, 0.005) is None
+
+
+def test_depth_smoothing_matches_its_reference_and_keeps_steps():
+    from fgs.extract.cloud import smooth_depth, smooth_depth_reference
+
+    rng = np.random.default_rng(3)
+    d = 0.7 + np.round(rng.normal(0, 0.001, (12, 15)) * 1000) / 1000  # whole millimetres
+    d[:, 9:] += 0.05  # a step of 5 cm
+    d[2, 3] = d[7, 11] = np.nan  # no return
+    for radius in (0, 1, 2):
+        fast = smooth_depth(d, radius, 0.003)
+        np.testing.assert_allclose(fast, smooth_depth_reference(d, radius, 0.003), atol=1e-12)
+        np.testing.assert_array_equal(np.isnan(fast), np.isnan(d))
+    s = smooth_depth(d, 1, 0.003)
+    # the step stays a step and the millimetre steps shrink
+    assert np.nanmin(s[:, 9:]) - np.nanmax(s[:, :9]) > 0.04
+    assert np.nanstd(s[:, :9]) < np.nanstd(d[:, :9])

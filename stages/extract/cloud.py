@@ -78,14 +78,55 @@ def object_cloud(
 
 
 
+def smooth_depth(depth: np.ndarray, radius: int, tol: float) -> np.ndarray:
+    """``(h, w)`` m: each valid pixel of ``depth`` (NaN = no return) replaced by the mean of the
+    valid pixels within ``radius`` pixels (a square) whose depth lies within ``tol`` m of its
+    own, so a depth step (a silhouette, a self-occlusion) is not blurred; ``radius`` 0: a copy.
+    Why: a 16-bit PNG holds whole millimetres, and k-NN normals and the planarity test of Eq. 2
+    on those steps lose the silhouette's units (docs/eval.md, "The same view as a 16-bit depth
+    PNG")."""
+    d = np.asarray(depth, dtype=float)
+    if radius <= 0:
+        return d.copy()
+    h, w = d.shape
+    pad = np.pad(d, radius, constant_values=np.nan)
+    total, count = np.zeros_like(d), np.zeros_like(d)
+    for dy in range(-radius, radius + 1):  # a stencil of (2 radius + 1)^2 shifted images
+        for dx in range(-radius, radius + 1):
+            nb = pad[radius + dy:radius + dy + h, radius + dx:radius + dx + w]
+            with np.errstate(invalid="ignore"):
+                ok = np.isfinite(nb) & (np.abs(nb - d) <= tol)
+            total += np.where(ok, nb, 0.0)
+            count += ok
+    return np.where(np.isfinite(d), total / np.maximum(count, 1), np.nan)
+
+
+def smooth_depth_reference(depth: np.ndarray, radius: int, tol: float) -> np.ndarray:
+    """Scalar reference of :func:`smooth_depth`, pixel by pixel."""
+    d = np.asarray(depth, dtype=float)
+    out = np.full(d.shape, np.nan)
+    h, w = d.shape
+    for y in range(h):
+        for x in range(w):
+            if not np.isfinite(d[y, x]):
+                continue
+            vals = [d[j, i] for j in range(max(0, y - radius), min(h, y + radius + 1))
+                    for i in range(max(0, x - radius), min(w, x + radius + 1))
+                    if np.isfinite(d[j, i]) and abs(d[j, i] - d[y, x]) <= tol]
+            out[y, x] = sum(vals) / len(vals)
+    return out
+
+
 def depth_cloud(depth: np.ndarray, intr, cam2obj: np.ndarray | None, cfg: ExtractConfig
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(points (n,3) m, normals (n,3) unit towards the camera, scan_border (n,) bool)``.
 
     depth : (h, w) m, NaN = no return (:func:`fgs.sensor.depth.read_depth`); intr :
     :class:`fgs.sensor.camera.Intrinsics` of the same size; cam2obj : (4, 4) or None (the
-    camera frame is then the object frame). Normals are k-NN PCA (``cfg.normals_k``) turned
-    towards the camera; the scan borders follow :mod:`fgs.extract.borders`.
+    camera frame is then the object frame). The depth is first smoothed within steps
+    (:func:`smooth_depth`, ``cfg.depth_smooth`` px, ``cfg.depth_smooth_tol`` m); the depth
+    jumps of the scan borders are the raw image's. Normals are k-NN PCA (``cfg.normals_k``)
+    turned towards the camera; the scan borders follow :mod:`fgs.extract.borders`.
     """
     from fgs.extract.borders import scan_border
     from fgs.sensor.depth import back_project, depth_jumps
@@ -95,7 +136,8 @@ def depth_cloud(depth: np.ndarray, intr, cam2obj: np.ndarray | None, cfg: Extrac
     if (w, h) != (intr.width, intr.height):
         raise InputError(f"the depth image is {w}x{h} pixels but the intrinsics say "
                          f"{intr.width}x{intr.height}")
-    points, pixel = back_project(depth, intr, cam2obj)
+    smooth = smooth_depth(depth, cfg.depth_smooth, cfg.depth_smooth_tol)
+    points, pixel = back_project(smooth, intr, cam2obj)
     if len(points) < cfg.normals_k:
         raise InputError(f"the depth image has {len(points)} valid pixels; estimating normals "
                          f"needs at least extract.normals_k = {cfg.normals_k}")

@@ -34,5 +34,7 @@ class ExtractConfig:
     border_depth_jump: float = param(0.01, "scan border: a pixel whose image neighbour (2 px) is nearer by more than this lies in the shadow of a nearer surface, m", gt=0, le=100)
     border_normal_fit: bool = param(True, "a unit whose disc holds a scan-border point carries the normal of the quadric fitted to its disc at the unit, not the disc's mean normal (which leans towards the camera there); no effect on complete clouds")
     unit_on_fit: bool = param(True, "place each unit on the quadric fitted to its disc neighbourhood instead of on its own, possibly noisy, cloud point")
+    depth_smooth: int = param(1, "a depth image is averaged over the pixels within this many (a square of 2k+1) whose depth lies within depth_smooth_tol of the pixel's before it is back-projected: a 16-bit PNG holds whole millimetres, and on those steps the bunny's one view kept 14 closing unit triples of the float scan's 256 and planned nothing (3x3: 10 of 10 stable; docs/eval.md); 0 = raw", ge=0, le=10)
+    depth_smooth_tol: float = param(0.003, "depth smoothing: neighbours farther in depth than this (m) are a step, not averaged in", gt=0, le=1)
     normals_k: int = param(20, "k nearest neighbours for normal estimation of clouds without normals", ge=3, le=1000)
     max_cloud_points: int = param(2_000_000, "refuse to sample a mesh into more points than this", ge=1000, le=50_000_000)
