@@ -240,7 +240,8 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
         if drawing:
             parts.append((drawing, *(enum if small else pool).round(
                 space, [rngs[i] for i in drawing], cfg.round_candidates, cfg.temperature)))
-        climbing = [i for i in active if i not in set(drawing)]
+        drawn = set(drawing)
+        climbing = [i for i in active if i not in drawn]
         if climbing:
             draws = [draw_round(rngs[i], space, method, cfg.maxiter, cfg.children_cap,
                                 cfg.start_samples)

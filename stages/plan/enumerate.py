@@ -36,7 +36,7 @@ from itertools import combinations
 
 import numpy as np
 
-from fgs.plan.reserve import candidate_grasps
+from fgs.plan.reserve import candidate_grasps, closable
 from fgs.plan.search import RoundBatch
 from fgs.plan.space import Evaluation, SearchSpace
 from fgs.rng import run_rng
@@ -70,16 +70,9 @@ class EnumeratedSpace:
         (:func:`random_triples`). ``budget`` > 0: of the triples that may close
         (:func:`fgs.quality.core.may_close`), Q is evaluated on at most that many, drawn from
         ``rng`` (a thin plate's two faces oppose, so most of its triples may close)."""
-        n = space.levels[0].size
-        some = 0 < sample < triple_count(n) // 6
-        tri = None
-        if some or budget > 0:
-            tri = (random_triples(n, sample, rng) if some else
-                   np.array(list(combinations(range(n), 3)), np.int64).reshape(-1, 3))
-            tri = tri[space.admissible(0, tri)] if len(tri) else tri
-            tri = tri[space.levels[0].quality.may_close(tri)] if len(tri) else tri
-            if 0 < budget < len(tri):
-                tri = tri[np.sort(rng.choice(len(tri), budget, replace=False))]
+        _, tri = closable(space, _unordered(space.levels[0].size, sample, rng))
+        if 0 < budget < len(tri):
+            tri = tri[np.sort(rng.choice(len(tri), budget, replace=False))]
         g, q, r, _ = candidate_grasps(space, tri)
         order = np.lexsort(g.T[::-1])  # the draws index this list: keep it independent of Θ
         log.info("enumerated space: %d ordered grasps with force closure of %d units",
@@ -126,6 +119,14 @@ def random_triples(n: int, count: int, rng: np.random.Generator) -> np.ndarray:
     return np.unique(t, axis=0)
 
 
+def _unordered(n: int, count: int, rng: np.random.Generator | None) -> np.ndarray:
+    """Every unordered triple of ``n`` units, or ``count`` drawn (:func:`random_triples`) when
+    ``count`` > 0 and there are more."""
+    if 0 < count < triple_count(n) // 6:
+        return random_triples(n, count, rng)
+    return np.array(list(combinations(range(n), 3)), np.int64).reshape(-1, 3)
+
+
 def closure_share(space: SearchSpace, rng: np.random.Generator, probe: int,
                   enough: float = 1.0, chunk: int = 512) -> float:
     """The share of admissible unordered level-0 triples of ``space`` with Q > 0: exact when
@@ -134,20 +135,16 @@ def closure_share(space: SearchSpace, rng: np.random.Generator, probe: int,
     stops once the share reaches ``enough`` (the share then returned is the count so far over
     all of them, a lower bound ≥ ``enough``): a dense space is told from a sparse one after a
     chunk or two."""
-    n = space.levels[0].size
-    tri = (np.array(list(combinations(range(n), 3)), np.int64).reshape(-1, 3)
-           if triple_count(n) // 6 <= probe else random_triples(n, probe, rng))
-    tri = tri[space.admissible(0, tri)] if len(tri) else tri
-    if not len(tri):
+    admissible, maybe = closable(space, _unordered(space.levels[0].size, probe, rng))
+    if not admissible:
         return 0.0
     lv = space.levels[0]
-    maybe = tri[lv.quality.may_close(tri)]
     closing = 0
     for lo in range(0, len(maybe), chunk):
         closing += int((lv.quality(maybe[lo:lo + chunk]) > 0).sum())
-        if closing >= enough * len(tri):
+        if closing >= enough * admissible:
             break
-    return closing / len(tri)
+    return closing / admissible
 
 
 def sparse(space: SearchSpace, cfg, seed: int, method: str) -> bool:

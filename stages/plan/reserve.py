@@ -44,20 +44,29 @@ CHUNKS = (8, 32, 128, 512)
 UNITS, RESERVE = "units", "units+reserve"
 
 
+def closable(space, triples: np.ndarray) -> tuple[int, np.ndarray]:
+    """``(admissible, closable (C, 3) int64)``: how many of the unordered level-0 ``triples
+    (T, 3)`` of ``space`` are admissible, and those of them whose normals do not rule closure out
+    (:func:`fgs.quality.core.may_close`), in their order."""
+    tri = np.asarray(triples, np.int64).reshape(-1, 3)
+    tri = tri[space.admissible(0, tri)] if len(tri) else tri
+    admissible = len(tri)
+    return admissible, (tri[space.levels[0].quality.may_close(tri)] if len(tri) else tri)
+
+
 def candidate_grasps(space, triples: np.ndarray | None = None
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(grasps (G, 3) int64, q (G,), r (G,), sample (G,))``: every admissible ordered
     level-0 grasp of ``space`` (a :class:`fgs.plan.space.SearchSpace`) with Q > 0, best Θ =
-    Q − β R first; of the unordered ``triples (T, 3)`` only (distinct unit ids), when given.
-    Computed without the space's cache, so its counters stay the search's."""
+    Q − β R first; of the unordered ``triples (T, 3)`` only when given, which must already be
+    :func:`closable` ones. Computed without the space's cache, so its counters stay the
+    search's."""
     lv = space.levels[0]
-    tri = (np.array(list(combinations(range(lv.size), 3)), np.int64) if triples is None
-           else np.asarray(triples, np.int64)).reshape(-1, 3)
     # admissibility and Q are functions of the contact set: decided on the unordered triples,
     # then every finger assignment of those that close (R is not: it is per assignment);
-    # triples whose normals rule closure out (fgs.quality.core.may_close) skip ε, exactly
-    tri = tri[space.admissible(0, tri)] if len(tri) else tri
-    tri = tri[lv.quality.may_close(tri)] if len(tri) else tri
+    # triples whose normals rule closure out skip ε, exactly
+    tri = closable(space, np.array(list(combinations(range(lv.size), 3)), np.int64))[1] \
+        if triples is None else np.asarray(triples, np.int64).reshape(-1, 3)
     q = lv.quality(tri) if len(tri) else np.zeros(0)
     tri, q = tri[q > 0], q[q > 0]
     if not len(tri):
@@ -124,4 +133,4 @@ def choose_space(hierarchy, make: Callable, check,
     return make(wide), RESERVE
 
 
-__all__ = ["passable", "choose_space", "candidate_grasps", "CHECK_MAX", "UNITS", "RESERVE"]
+__all__ = ["passable", "choose_space", "candidate_grasps", "closable", "CHECK_MAX", "UNITS", "RESERVE"]
