@@ -56,6 +56,16 @@ def test_random_triples_are_distinct_sorted_and_unique():
     assert len(np.unique(t, axis=0)) == len(t) and 0 < len(t) <= 84
 
 
+@pytest.mark.parametrize("n,count", [(9, 500), (60, 20_000), (400, 50_000)])
+def test_random_triples_equal_the_rows_np_unique_gives(n, count):
+    # the keyed dedup against the row-wise one it replaces, on the same draws
+    rng = np.random.default_rng(n)
+    t = np.sort(rng.integers(0, n, size=(count, 3)), axis=1)
+    t = t[(t[:, 0] < t[:, 1]) & (t[:, 1] < t[:, 2])]
+    got = random_triples(n, count, np.random.default_rng(n))
+    assert got.dtype == np.int64 and np.array_equal(got, np.unique(t, axis=0))
+
+
 def test_closure_share_counts_the_closing_triples(cap, reach_set, hand):
     space, _ = _setup(cap, reach_set, hand, CFG)
     n = space.levels[0].size
