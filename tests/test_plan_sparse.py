@@ -145,3 +145,124 @@ def test_a_budget_bounds_the_triples_whose_q_is_evaluated(cap, reach_set, hand):
         assert rows[tuple(t)] == pytest.approx(th, abs=1e-12)
     again = EnumeratedSpace.of(space, rng=np.random.default_rng(1), budget=1000)
     np.testing.assert_array_equal(part.triples, again.triples)
+
+
+def test_the_pool_finds_its_rows_by_triple(cap, reach_set, hand):
+    space, _ = _setup(cap, reach_set, hand, CFG)
+    pool = EnumeratedSpace.of(space)
+    np.testing.assert_array_equal(pool.index(pool.triples), np.arange(len(pool.triples)))
+    rows = {tuple(t): i for i, t in enumerate(pool.triples.tolist())}  # the scalar reference
+    n = space.levels[0].size
+    probe = np.random.default_rng(0).integers(0, n, (500, 3))
+    probe = np.concatenate([probe, pool.triples[::3]])
+    want = [rows.get(tuple(t), -1) for t in probe.tolist()]
+    np.testing.assert_array_equal(pool.index(probe), want)
+    assert pool.index(np.zeros((0, 3), np.int64)).shape == (0,)
+
+
+def test_a_draw_passes_over_the_excluded_rows_and_advances_the_generator_alike(cap, reach_set,
+                                                                                 hand):
+    space, _ = _setup(cap, reach_set, hand, CFG)
+    pool = EnumeratedSpace.of(space)
+    m, k = len(pool.triples), CFG.round_candidates
+    exclude = np.zeros(m, bool)
+    exclude[pool.draw(np.random.default_rng(1), k, 0.01)] = True  # the best ones, say
+    a, b = np.random.default_rng(1), np.random.default_rng(1)
+    plain, skipping = pool.draw(a, k, 0.01), pool.draw(b, k, 0.01, exclude)
+    assert not exclude[skipping].any() and len(set(skipping.tolist())) == k
+    assert exclude[plain].all()
+    assert a.random() == b.random()  # the same draws later
+    # with a few rows left, those first; with none, as without the exclusion
+    left = np.ones(m, bool)
+    left[[3, 5]] = False
+    got = pool.draw(np.random.default_rng(2), k, 0.01, left)
+    assert set(got.tolist()) == {3, 5} and len(got) == k
+    np.testing.assert_array_equal(pool.draw(np.random.default_rng(2), k, 0.01, np.ones(m, bool)),
+                                  pool.draw(np.random.default_rng(2), k, 0.01))
+
+
+@pytest.mark.parametrize("assignments,thumb", [("all", 1), ("all", None), ("swap", 1),
+                                               ("search", 1)])
+def test_tried_is_what_a_failing_round_checked(cap, reach_set, hand, assignments, thumb):
+    from fgs.plan.rounds import ASSIGNMENT_STAGES, check_staged, reassign, tried
+
+    space, check = _setup(cap, reach_set, hand, CFG)
+    lv = space.levels[0]
+    pool = EnumeratedSpace.of(space)
+    k = CFG.round_candidates
+    cands = np.stack([pool.triples[pool.draw(np.random.default_rng(s), k, 0.01)]
+                      for s in range(3)])
+    cands[1, 2] = cands[1, 0]  # a repeat within a run
+    cands[2, 3] = [0, 1, 2]  # a triple without force closure
+    ev = space.evaluate(0, cands.reshape(-1, 3))
+    seen: list[list] = []
+
+    class Refusing:  # refuses every hypothesis, recording the contacts it was asked about
+        def batch(self, contacts, normals_out, q, r, sample):
+            seen.append(np.asarray(contacts))
+            return [("fit", None)] * len(contacts)
+
+    checked, passed = check_staged(Refusing(), lv, cands, ev)
+    reassign(space, Refusing(), cands, ev, checked, passed, ASSIGNMENT_STAGES[assignments], thumb)
+    asked = np.concatenate(seen)  # (m, 3, 3): back to unit ids by position
+    ids = np.argmin(((asked[:, :, None] - lv.positions[None, None]) ** 2).sum(-1), axis=2)
+    got = {tuple(t) for t in ids.tolist()}
+    want = set()
+    q = ev.q.reshape(3, k)
+    for b in range(3):
+        want |= {tuple(t) for t in tried(cands[b], q[b], ASSIGNMENT_STAGES[assignments],
+                                         thumb).tolist()}
+    assert got == want
+
+
+class _OnlyOne:
+    """The real check, but refusing every hypothesis other than one ordered triple's
+    (contacts ``only (3, 3)``): its rounds fail until a run draws that one."""
+
+    def __init__(self, check, only):
+        self.check, self.only = check, np.asarray(only)
+
+    def __getattr__(self, name):
+        return getattr(self.check, name)
+
+    def batch(self, contacts, normals_out, q, r, sample):
+        out = self.check.batch(contacts, normals_out, q, r, sample)
+        hit = np.abs(np.asarray(contacts) - self.only).max((1, 2)) < 1e-12
+        return [(reason if h or reason else "fit", al)
+                for (reason, al), h in zip(out, hit, strict=True)]
+
+
+def test_a_drawing_run_does_not_draw_a_triple_its_rounds_refused(cap, reach_set, hand):
+    from fgs.plan.rounds import ASSIGNMENT_STAGES, tried
+
+    cfg = dataclasses.replace(CFG, max_rounds=12, runs=4)
+    space, check = _setup(cap, reach_set, hand, cfg)
+    lv = space.levels[0]
+    pool = EnumeratedSpace.of(space)
+    # the one the real check passes with the lowest Θ: the draws, best Θ first, come to it late
+    order = np.argsort(pool.theta)
+    ok = [reason == "" for reason, _ in check.batch(
+        lv.positions[pool.triples[order]], lv.normals[pool.triples[order]],
+        *(getattr(space.evaluate(0, pool.triples[order]), f) for f in ("q", "r", "sample")))]
+    target = pool.triples[order[ok.index(True)]]
+    res = plan(space, _OnlyOne(check, lv.positions[target]), cfg, seed=3)
+    k, compared = cfg.round_candidates, 0
+    for run in res.runs:
+        refused = np.zeros(len(pool.triples), bool)
+        for r, d in enumerate(_drawn(run, k)):
+            if not d:
+                continue
+            at = run.trace_contacts[run.trace_round == r]  # (k, 3, 3)
+            ids = np.argmin(((at[:, :, None] - lv.positions[None, None]) ** 2).sum(-1), axis=2)
+            rows = pool.index(ids)
+            assert (rows >= 0).all()
+            if refused.any() and (~refused).sum() >= k:  # rows left: none refused before
+                assert not refused[rows].any()
+                compared += 1
+            if run.rounds[r].reason:
+                t = pool.index(tried(ids, np.ones(k), ASSIGNMENT_STAGES[cfg.assignments],
+                                     cfg.thumb_candidates))
+                refused[t[t >= 0]] = True
+        # every run comes to the one triple that passes, as its own assignment or another
+        assert run.success and set(run.rounds[-1].units.tolist()) == set(target.tolist())
+    assert compared > 0

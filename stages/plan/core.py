@@ -25,7 +25,7 @@ from fgs.errors import NoResultError
 from fgs.plan.checks import FinalCheck
 from fgs.plan.config import PlanConfig
 from fgs.plan.enumerate import EnumeratedSpace, enumerated, sparse
-from fgs.plan.rounds import ASSIGNMENT_STAGES, check_staged, reassign, round_candidates
+from fgs.plan.rounds import ASSIGNMENT_STAGES, check_staged, reassign, round_candidates, tried
 from fgs.plan.search import draw_round, run_round
 from fgs.plan.space import Evaluation, SearchSpace
 from fgs.quality.config import QualityConfig
@@ -221,6 +221,10 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
     small, enum, pool = enumerated(space, cfg.enumerate_max, method), None, None
     few = bool(active) and not small and sparse(space, cfg, seed, method)
     streak = dict.fromkeys(run_ids, 0)  # rounds in a row ended without force closure
+    # per drawing run, the drawn triples its rounds have refused: the check is a function of
+    # the ordered triple, so a draw that came back to one would fail it again (the plane's one
+    # view re-drew its best few by Θ up to 7 times in 100 rounds)
+    refused: dict[int, np.ndarray] = {}
     for rnd in range(cfg.max_rounds):
         if not active:
             break
@@ -237,9 +241,11 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
             few = len(pool.triples) > 0
             drawing = drawing if few else []
         parts = []  # (runs, batch, candidates (B, k, 3), their Evaluation)
+        source = enum if small else pool
         if drawing:
-            parts.append((drawing, *(enum if small else pool).round(
-                space, [rngs[i] for i in drawing], cfg.round_candidates, cfg.temperature)))
+            parts.append((drawing, *source.round(
+                space, [rngs[i] for i in drawing], cfg.round_candidates, cfg.temperature,
+                [refused.get(i) for i in drawing])))
         drawn = set(drawing)
         climbing = [i for i in active if i not in drawn]
         if climbing:
@@ -259,6 +265,7 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
         b_n, k = cands.shape[:2]
         flat = cands.reshape(-1, 3)
         checked, passed = check_staged(check, level0, cands, ev)
+        drawn_cands, drawn_q = cands[:len(drawing)], ev.q.reshape(b_n, k)[:len(drawing)]
         if cfg.assignments != "search":
             cands, ev, checked, passed = reassign(space, check, cands, ev, checked, passed,
                                                   ASSIGNMENT_STAGES[cfg.assignments],
@@ -295,6 +302,12 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
             traces[i].append((batch.trace_theta[j], batch.trace_q[j], batch.trace_r[j],
                               batch.trace_level, np.full(len(batch.trace_level), rnd),
                               contacts_trace))
+            if reason and i in drawn:
+                rows = source.index(tried(drawn_cands[b], drawn_q[b],
+                                          ASSIGNMENT_STAGES[cfg.assignments],
+                                          cfg.thumb_candidates))
+                mask = refused.setdefault(i, np.zeros(len(source.triples), bool))
+                mask[rows[rows >= 0]] = True
             if streak[i] < cfg.sparse_rounds:
                 streak[i] = streak[i] + 1 if reason == "no_force_closure" else 0
             evals[i] += int(round(per_run_evals))

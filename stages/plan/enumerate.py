@@ -79,24 +79,48 @@ class EnumeratedSpace:
                  len(g), space.levels[0].size)
         return cls(triples=g[order], theta=(q - space.beta * r)[order])
 
-    def draw(self, rng: np.random.Generator, k: int, temperature: float) -> np.ndarray:
+    def index(self, triples: np.ndarray) -> np.ndarray:
+        """``(m,) int64``: the rows of :attr:`triples` holding the ordered ``triples (m, 3)``,
+        −1 for those it does not hold (the rows are lexicographic, so one sorted key each)."""
+        t = np.asarray(triples, np.int64).reshape(-1, 3)
+        if not len(self.triples) or not len(t):
+            return np.full(len(t), -1, np.int64)
+        n = int(max(self.triples.max(), t.max())) + 1
+        keys = (self.triples[:, 0] * n + self.triples[:, 1]) * n + self.triples[:, 2]
+        want = (t[:, 0] * n + t[:, 1]) * n + t[:, 2]
+        at = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
+        return np.where(keys[at] == want, at, -1)
+
+    def draw(self, rng: np.random.Generator, k: int, temperature: float,
+             exclude: np.ndarray | None = None) -> np.ndarray:
         """``(k,)`` indices into :attr:`triples`, drawn without replacement with probability ∝
         exp(Θ / ``temperature``), in the order drawn; fewer than k triples: all of them, the
-        first repeated in the free places."""
+        first repeated in the free places. ``exclude`` (m,) bool: rows not to draw (a run's
+        hypotheses the final check has already refused; it would refuse them again), unless
+        every row is excluded. The generator advances as without it."""
         keys = self.theta / temperature + rng.gumbel(size=len(self.theta))
-        take = min(k, len(keys))
+        if exclude is not None and not exclude.all():
+            keys = np.where(exclude, -np.inf, keys)
+            m = len(keys) - int(exclude.sum())
+        else:
+            m = len(keys)
+        take = min(k, m)
         top = np.argpartition(-keys, take - 1)[:take] if take < len(keys) else np.arange(take)
         top = top[np.argsort(-keys[top], kind="stable")]
         return np.concatenate([top, np.full(k - take, top[0], np.int64)])
 
     def round(self, space: SearchSpace, rngs: list[np.random.Generator], k: int,
-              temperature: float) -> tuple[RoundBatch, np.ndarray, Evaluation]:
+              temperature: float, exclude: list | None = None
+              ) -> tuple[RoundBatch, np.ndarray, Evaluation]:
         """One round for the runs of ``rngs``: ``(batch, candidates (B, k, 3), their
         Evaluation over the B·k rows)``. The batch's trace is the k candidates (level 0) and
         its result the first of them, as :func:`fgs.plan.search.run_round` gives a climb's;
-        its evaluations are the candidates' new ones."""
+        its evaluations are the candidates' new ones. ``exclude``: per run, None or the (m,)
+        bool rows :meth:`draw` passes over."""
         evals0 = space.evaluations
-        cands = np.stack([self.triples[self.draw(rng, k, temperature)] for rng in rngs])
+        exclude = [None] * len(rngs) if exclude is None else exclude
+        cands = np.stack([self.triples[self.draw(rng, k, temperature, ex)]
+                          for rng, ex in zip(rngs, exclude, strict=True)])
         ev = space.evaluate(0, cands.reshape(-1, 3))
         b = len(rngs)
         shaped = [getattr(ev, name).reshape(b, k) for name in ("theta", "q", "r")]

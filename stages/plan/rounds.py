@@ -109,6 +109,22 @@ ASSIGNMENT_STAGES = {"search": [], "swap": [[[1, 0, 2]]],
                      "all": [[[1, 0, 2]], [[0, 2, 1], [2, 1, 0], [1, 2, 0], [2, 0, 1]]]}
 
 
+def tried(cands: np.ndarray, q: np.ndarray, stages, thumb_candidates: int | None = None
+          ) -> np.ndarray:
+    """``(m, 3)``: the ordered triples a failing run's round checked, its candidates ``cands
+    (k, 3)`` (Q ``q (k,)``) and the other assignments :func:`reassign` tried on them (with
+    the same ``stages`` and ``thumb_candidates``): a stage on the candidates with Q > 0, the
+    thumb-moved stages on the first ``thumb_candidates`` of those only."""
+    cands = np.asarray(cands, np.int64)
+    k = len(cands)
+    out = [cands]
+    for stage, perms in enumerate(stages):
+        last = k if stage == 0 or thumb_candidates is None else min(k, thumb_candidates)
+        block = cands[:last][np.asarray(q[:last]) > 0]
+        out += [block[:, perm] for perm in perms]
+    return np.concatenate(out)
+
+
 def reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
               passed: np.ndarray, stages, thumb_candidates: int | None = None):
     """Other finger assignments of the round's hypotheses, for the runs none of whose ``k``
