@@ -564,6 +564,29 @@ def test_round_neighbours_fill_the_free_places_with_one_contact_moved(box, reach
     assert filled > 0
 
 
+def test_round_candidates_pass_over_the_triples_a_run_refused(box, reach_set, hand):
+    from fgs.plan.rounds import round_candidates
+
+    space, _, batch = _one_round(box, reach_set, hand, 3)
+    k = 12
+    plain, _ = round_candidates(space, batch, k, neighbours=True)
+    # refuse, per run, its second and third candidates and one moved grasp, and its result
+    refused = [{tuple(g) for g in plain[b][[0, 1, 2, -1]].tolist()} for b in range(3)]
+    refused[1] = None  # a run that has refused nothing
+    cands, _ = round_candidates(space, batch, k, neighbours=True, refused=refused)
+    for b in range(3):
+        np.testing.assert_array_equal(cands[b, 0], batch.units[b])  # the round's result stays
+        rows = [tuple(g) for g in cands[b, 1:].tolist()]
+        if refused[b] is None:
+            np.testing.assert_array_equal(cands[b], plain[b])
+            continue
+        free = [g for g in rows if g != tuple(batch.units[b].tolist())]
+        assert not set(free) & refused[b]
+        # the others keep their order: those of the plain list not refused come first
+        kept = [g for g in (tuple(x) for x in plain[b, 1:].tolist()) if g not in refused[b]]
+        assert free[:len(kept)] == kept[:len(free)]
+
+
 def test_staged_check_decides_as_checking_every_candidate(box, reach_set, hand):
     from fgs.plan.rounds import check_staged, round_candidates
 

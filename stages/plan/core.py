@@ -194,6 +194,15 @@ def plan(
                       units=space.levels[0].size, runs=tuple(results))
 
 
+def _rows(source: EnumeratedSpace, triples) -> np.ndarray:
+    """(m,) bool: the rows of ``source``'s triples among ``triples`` (ordered, any iterable of
+    3-tuples)."""
+    mask = np.zeros(len(source.triples), bool)
+    rows = source.index(np.array(sorted(triples), np.int64).reshape(-1, 3))
+    mask[rows[rows >= 0]] = True
+    return mask
+
+
 def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: int,
                 run_ids: list[int], method: str,
                 progress: Callable[[int], None] | None) -> list[RunResult]:
@@ -221,10 +230,12 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
     small, enum, pool = enumerated(space, cfg.enumerate_max, method), None, None
     few = bool(active) and not small and sparse(space, cfg, seed, method)
     streak = dict.fromkeys(run_ids, 0)  # rounds in a row ended without force closure
-    # per drawing run, the drawn triples its rounds have refused: the check is a function of
-    # the ordered triple, so a draw that came back to one would fail it again (the plane's one
-    # view re-drew its best few by Θ up to 7 times in 100 rounds)
-    refused: dict[int, np.ndarray] = {}
+    # per run, the ordered triples its failing rounds checked: the check is a function of the
+    # ordered triple, so a round that came back to one would fail it again (the plane's one
+    # view re-drew its best few by Θ up to 7 times in 100 rounds; the spoon's climbs offered
+    # a refused triple in 13 % of their later places); the same as rows of a drawing run's pool
+    refused: dict[int, set] = {}
+    masks: dict[int, np.ndarray] = {}
     for rnd in range(cfg.max_rounds):
         if not active:
             break
@@ -243,9 +254,12 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
         parts = []  # (runs, batch, candidates (B, k, 3), their Evaluation)
         source = enum if small else pool
         if drawing:
+            for i in drawing:
+                if i not in masks:
+                    masks[i] = _rows(source, refused.get(i, ()))
             parts.append((drawing, *source.round(
                 space, [rngs[i] for i in drawing], cfg.round_candidates, cfg.temperature,
-                [refused.get(i) for i in drawing])))
+                [masks[i] for i in drawing])))
         drawn = set(drawing)
         climbing = [i for i in active if i not in drawn]
         if climbing:
@@ -253,8 +267,9 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
                                 cfg.start_samples)
                      for i in climbing]
             batch = run_round(space, method, draws, cfg.temperature)
-            parts.append((climbing, batch, *round_candidates(space, batch, cfg.round_candidates,
-                                                             cfg.round_neighbours)))
+            parts.append((climbing, batch, *round_candidates(
+                space, batch, cfg.round_candidates, cfg.round_neighbours,
+                [refused.get(i) for i in climbing])))
         active = [i for part in parts for i in part[0]]  # in the order of their candidates
         of_run = {i: (part[1], b) for part in parts for b, i in enumerate(part[0])}
         cands = np.concatenate([part[2] for part in parts])  # (B, k, 3)
@@ -265,7 +280,7 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
         b_n, k = cands.shape[:2]
         flat = cands.reshape(-1, 3)
         checked, passed = check_staged(check, level0, cands, ev)
-        drawn_cands, drawn_q = cands[:len(drawing)], ev.q.reshape(b_n, k)[:len(drawing)]
+        first_cands, first_q = cands, ev.q.reshape(b_n, k)  # before other assignments
         if cfg.assignments != "search":
             cands, ev, checked, passed = reassign(space, check, cands, ev, checked, passed,
                                                   ASSIGNMENT_STAGES[cfg.assignments],
@@ -302,12 +317,13 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
             traces[i].append((batch.trace_theta[j], batch.trace_q[j], batch.trace_r[j],
                               batch.trace_level, np.full(len(batch.trace_level), rnd),
                               contacts_trace))
-            if reason and i in drawn:
-                rows = source.index(tried(drawn_cands[b], drawn_q[b],
-                                          ASSIGNMENT_STAGES[cfg.assignments],
-                                          cfg.thumb_candidates))
-                mask = refused.setdefault(i, np.zeros(len(source.triples), bool))
-                mask[rows[rows >= 0]] = True
+            if reason:
+                t = tried(first_cands[b], first_q[b], ASSIGNMENT_STAGES[cfg.assignments],
+                          cfg.thumb_candidates)
+                refused.setdefault(i, set()).update(map(tuple, t.tolist()))
+                if i in masks:
+                    rows = source.index(t)
+                    masks[i][rows[rows >= 0]] = True
             if streak[i] < cfg.sparse_rounds:
                 streak[i] = streak[i] + 1 if reason == "no_force_closure" else 0
             evals[i] += int(round(per_run_evals))

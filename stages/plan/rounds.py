@@ -12,13 +12,16 @@ import numpy as np
 from fgs.plan.space import Evaluation, SearchSpace
 
 
-def round_candidates(space: SearchSpace, batch, k: int, neighbours: bool = False):
+def round_candidates(space: SearchSpace, batch, k: int, neighbours: bool = False,
+                     refused: list | None = None):
     """The hypotheses a round offers the final check: ``(units (B, k, 3) int64, their
     Evaluation over the B·k rows)``. Candidate 0 is the round's level-0 result (the paper's
     hypothesis); with ``k`` > 1 the next are the best other distinct grasps the level-0 climb
     visited (by Θ, force closure first); with ``neighbours`` the places still free go to the
     result with one contact moved to a neighbouring unit (force closure only, by Θ); a run with
-    fewer repeats its result."""
+    fewer repeats its result. ``refused``: per run None or a set of ordered triples (tuples of
+    ints) its earlier rounds refused, which places 1 ... k − 1 pass over (candidate 0 stays the
+    round's result)."""
     final = batch.units
     b_n = len(final)
     out = np.repeat(final[:, None], k, axis=1)
@@ -27,6 +30,7 @@ def round_candidates(space: SearchSpace, batch, k: int, neighbours: bool = False
         for b in range(b_n):
             nodes = batch.trace_nodes[b][lvl0]
             others: list[np.ndarray] = []
+            skip = set() if refused is None or refused[b] is None else refused[b]
             if len(nodes):
                 uniq, first = np.unique(nodes, axis=0, return_index=True)
                 theta = batch.trace_theta[b][lvl0][first]
@@ -34,15 +38,17 @@ def round_candidates(space: SearchSpace, batch, k: int, neighbours: bool = False
                 order = np.lexsort((-theta, ~(q > 0)))
                 # admissible grasps (finite Θ) other than the round's result, best first
                 others = [g for g, t in zip(uniq[order], theta[order], strict=True)
-                          if np.isfinite(t) and not np.array_equal(g, final[b])][: k - 1]
+                          if np.isfinite(t) and not np.array_equal(g, final[b])
+                          and tuple(g.tolist()) not in skip][: k - 1]
             if neighbours and len(others) < k - 1:
-                others += _moved(space, final[b], others, k - 1 - len(others))
+                others += _moved(space, final[b], others, k - 1 - len(others), skip)
             for j, g in enumerate(others):
                 out[b, j + 1] = g
     return out, space.evaluate(0, out.reshape(-1, 3))
 
 
-def _moved(space: SearchSpace, grasp: np.ndarray, taken: list, n: int) -> list[np.ndarray]:
+def _moved(space: SearchSpace, grasp: np.ndarray, taken: list, n: int,
+           skip: set = frozenset()) -> list[np.ndarray]:
     """Up to ``n`` grasps that move one contact of ``grasp`` (3,) to a neighbouring level-0
     unit, with force closure and not in ``taken``, best Θ first. The climb stops on a local
     optimum of Θ; a fit that fails there often fails for one contact just out of reach."""
@@ -58,7 +64,7 @@ def _moved(space: SearchSpace, grasp: np.ndarray, taken: list, n: int) -> list[n
         return []
     ev = space.evaluate(0, moved_arr)
     keep = (ev.q > 0) & np.isfinite(ev.theta)
-    seen = {tuple(int(x) for x in g) for g in taken} | {tuple(int(x) for x in grasp)}
+    seen = {tuple(int(x) for x in g) for g in taken} | {tuple(int(x) for x in grasp)} | skip
     out = []
     for j in np.flatnonzero(keep)[np.argsort(-ev.theta[keep], kind="stable")]:
         key = tuple(int(x) for x in moved_arr[j])
