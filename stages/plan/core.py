@@ -233,7 +233,7 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
     # per run, the ordered triples its failing rounds checked: the check is a function of the
     # ordered triple, so a round that came back to one would fail it again (the plane's one
     # view re-drew its best few by Θ up to 7 times in 100 rounds; the spoon's climbs offered
-    # a refused triple in 13 % of their later places); the same as rows of a drawing run's pool
+    # a refused triple in 12 % of their later places); the same as rows of a drawing run's pool
     refused: dict[int, set] = {}
     masks: dict[int, np.ndarray] = {}
     for rnd in range(cfg.max_rounds):

@@ -119,8 +119,8 @@ def tried(cands: np.ndarray, q: np.ndarray, stages, thumb_candidates: int | None
           ) -> np.ndarray:
     """``(m, 3)``: the ordered triples a failing run's round checked, its candidates ``cands
     (k, 3)`` (Q ``q (k,)``) and the other assignments :func:`reassign` tried on them (with
-    the same ``stages`` and ``thumb_candidates``): a stage on the candidates with Q > 0, the
-    thumb-moved stages on the first ``thumb_candidates`` of those only."""
+    the same ``stages`` and ``thumb_candidates``): the first stage on every candidate with
+    Q > 0, the later (thumb-moved) stages on those among the first ``thumb_candidates``."""
     cands = np.asarray(cands, np.int64)
     k = len(cands)
     out = [cands]
