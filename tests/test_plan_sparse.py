@@ -66,6 +66,11 @@ def test_random_triples_equal_the_rows_np_unique_gives(n, count):
     assert got.dtype == np.int64 and np.array_equal(got, np.unique(t, axis=0))
 
 
+@pytest.mark.parametrize("n,count", [(2, 5), (3, 1), (5, 0)])
+def test_random_triples_without_a_valid_draw_are_empty(n, count):
+    assert random_triples(n, count, np.random.default_rng(0)).shape == (0, 3)
+
+
 def test_closure_share_counts_the_closing_triples(cap, reach_set, hand):
     space, _ = _setup(cap, reach_set, hand, CFG)
     n = space.levels[0].size
@@ -165,19 +170,19 @@ def test_a_draw_passes_over_the_excluded_rows_and_advances_the_generator_alike(c
     space, _ = _setup(cap, reach_set, hand, CFG)
     pool = EnumeratedSpace.of(space)
     m, k = len(pool.triples), CFG.round_candidates
-    exclude = np.zeros(m, bool)
-    exclude[pool.draw(np.random.default_rng(1), k, 0.01)] = True  # the best ones, say
+    exclude = pool.draw(np.random.default_rng(1), k, 0.01)  # the best ones, say
     a, b = np.random.default_rng(1), np.random.default_rng(1)
     plain, skipping = pool.draw(a, k, 0.01), pool.draw(b, k, 0.01, exclude)
-    assert not exclude[skipping].any() and len(set(skipping.tolist())) == k
-    assert exclude[plain].all()
+    assert not set(skipping.tolist()) & set(exclude.tolist()) and len(set(skipping.tolist())) == k
+    assert set(plain.tolist()) == set(exclude.tolist())
     assert a.random() == b.random()  # the same draws later
     # with a few rows left, those first; with none, as without the exclusion
-    left = np.ones(m, bool)
-    left[[3, 5]] = False
+    left = np.setdiff1d(np.arange(m), [3, 5])
     got = pool.draw(np.random.default_rng(2), k, 0.01, left)
     assert set(got.tolist()) == {3, 5} and len(got) == k
-    np.testing.assert_array_equal(pool.draw(np.random.default_rng(2), k, 0.01, np.ones(m, bool)),
+    np.testing.assert_array_equal(pool.draw(np.random.default_rng(2), k, 0.01, np.arange(m)),
+                                  pool.draw(np.random.default_rng(2), k, 0.01))
+    np.testing.assert_array_equal(pool.draw(np.random.default_rng(2), k, 0.01, exclude[:0]),
                                   pool.draw(np.random.default_rng(2), k, 0.01))
 
 
@@ -266,3 +271,66 @@ def test_a_drawing_run_does_not_draw_a_triple_its_rounds_refused(cap, reach_set,
         # every run comes to the one triple that passes, as its own assignment or another
         assert run.success and set(run.rounds[-1].units.tolist()) == set(target.tolist())
     assert compared > 0
+
+
+@pytest.mark.parametrize("shape,sparse_closure,why", [
+    ("cap", 0.0, "fit"),  # climbing rounds only
+    ("cap", CFG.sparse_closure, "fit"),  # climbs that end without force closure, then draws
+    # a dense ball taken as sparse, every refusal read as "no force closure": its climbs refuse
+    # closing triples, then the runs draw, and must pass over those too
+    ("ball", 1.0, "no_force_closure"),
+])
+def test_no_round_offers_a_triple_its_run_refused_before(cap, ball, reach_set, hand, monkeypatch,
+                                                         shape, sparse_closure, why):
+    # every hypothesis refused; what each round's check saw, recorded per round (one run per
+    # lockstep group, so the rounds come run by run)
+    import fgs.plan.core as core
+
+    cfg = dataclasses.replace(CFG, runs=3, max_rounds=8, lockstep=1,
+                              sparse_closure=sparse_closure)
+    space, check = _setup(cap if shape == "cap" else ball, reach_set, hand, cfg)
+    lv = space.levels[0]
+    log: list = []  # per round: (its candidates (k, 3), the triples its checks saw)
+
+    class Refusing(_OnlyOne):
+        def batch(self, contacts, normals_out, q, r, sample):
+            at = np.asarray(contacts).reshape(-1, 3, 3)
+            ids = np.argmin(((at[:, :, None] - lv.positions[None, None]) ** 2).sum(-1), axis=2)
+            log[-1][1].update(map(tuple, ids.tolist()))
+            return [("no_force_closure" if reason == "no_force_closure" else why, al)
+                    for reason, al in super().batch(contacts, normals_out, q, r, sample)]
+
+    staged = core.check_staged
+
+    def recording(check_, level0, cands, ev):
+        log.append((cands[0].copy(), set()))
+        return staged(check_, level0, cands, ev)
+
+    monkeypatch.setattr(core, "check_staged", recording)
+    res = plan(space, Refusing(check, np.full((3, 3), np.inf)), cfg, seed=3)
+    pool = set(map(tuple, EnumeratedSpace.of(space).triples.tolist()))
+    at, offered, drew = 0, 0, 0
+    before_drawing: set = set()  # pool triples refused by climbing rounds of runs that drew
+    for run in res.runs:
+        assert not run.success
+        refused: set = set()
+        drawn = _drawn(run, cfg.round_candidates)
+        for r, d in enumerate(drawn):
+            cands, seen = log[at]
+            at += 1
+            first = tuple(cands[0].tolist())
+            for j in range(0 if d else 1, len(cands)):
+                t = tuple(cands[j].tolist())
+                if j and t == first:
+                    continue  # a free place repeats the round's result
+                if not (d and pool <= refused):
+                    assert t not in refused, (run.run, r, j, t)
+                offered += bool(refused)
+            drew += bool(d)
+            if not d and any(drawn):
+                before_drawing |= seen & pool
+            refused |= seen
+    assert at == len(log) and offered > 0
+    assert (drew > 0) == (sparse_closure > 0)
+    if shape == "ball":
+        assert before_drawing  # the draws had climbing rounds' refusals to pass over

@@ -194,13 +194,11 @@ def plan(
                       units=space.levels[0].size, runs=tuple(results))
 
 
-def _rows(source: EnumeratedSpace, triples) -> np.ndarray:
-    """(m,) bool: the rows of ``source``'s triples among ``triples`` (ordered, any iterable of
-    3-tuples)."""
-    mask = np.zeros(len(source.triples), bool)
+def _rows(source: EnumeratedSpace, triples) -> set:
+    """The rows of ``source``'s triples among ``triples`` (ordered, any iterable of
+    3-tuples), as a set of ints."""
     rows = source.index(np.array(sorted(triples), np.int64).reshape(-1, 3))
-    mask[rows[rows >= 0]] = True
-    return mask
+    return set(rows[rows >= 0].tolist())
 
 
 def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: int,
@@ -234,8 +232,9 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
     # ordered triple, so a round that came back to one would fail it again (the plane's one
     # view re-drew its best few by Θ up to 7 times in 100 rounds; the spoon's climbs offered
     # a refused triple in 12 % of their later places); the same as rows of a drawing run's pool
+    # (row ids, not a mask of the pool: a run holds a few hundred of them)
     refused: dict[int, set] = {}
-    masks: dict[int, np.ndarray] = {}
+    refused_rows: dict[int, set] = {}
     for rnd in range(cfg.max_rounds):
         if not active:
             break
@@ -255,11 +254,12 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
         source = enum if small else pool
         if drawing:
             for i in drawing:
-                if i not in masks:
-                    masks[i] = _rows(source, refused.get(i, ()))
+                if i not in refused_rows:
+                    refused_rows[i] = _rows(source, refused.get(i, ()))
             parts.append((drawing, *source.round(
                 space, [rngs[i] for i in drawing], cfg.round_candidates, cfg.temperature,
-                [masks[i] for i in drawing])))
+                [np.fromiter(refused_rows[i], np.int64, len(refused_rows[i]))
+                 for i in drawing])))
         drawn = set(drawing)
         climbing = [i for i in active if i not in drawn]
         if climbing:
@@ -321,9 +321,9 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
                 t = tried(first_cands[b], first_q[b], ASSIGNMENT_STAGES[cfg.assignments],
                           cfg.thumb_candidates)
                 refused.setdefault(i, set()).update(map(tuple, t.tolist()))
-                if i in masks:
+                if i in refused_rows:
                     rows = source.index(t)
-                    masks[i][rows[rows >= 0]] = True
+                    refused_rows[i].update(rows[rows >= 0].tolist())
             if streak[i] < cfg.sparse_rounds:
                 streak[i] = streak[i] + 1 if reason == "no_force_closure" else 0
             evals[i] += int(round(per_run_evals))

@@ -95,15 +95,14 @@ class EnumeratedSpace:
              exclude: np.ndarray | None = None) -> np.ndarray:
         """``(k,)`` indices into :attr:`triples`, drawn without replacement with probability ∝
         exp(Θ / ``temperature``), in the order drawn; fewer than k triples: all of them, the
-        first repeated in the free places. ``exclude`` (m,) bool: rows not to draw (a run's
-        hypotheses the final check has already refused; it would refuse them again), unless
-        every row is excluded. The generator advances as without it."""
+        first repeated in the free places. ``exclude`` (e,) int64, distinct: rows not to draw (a
+        run's hypotheses the final check has already refused; it would refuse them again),
+        unless every row is excluded. The generator advances as without it."""
         keys = self.theta / temperature + rng.gumbel(size=len(self.theta))
-        if exclude is not None and not exclude.all():
-            keys = np.where(exclude, -np.inf, keys)
-            m = len(keys) - int(exclude.sum())
-        else:
-            m = len(keys)
+        m = len(keys)
+        if exclude is not None and 0 < len(exclude) < m:
+            keys[exclude] = -np.inf
+            m -= len(exclude)
         take = min(k, m)
         top = np.argpartition(-keys, take - 1)[:take] if take < len(keys) else np.arange(take)
         top = top[np.argsort(-keys[top], kind="stable")]
@@ -115,8 +114,8 @@ class EnumeratedSpace:
         """One round for the runs of ``rngs``: ``(batch, candidates (B, k, 3), their
         Evaluation over the B·k rows)``. The batch's trace is the k candidates (level 0) and
         its result the first of them, as :func:`fgs.plan.search.run_round` gives a climb's;
-        its evaluations are the candidates' new ones. ``exclude``: per run, None or the (m,)
-        bool rows :meth:`draw` passes over."""
+        its evaluations are the candidates' new ones. ``exclude``: per run, None or the
+        rows :meth:`draw` passes over."""
         evals0 = space.evaluations
         exclude = [None] * len(rngs) if exclude is None else exclude
         cands = np.stack([self.triples[self.draw(rng, k, temperature, ex)]
@@ -140,7 +139,7 @@ def random_triples(n: int, count: int, rng: np.random.Generator) -> np.ndarray:
     repeated triple are dropped, not drawn again)."""
     t = np.sort(rng.integers(0, n, size=(count, 3)), axis=1)
     t = t[(t[:, 0] < t[:, 1]) & (t[:, 1] < t[:, 2])]
-    if n ** 3 >= 2 ** 62:
+    if n ** 3 >= 2 ** 62 or not len(t):
         return np.unique(t, axis=0)
     # One int64 key per triple orders them as the rows do, so the sorted distinct keys give
     # the rows np.unique(t, axis=0) gives: 0.1 s on 2·10⁶ draws instead of 3.3 s (numpy 2.4's
