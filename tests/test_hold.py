@@ -276,7 +276,6 @@ def test_eval_hold_refuses_workers_with_scheduler(tmp_path):
 def test_hold_report_names_the_objects_below_target():
     from fgs.eval.holdreport import hold_section
     from fgs.eval.results import EvalResult, make_table
-    from fgs.eval.sections import fmt, md_table
 
     row = {"object": "o", "size": "r1", "runs": 4, "stable_pct": 100.0, "distinct_stable": 4,
            "tested": 4, "hold_pct": 75.0, "gripping_pct": 100.0, "backoff_hold_pct": 25.0,
@@ -284,7 +283,7 @@ def test_hold_report_names_the_objects_below_target():
            **{f"hold_{d}_pct": 100.0 for d in DIRECTIONS}}
     res = EvalResult("hold", {"hold": make_table([row, {**row, "object": "p", "tested": 0}])},
                      {}, {"hold": HoldConfig(worm=True).to_dict(), "friction": 0.5}, 1.0)
-    body, notes = hold_section(res, fmt, md_table)
+    body, notes = hold_section(res)
     assert "| o | r1 | 4 | 100 | 4 | 4 | 75 |" in body
     assert any("75–75 %" in n and "below the 90 % target: o." in n for n in notes)
     assert any("released ones (fewer than three fingers on) at most 0 %" in n for n in notes)

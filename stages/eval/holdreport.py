@@ -10,14 +10,16 @@ from __future__ import annotations
 import numpy as np
 
 from fgs.eval.results import EvalResult, table_rows
+from fgs.eval.sections import fmt, md_table
 from fgs.realize.hold import DIRECTIONS
 
 #: the targets of the hold test (docs/hold.md), %
 HOLD_TARGET, CONTROL_TARGET = 90.0, 5.0
 
 
-def hold_section(res: EvalResult, fmt, md_table) -> tuple[str, list[str]]:
-    """``(markdown table, discussion notes)``; ``fmt`` and ``md_table`` are the report's."""
+def hold_section(res: EvalResult) -> tuple[str, list[str]]:
+    """``(markdown table, discussion notes)``, formatted as the rest of the report
+    (:mod:`fgs.eval.sections`)."""
     rows = table_rows(res.tables["hold"])
     header = (["object", "size", "runs", "stable %", "distinct stable", "tested", "hold %"]
               + list(DIRECTIONS)

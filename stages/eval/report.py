@@ -19,8 +19,6 @@ from fgs.eval.results import EvalResult
 from fgs.eval.sections import (
     ablation_section,
     curves_section,
-    fmt,
-    md_table,
     scanned_section,
     table_section,
     tolerance_section,
@@ -102,7 +100,7 @@ def build_report(out_dir: Path, results: dict[str, tuple[EvalResult, Any]],
         elif exp == "hold":
             from fgs.eval.holdreport import hold_section
 
-            body, notes = hold_section(res, fmt, md_table)
+            body, notes = hold_section(res)
         else:
             body, notes = ablation_section(res)
         title = TITLES[exp]
@@ -120,7 +118,7 @@ def build_report(out_dir: Path, results: dict[str, tuple[EvalResult, Any]],
     if seed_tables is not None:
         from fgs.eval.seeds import seeds_section
 
-        body, notes = seeds_section(seed_tables[1], seed_tables[0], fmt, md_table)
+        body, notes = seeds_section(seed_tables[1], seed_tables[0])
         lines += ["## Fig. 6 at several seeds", "", body, "", "Discussion:", ""]
         lines += [f"- {n}" for n in notes] + ["", "Tables: `seed-S/table.h5`, combined: "
                                               "`seeds.csv`.", ""]

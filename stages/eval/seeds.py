@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from fgs.eval.sections import fmt, md_table
+
 #: the per-seed columns taken from each table row
 PER_SEED = ("stable_pct", "rounds_mean", "planned_pct", "units")
 
@@ -66,10 +68,10 @@ def _mean(v: np.ndarray) -> float:
     return float(v[ok].mean()) if ok.any() else float("nan")
 
 
-def seeds_section(rows: Sequence[Mapping[str, Any]], seeds: Sequence[int], fmt,
-                  md_table) -> tuple[str, list[str]]:
-    """The report's markdown for :func:`combine`'s ``rows``: ``(table, notes)``. ``fmt(v,
-    digits)`` and ``md_table(header, rows)`` are the report's formatters."""
+def seeds_section(rows: Sequence[Mapping[str, Any]], seeds: Sequence[int]
+                  ) -> tuple[str, list[str]]:
+    """The report's markdown for :func:`combine`'s ``rows``: ``(table, notes)``, formatted as
+    the rest of the report (:mod:`fgs.eval.sections`)."""
     seeds = list(seeds)
     header = (["object (size)"] + [f"stable % s{s}" for s in seeds] + ["stable % mean",
               "stable % paper"] + [f"rounds s{s}" for s in seeds] + ["rounds mean",
