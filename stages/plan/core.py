@@ -197,7 +197,7 @@ def plan(
 def _rows(source: EnumeratedSpace, triples) -> set:
     """The rows of ``source``'s triples among ``triples`` (ordered, any iterable of
     3-tuples), as a set of ints."""
-    rows = source.index(np.array(sorted(triples), np.int64).reshape(-1, 3))
+    rows = source.index(np.array(list(triples), np.int64).reshape(-1, 3))
     return set(rows[rows >= 0].tolist())
 
 
@@ -232,7 +232,8 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
     # ordered triple, so a round that came back to one would fail it again (the plane's one
     # view re-drew its best few by Θ up to 7 times in 100 rounds; the spoon's climbs offered
     # a refused triple in 12 % of their later places); the same as rows of a drawing run's pool
-    # (row ids, not a mask of the pool: a run holds a few hundred of them)
+    # (row ids, not a mask of the pool: ≤ ~21 per failing round; 100 runs failing 100 rounds
+    # hold ~40 MB of these sets, measured with tracemalloc)
     refused: dict[int, set] = {}
     refused_rows: dict[int, set] = {}
     for rnd in range(cfg.max_rounds):

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from functools import cached_property
 from itertools import combinations
 
 import numpy as np
@@ -79,17 +80,24 @@ class EnumeratedSpace:
                  len(g), space.levels[0].size)
         return cls(triples=g[order], theta=(q - space.beta * r)[order])
 
+    @cached_property
+    def _keys(self) -> tuple[int, np.ndarray]:
+        """``(n, keys (m,))``: one int64 per row in base ``n`` (one more than the largest unit
+        id), sorted as the rows are; computed once, :meth:`index` asks every failing round."""
+        n = int(self.triples.max()) + 1 if len(self.triples) else 1
+        return n, (self.triples[:, 0] * n + self.triples[:, 1]) * n + self.triples[:, 2]
+
     def index(self, triples: np.ndarray) -> np.ndarray:
         """``(m,) int64``: the rows of :attr:`triples` holding the ordered ``triples (m, 3)``,
         −1 for those it does not hold (the rows are lexicographic, so one sorted key each)."""
         t = np.asarray(triples, np.int64).reshape(-1, 3)
         if not len(self.triples) or not len(t):
             return np.full(len(t), -1, np.int64)
-        n = int(max(self.triples.max(), t.max())) + 1
-        keys = (self.triples[:, 0] * n + self.triples[:, 1]) * n + self.triples[:, 2]
-        want = (t[:, 0] * n + t[:, 1]) * n + t[:, 2]
+        n, keys = self._keys
+        inside = ((t >= 0) & (t < n)).all(1)  # a unit beyond the pool's is in no row
+        want = np.where(inside, (t[:, 0] * n + t[:, 1]) * n + t[:, 2], -1)
         at = np.minimum(np.searchsorted(keys, want), len(keys) - 1)
-        return np.where(keys[at] == want, at, -1)
+        return np.where(inside & (keys[at] == want), at, -1)
 
     def draw(self, rng: np.random.Generator, k: int, temperature: float,
              exclude: np.ndarray | None = None) -> np.ndarray:
@@ -142,8 +150,9 @@ def random_triples(n: int, count: int, rng: np.random.Generator) -> np.ndarray:
     if n ** 3 >= 2 ** 62 or not len(t):
         return np.unique(t, axis=0)
     # One int64 key per triple orders them as the rows do, so the sorted distinct keys give
-    # the rows np.unique(t, axis=0) gives: 0.1 s on 2·10⁶ draws instead of 3.3 s (numpy 2.4's
-    # np.unique, on rows or on the keys alike, costs ~50 sorts).
+    # the rows np.unique(t, axis=0) gives: this function takes 0.5 s on 2·10⁶ draws of 878
+    # units instead of 3.5 s (numpy 2.4's np.unique of 2·10⁶ int64 keys took 1.9 s, a sort of
+    # them 0.03 s).
     key = np.sort((t[:, 0] * n + t[:, 1]) * n + t[:, 2])
     key = key[np.r_[True, key[1:] != key[:-1]]]
     return np.stack([key // (n * n), key // n % n, key % n], 1)

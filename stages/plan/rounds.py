@@ -115,6 +115,13 @@ ASSIGNMENT_STAGES = {"search": [], "swap": [[[1, 0, 2]]],
                      "all": [[[1, 0, 2]], [[0, 2, 1], [2, 1, 0], [1, 2, 0], [2, 0, 1]]]}
 
 
+def _stage_candidates(stage: int, k: int, thumb_candidates: int | None) -> int:
+    """How many of a round's ``k`` candidates assignment stage ``stage`` tries: the first
+    (the F1/F2 swap) all of them, the thumb-moved ones the first ``thumb_candidates`` (None:
+    all). One rule for :func:`reassign`, which tries them, and :func:`tried`, which lists them."""
+    return k if stage == 0 or thumb_candidates is None else min(k, thumb_candidates)
+
+
 def tried(cands: np.ndarray, q: np.ndarray, stages, thumb_candidates: int | None = None
           ) -> np.ndarray:
     """``(m, 3)``: the ordered triples a failing run's round checked, its candidates ``cands
@@ -125,7 +132,7 @@ def tried(cands: np.ndarray, q: np.ndarray, stages, thumb_candidates: int | None
     k = len(cands)
     out = [cands]
     for stage, perms in enumerate(stages):
-        last = k if stage == 0 or thumb_candidates is None else min(k, thumb_candidates)
+        last = _stage_candidates(stage, k, thumb_candidates)
         block = cands[:last][np.asarray(q[:last]) > 0]
         out += [block[:, perm] for perm in perms]
     return np.concatenate(out)
@@ -148,7 +155,7 @@ def reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
     half = (k + 1) // 2
     for stage, perms in enumerate(stages):
         p_n = len(perms)
-        last = k if stage == 0 or thumb_candidates is None else min(k, thumb_candidates)
+        last = _stage_candidates(stage, k, thumb_candidates)
         # In halves of the candidates, as the search's assignment is checked: a run takes the
         # first that passes in (candidate, assignment) order, so the second half is only
         # needed for the runs the first leaves failing.
