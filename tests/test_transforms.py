@@ -61,3 +61,40 @@ def test_fit_rigid_batched_equals_single(rng):
     batch = tf.fit_rigid(src, dst)
     for i in range(4):
         assert np.allclose(batch[i], tf.fit_rigid(src[i], dst[i]))
+
+
+def _objective(r, h):
+    """Σ bᵢ · R aᵢ = tr(R h) for h = Σ aᵢ bᵢᵀ."""
+    return np.einsum("...ij,...ji->...", r, h)
+
+
+def test_best_rotation_quaternions_is_the_rigid_fits_rotation(rng):
+    # unmatched random sets, so that the unconstrained optimum is a reflection in about half of
+    # them (the case fit_rigid's determinant fix exists for), and noisy copies of a motion
+    src, dst = rng.normal(size=(2, 2000, 6, 3))
+    r_true = tf.random_rotation(rng, 1000)
+    dst[1000:] = src[1000:] @ r_true.swapaxes(-1, -2) + 0.01 * rng.normal(size=(1000, 6, 3))
+    h, _, _ = tf.rigid_correlation(src[..., :3, :], dst[..., :3, :], src[..., 3:, :],
+                                   dst[..., 3:, :], normal_weight=0.05)
+    assert (np.linalg.det(h[:1000]) < 0).mean() > 0.3
+    svd = tf.fit_rigid(src[..., :3, :], dst[..., :3, :], src[..., 3:, :], dst[..., 3:, :])
+    q = tf.best_rotation_quaternions(h)
+    assert q.shape == (2000, 4)
+    assert np.allclose(np.linalg.norm(q, axis=-1), 1.0)
+    r = tf.quat_to_matrix(q)
+    assert np.allclose(np.linalg.det(r), 1.0)
+    assert np.all(_objective(r, h) >= _objective(svd[..., :3, :3], h) - 1e-12)
+    assert np.allclose(r, svd[..., :3, :3], atol=1e-9)
+
+
+def test_best_rotation_quaternions_recovers_a_rotation_and_keeps_shapes(rng):
+    r_true = tf.random_rotation(rng, 12).reshape(3, 4, 3, 3)
+    a = rng.normal(size=(3, 4, 5, 3))
+    h = a.swapaxes(-1, -2) @ (a @ r_true.swapaxes(-1, -2))
+    q = tf.best_rotation_quaternions(h)
+    assert q.shape == (3, 4, 4)
+    assert np.allclose(tf.quat_to_matrix(q), r_true, atol=1e-10)
+    one = tf.best_rotation_quaternions(h[0, 0])
+    assert one.shape == (4,) and np.allclose(tf.quat_to_matrix(one), r_true[0, 0], atol=1e-10)
+    # the identity, where N's largest eigenvalue is simple and the others coincide
+    assert np.allclose(tf.quat_to_matrix(tf.best_rotation_quaternions(np.eye(3))), np.eye(3))

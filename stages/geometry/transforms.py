@@ -128,6 +128,28 @@ def quat_xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
     return np.concatenate([q[..., 3:], q[..., :3]], -1)
 
 
+def rigid_correlation(
+    src_points: np.ndarray,
+    dst_points: np.ndarray,
+    src_normals: np.ndarray | None = None,
+    dst_normals: np.ndarray | None = None,
+    normal_weight: float = 0.05,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The least-squares rigid fit's data (:func:`fit_rigid`): ``h (..., 3, 3)``, the correlation
+    ``Σ a bᵀ`` of the centred source and destination points (and the normals, as point pairs
+    scaled by ``normal_weight`` m), and the centroids ``cs, cd (..., 1, 3)``."""
+    src = np.asarray(src_points, dtype=float)
+    dst = np.asarray(dst_points, dtype=float)
+    cs = src.mean(-2, keepdims=True)
+    cd = dst.mean(-2, keepdims=True)
+    a = src - cs
+    b = dst - cd
+    if src_normals is not None and dst_normals is not None:
+        a = np.concatenate([a, normal_weight * np.asarray(src_normals, dtype=float)], -2)
+        b = np.concatenate([b, normal_weight * np.asarray(dst_normals, dtype=float)], -2)
+    return np.swapaxes(a, -1, -2) @ b, cs, cd
+
+
 def fit_rigid(
     src_points: np.ndarray,
     dst_points: np.ndarray,
@@ -142,16 +164,8 @@ def fit_rigid(
     (m), so a few millimetres of position matter as much as a few degrees of normal.
     Returns ``(..., 4, 4)``. Reflections are excluded (det = +1).
     """
-    src = np.asarray(src_points, dtype=float)
-    dst = np.asarray(dst_points, dtype=float)
-    cs = src.mean(-2, keepdims=True)
-    cd = dst.mean(-2, keepdims=True)
-    a = src - cs
-    b = dst - cd
-    if src_normals is not None and dst_normals is not None:
-        a = np.concatenate([a, normal_weight * np.asarray(src_normals, dtype=float)], -2)
-        b = np.concatenate([b, normal_weight * np.asarray(dst_normals, dtype=float)], -2)
-    h = np.swapaxes(a, -1, -2) @ b
+    h, cs, cd = rigid_correlation(src_points, dst_points, src_normals, dst_normals,
+                                  normal_weight)
     u, _, vt = np.linalg.svd(h)
     d = np.sign(np.linalg.det(np.swapaxes(vt, -1, -2) @ np.swapaxes(u, -1, -2)))
     diag = np.ones(h.shape[:-2] + (3,))
@@ -159,6 +173,64 @@ def fit_rigid(
     r = np.swapaxes(vt, -1, -2) @ (diag[..., :, None] * np.swapaxes(u, -1, -2))
     t = cd[..., 0, :] - np.einsum("...ij,...j->...i", r, cs[..., 0, :])
     return make_transform(r, t)
+
+
+def _det3(a, b, c, d, e, f, g, h, i):
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+
+
+def best_rotation_quaternions(h: np.ndarray, iterations: int = 30) -> np.ndarray:
+    """``(..., 4)`` unit quaternions (w, x, y, z) of the proper rotations R that maximise
+    ``Σ bᵢ · R aᵢ`` for correlations ``h = Σ aᵢ bᵢᵀ (..., 3, 3)``: the rotation of
+    :func:`fit_rigid` (the same to ~10⁻¹³ where the optimum is unique), for a fraction of a
+    batched 3 x 3 SVD's cost.
+
+    Horn's quaternion form: R is the eigenvector of the largest eigenvalue of a traceless
+    symmetric 4 x 4 matrix N of ``h``, found as Theobald's QCP does — Newton on N's
+    characteristic polynomial λ⁴ + c₂λ² + c₁λ + c₀, from an upper bound of its largest root
+    (so it descends to that root), then a column of the adjugate of N − λI (rank 3: every
+    column is a multiple of the eigenvector; the one with the largest diagonal entry is the
+    best conditioned). Every quantity is an entry-major ``(N,)`` array: elementwise numpy,
+    no per-matrix LAPACK calls."""
+    h = np.asarray(h, dtype=float)
+    shape = h.shape[:-2]
+    s = np.moveaxis(h.reshape(-1, 9), -1, 0)  # (9, N): entry-major
+    sxx, sxy, sxz, syx, syy, syz, szx, szy, szz = s
+    n00, n11 = sxx + syy + szz, sxx - syy - szz
+    n22, n33 = -sxx + syy - szz, -sxx - syy + szz
+    n01, n02, n03 = syz - szy, szx - sxz, sxy - syx
+    n12, n13, n23 = sxy + syx, szx + sxz, syz + szy
+    c2 = -2.0 * (s * s).sum(0)  # -tr(N²) / 2
+    c1 = -8.0 * _det3(sxx, sxy, sxz, syx, syy, syz, szx, szy, szz)
+    # det N by the 2 x 2 minors of rows 0-1 and of rows 2-3 (Laplace)
+    a01, a02, a03 = n00 * n11 - n01 * n01, n00 * n12 - n02 * n01, n00 * n13 - n03 * n01
+    a12, a13, a23 = n01 * n12 - n02 * n11, n01 * n13 - n03 * n11, n02 * n13 - n03 * n12
+    b01, b02, b03 = n02 * n13 - n12 * n03, n02 * n23 - n22 * n03, n02 * n33 - n23 * n03
+    b12, b13, b23 = n12 * n23 - n22 * n13, n12 * n33 - n23 * n13, n22 * n33 - n23 * n23
+    c0 = a01 * b23 - a02 * b13 + a03 * b12 + a12 * b03 - a13 * b02 + a23 * b01
+    # sqrt(tr N²) bounds every eigenvalue; from above the largest root, Newton on a polynomial
+    # with real roots descends to it monotonically
+    lam = np.sqrt(-2.0 * c2)
+    for _ in range(iterations):
+        l2 = lam * lam
+        f = (l2 + c2) * l2 + c1 * lam + c0
+        df = (4.0 * l2 + 2.0 * c2) * lam + c1
+        step = f / np.where(df == 0.0, 1.0, df)
+        lam = lam - step
+        if np.all(np.abs(step) <= 1e-13 * np.abs(lam)):
+            break
+    m = [[n00 - lam, n01, n02, n03], [n01, n11 - lam, n12, n13],
+         [n02, n12, n22 - lam, n23], [n03, n13, n23, n33 - lam]]
+    rest = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
+    adj = np.empty((4, 4, len(lam)))  # symmetric, as N − λI
+    for i in range(4):
+        for j in range(i, 4):
+            minor = _det3(*(m[r][c] for r in rest[i] for c in rest[j]))
+            adj[i, j] = adj[j, i] = -minor if (i + j) % 2 else minor
+    col = np.abs(adj[np.arange(4), np.arange(4)]).argmax(0)
+    q = adj[:, col, np.arange(len(lam))]  # (4, N)
+    q = q / np.sqrt((q * q).sum(0))
+    return np.moveaxis(q, 0, -1).reshape(shape + (4,))
 
 
 def random_rotation(rng: np.random.Generator, size: int | None = None) -> np.ndarray:

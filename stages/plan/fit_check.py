@@ -12,7 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from fgs.geometry.transforms import fit_rigid
+from fgs.geometry.transforms import (
+    best_rotation_quaternions,
+    fit_rigid,
+    quat_to_matrix,
+    rigid_correlation,
+)
 from fgs.hand.fit import fit_hand, surface_of
 from fgs.quality.core import closes
 
@@ -50,11 +55,16 @@ class FitCheck:
         k = min(self.fit_seeds, rs.n_samples)
         pool = min(self.fit_pool * k, rs.n_samples)
         near = self.index.nearest(contacts, normals_out, pool)  # (B, pool), nearest first
-        src_p, src_n = rs.pad_centres[near], rs.pad_normals[near]
-        palm = fit_rigid(src_p, contacts[:, None], src_n, -normals_out[:, None])
-        pick = spread_by_approach(palm[..., :3, 2], k)  # (B, k) into the pool
-        rows = np.arange(len(near))[:, None]
-        idx, palm = near[rows, pick], palm[rows, pick]
+        # The pool's approach directions from the rigid fits' rotations (by quaternion: a
+        # batched SVD of every pool member cost ~8 % of the fit), the palm poses then fitted
+        # for the chosen seeds only (the same poses as fitting the whole pool).
+        h, _, _ = rigid_correlation(rs.pad_centres[near], contacts[:, None],
+                                    rs.pad_normals[near], -normals_out[:, None])
+        approach = quat_to_matrix(best_rotation_quaternions(h))[..., :, 2]
+        pick = spread_by_approach(approach, k)  # (B, k) into the pool
+        idx = near[np.arange(len(near))[:, None], pick]
+        palm = fit_rigid(rs.pad_centres[idx], contacts[:, None], rs.pad_normals[idx],
+                         -normals_out[:, None])
         surf = None if rs.local_points is None else surface_of(self.hand, rs.local_points[idx])
         return fit_hand(self.hand, contacts, normals_out, palm, rs.joints[idx], surf,
                         best=best, prune_penalty=self._deep_penalty, **self.fit_kw)
