@@ -112,6 +112,15 @@ def test_lm_step_matches_the_dense_solve(hold):
     for i in range(b):
         ref = _dense_step(jac[i], res[i].reshape(18), lam[i], held[i])
         np.testing.assert_allclose(step[i], ref, rtol=1e-5, atol=1e-9 * np.abs(ref).max())
+    if not hold:
+        # the predicted decrease Nielsen's damping compares the actual one with: the linear
+        # model's |r|² − |r + Jδ|² along the step
+        same, pred = lm_step(a, mat, lam, predicted=True)
+        np.testing.assert_array_equal(same, step)
+        r = res.reshape(b, 18)
+        model = (r ** 2).sum(1) - ((r + (jac @ step[..., None])[..., 0]) ** 2).sum(1)
+        np.testing.assert_allclose(pred, model, rtol=1e-6)
+        assert (pred > 0).all()
 
 
 def test_held_variables_are_at_a_bound_pushed_outward():
@@ -138,8 +147,9 @@ def test_held_variables_are_at_a_bound_pushed_outward():
     assert not joints[:, M.S.start:].any()
 
 
-@pytest.mark.parametrize("hold", ["none", "all"])
-def test_fit_recovers_known_postures_from_perturbed_seeds(hold):
+@pytest.mark.parametrize("hold, damping", [("none", "marquardt"), ("all", "marquardt"),
+                                           ("none", "nielsen")])
+def test_fit_recovers_known_postures_from_perturbed_seeds(hold, damping):
     rng = np.random.default_rng(3)
     b, s = 40, 3
     h, x, _, contacts, m = _touching(rng, b)
@@ -151,7 +161,7 @@ def test_fit_recovers_known_postures_from_perturbed_seeds(hold):
                                            rng.normal(0, 0.01, 3))
     seeds_q = q_true[:, None] + rng.normal(0, 0.1, (b, s, 8))
     fit = F.fit_hand(HAND, contacts, m, seeds_p, seeds_q, np.repeat(x[:, None, M.S], s, 1),
-                     normal_weight=WN, standoff=STANDOFF, hold=hold)
+                     normal_weight=WN, standoff=STANDOFF, hold=hold, damping=damping)
     ok = fit.feasible(0.001, np.radians(2.0))
     assert ok.mean() >= 0.9
     assert np.median(fit.position_error) < 1e-4
@@ -179,6 +189,14 @@ def test_fit_is_equivariant_under_a_rigid_motion_of_the_object():
     # zero error can drift along the solution set differently in the two frames).
     np.testing.assert_allclose(moved.position_error, a.position_error, atol=1e-6)
     np.testing.assert_allclose(moved.normal_error, a.normal_error, atol=1e-5)
+
+
+def test_an_unknown_damping_is_refused():
+    rng = np.random.default_rng(4)
+    _, x, _, contacts, m = _touching(rng, 2)
+    with pytest.raises(ValueError, match="damping"):
+        F.fit_hand(HAND, contacts, m, np.repeat(np.eye(4)[None, None], 2, 0),
+                   np.zeros((2, 1, 8)), damping="newton")
 
 
 def test_unreachable_contacts_give_large_errors_not_a_crash():

@@ -22,8 +22,9 @@ the two to first order (``normal_weight`` m per rad: 10° ↔ 1 mm at the defaul
 
 Solver: projected Levenberg–Marquardt with the analytic Jacobian (revolute joints: ``a × (p −
 o)``), every problem of the batch stepped at once; the step is accepted where it lowers the
-problem's cost. A problem stops once an accepted step gains less than ``min_gain`` of its cost
-or its damping grows past 10⁶ (stalled). ``hold`` (an option, off by default: docs/fit.md,
+problem's cost; the damping λ follows Marquardt's rule, or Nielsen's (``damping``). A
+problem stops once an accepted step gains less than ``min_gain`` of its cost or its damping
+grows past 10⁶ (stalled). ``hold`` (an option, off by default: docs/fit.md,
 "The active set") holds the variables at a bound that the descent direction pushes out of it
 for the step, instead of clipping a step solved as if they could move. After a quarter of the
 iterations only each hypothesis' ``keep`` best seeds go on. The model (chains, residual, the
@@ -122,6 +123,7 @@ def fit_hand(
     best: bool = True,
     hold: str = "none",
     min_gain: float = 1e-6,
+    damping: str = "marquardt",
 ) -> FitResult:
     """Fit the hand to B contact sets from S seeds each; the best seed's fit is returned (with
     ``best=False`` every seed's, hypothesis-major: row ``b * S + s``).
@@ -135,12 +137,18 @@ def fit_hand(
                     pushes out of it are held for the step (:func:`_held`)
     min_gain      : a problem stops when an accepted step lowers its cost by less than this
                     fraction of it
+    damping       : marquardt (λ x 0.3 after an accepted step, x 10 after a refused one) or
+                    nielsen (by the ratio of the actual to the predicted decrease; about 0.9 of
+                    the steps are accepted against 0.6: docs/fit.md, "Nielsen's damping")
     keep          : after a quarter of the iterations only the ``keep`` best seeds of each
                     hypothesis are iterated further: lowest cost, after those that
                     ``prune_penalty(palm2obj (n,4,4), joints (n,8)) -> (n,)`` (≥ 0; > 0: worse,
                     e.g. a posture already deep in the object) ranks last; it is asked only
                     about the seeds that may be kept (:func:`_prune_scores`)
     """
+    if damping not in ("marquardt", "nielsen"):
+        raise ValueError(f"damping must be marquardt or nielsen, not {damping!r}")
+    nielsen = damping == "nielsen"
     h = FitHand(hand, across_max)
     wn = normal_weight
     c = np.asarray(contacts, float)
@@ -162,7 +170,7 @@ def fit_hand(
     # The problems still iterating, compacted as they drop out: their state and the normal
     # equations at it (x, rot, trans, cost above get a problem's state when it leaves).
     act = dict(idx=np.arange(n), x=x.copy(), rot=rot.copy(), trans=trans.copy(),
-               cost=cost.copy(), lam=np.full(n, 1e-3), a=eq[0], mat=eq[1],
+               cost=cost.copy(), lam=np.full(n, 1e-3), nu=np.full(n, 2.0), a=eq[0], mat=eq[1],
                target=target, target_n=target_n, pivot=pivot)
 
     def leave(mask):
@@ -184,7 +192,10 @@ def fit_hand(
         if act["idx"].size == 0:
             break
         step = lm_step(act["a"], act["mat"], act["lam"],
-                       None if hold == "none" else _held(h, act["x"], act["a"], act["mat"], hold))
+                       None if hold == "none" else _held(h, act["x"], act["a"], act["mat"], hold),
+                       predicted=nielsen)
+        if nielsen:
+            step, pred = step
         x_new = act["x"].copy()
         x_new[:, 6:] += step[:, 6:]
         h.project_(x_new)
@@ -196,6 +207,8 @@ def fit_hand(
         res = residual(geo.pts, geo.nrm, act["target"], act["target_n"], wn)
         cost_new = (res ** 2).sum((1, 2))
         ok = cost_new < act["cost"]
+        if nielsen:  # the actual decrease over the model's (of the step before clipping)
+            rho = (act["cost"] - cost_new) / np.maximum(pred, 1e-300)
         # The step stays where it lowers the cost; so do the normal equations at its state,
         # formed there only (~40 % of the steps are refused).
         acc = np.flatnonzero(ok)
@@ -209,8 +222,15 @@ def fit_hand(
             act[k][acc] = new
         gain = act["cost"] - cost_new
         act["cost"] = np.where(ok, cost_new, act["cost"])
-        lam = act["lam"] = np.minimum(np.maximum(
-            np.where(ok, act["lam"] * 0.3, act["lam"] * 10.0), 1e-9), 1e9)
+        if nielsen:
+            # Nielsen (1999): after a step that did as the model said, less damping; after one
+            # that barely helped, more; after refusals, a factor that doubles each time.
+            fac = np.maximum(1.0 / 3.0, 1.0 - (2.0 * np.minimum(rho, 1.0) - 1.0) ** 3)
+            new_lam = np.where(ok, act["lam"] * fac, act["lam"] * act["nu"])
+            act["nu"] = np.where(ok, 2.0, act["nu"] * 2.0)
+        else:
+            new_lam = np.where(ok, act["lam"] * 0.3, act["lam"] * 10.0)
+        lam = act["lam"] = np.minimum(np.maximum(new_lam, 1e-9), 1e9)
         done = (act["cost"] < 1e-12) | (lam > 1e6) | (ok & (gain < min_gain * act["cost"]))
         if done.any():
             leave(done)

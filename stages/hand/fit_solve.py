@@ -78,7 +78,7 @@ def normal_equations(jt: np.ndarray):
 
 
 def lm_step(a: np.ndarray, mat: np.ndarray, lam: np.ndarray,
-            held: np.ndarray | None = None) -> np.ndarray:
+            held: np.ndarray | None = None, predicted: bool = False):
     """(N, 19) the damped Gauss–Newton step ``−(JᵀJ + λ(diag + 10⁻⁹)I)⁻¹ Jᵀr`` from
     :func:`normal_equations`' pieces and ``lam (N,)``.
 
@@ -112,4 +112,11 @@ def lm_step(a: np.ndarray, mat: np.ndarray, lam: np.ndarray,
     # the fingers' right-hand sides less their coupling, one (12 x 7) product per problem
     rhs = (w[:, :, 7] - (w[:, :, :7] @ dg)[..., 0]).reshape(n, 3, 4)
     dfin = backward4(chol, rhs)  # (N, 3, 4)
-    return -np.concatenate([dg[..., 0], dfin.transpose(0, 2, 1).reshape(n, 12)], 1)
+    step = -np.concatenate([dg[..., 0], dfin.transpose(0, 2, 1).reshape(n, 12)], 1)
+    if not predicted:
+        return step
+    # the model's decrease of rᵀr along the (unclipped) step δ: −2gᵀδ − δᵀJᵀJδ = −gᵀδ + λδᵀDδ
+    ss, sf = dg[..., 0], dfin
+    pred = (ss * (a[:, :7, 7] + lam[:, None] * (d + 1e-9) * ss)).sum(1) + \
+        (sf * (mat[..., 7] + lam[:, None, None] * (df + 1e-9) * sf)).sum((1, 2))
+    return step, pred
