@@ -166,6 +166,18 @@ def fit_rows(cfg: PipelineConfig, spaces, hand, reach_set, index, quick: bool) -
             {"name": f"fit: time per hypothesis ({cfg.plan.fit_seeds} seeds, the {len(hyps)} "
                      f"hypotheses the runs ended their rounds with, {name})",
              "value": round(ms, 3), "unit": "ms"}]
+    if not quick:
+        # The Fig. 6 protocol's first batch (eval.runs runs in lockstep, as the table plans):
+        # larger, so numpy's per-call cost weighs less per hypothesis.
+        calls = []
+        plan_space(cfg, tree, points, normals, hand, reach_set, index, "multilevel",
+                   cfg.eval.runs, calls=calls, max_rounds=1)
+        big_c, big_n = calls[0]
+        ms_big = _best_ms(lambda: check.fit(big_c, big_n, best=False), len(big_c))
+        rows.append({"name": f"fit: time per hypothesis ({cfg.plan.fit_seeds} seeds, the Fig. 6 "
+                             f"protocol's first batch: {cfg.eval.runs} runs, {len(big_c)} "
+                             f"hypotheses, {name})",
+                     "value": round(ms_big, 3), "unit": "ms"})
     if passed.any():
         rows += [
             {"name": f"fit: median worst-finger position error of passing hypotheses ({name})",
