@@ -98,3 +98,17 @@ def test_best_rotation_quaternions_recovers_a_rotation_and_keeps_shapes(rng):
     assert one.shape == (4,) and np.allclose(tf.quat_to_matrix(one), r_true[0, 0], atol=1e-10)
     # the identity, where N's largest eigenvalue is simple and the others coincide
     assert np.allclose(tf.quat_to_matrix(tf.best_rotation_quaternions(np.eye(3))), np.eye(3))
+
+
+def test_best_rotation_quaternions_falls_back_where_the_rotation_is_not_unique(rng):
+    # collinear points, no normals: the rotation about their line is free (N's largest
+    # eigenvalue is double and the adjugate vanishes); and no data at all
+    a = np.outer(np.linspace(-1.0, 1.0, 5), [1.0, 2.0, 0.5])
+    r_true = tf.random_rotation(rng)
+    h = np.stack([a.T @ (a @ r_true.T), np.zeros((3, 3))])
+    q = tf.best_rotation_quaternions(h)
+    assert np.isfinite(q).all() and np.allclose(np.linalg.norm(q, axis=-1), 1.0)
+    r = tf.quat_to_matrix(q)
+    direction = np.array([1.0, 2.0, 0.5]) / np.linalg.norm([1.0, 2.0, 0.5])
+    assert np.allclose(r[0] @ direction, r_true @ direction, atol=1e-9)
+    assert np.isclose(_objective(r[0], h[0]), _objective(r_true, h[0]))

@@ -229,7 +229,17 @@ def best_rotation_quaternions(h: np.ndarray, iterations: int = 30) -> np.ndarray
             adj[i, j] = adj[j, i] = -minor if (i + j) % 2 else minor
     col = np.abs(adj[np.arange(4), np.arange(4)]).argmax(0)
     q = adj[:, col, np.arange(len(lam))]  # (4, N)
-    q = q / np.sqrt((q * q).sum(0))
+    norm = np.sqrt((q * q).sum(0))
+    # A repeated largest eigenvalue (collinear points, no normals: the rotation about the line
+    # is free) leaves the adjugate zero; those rows take the SVD's answer, as fit_rigid's.
+    weak = ~(norm > 1e-9 * np.maximum(lam, 1e-300) ** 3)
+    q = q / np.where(weak, 1.0, norm)
+    if weak.any():
+        u, _, vt = np.linalg.svd(h.reshape(-1, 3, 3)[weak])
+        v, ut = np.swapaxes(vt, -1, -2), np.swapaxes(u, -1, -2)
+        fix = np.ones((int(weak.sum()), 3))
+        fix[:, 2] = np.sign(np.linalg.det(v @ ut))
+        q[:, weak] = matrix_to_quat(v @ (fix[..., None] * ut)).T
     return np.moveaxis(q, 0, -1).reshape(shape + (4,))
 
 
