@@ -119,3 +119,14 @@ def test_every_field_of_every_section_is_documented():
             cls = type(getattr(cfg, name))
             docs = field_docs(cls)
             assert all(docs.values()), f"{name}: undocumented fields {[k for k, v in docs.items() if not v]}"
+
+
+def test_the_packaged_default_is_the_project_config():
+    # stages/pipeline.yaml ships the defaults inside the package; in a clone it is a link to
+    # ./pipeline.yaml, so the two can never differ (an editor that writes through a copy breaks it)
+    packaged = Path(__file__).resolve().parents[1] / "stages" / "pipeline.yaml"
+    top = PROJECT_ROOT / "pipeline.yaml"
+    if not (packaged.exists() and top.exists()):
+        pytest.skip("not a clone")
+    assert packaged.is_symlink()
+    assert packaged.read_bytes() == top.read_bytes()

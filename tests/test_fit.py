@@ -330,3 +330,33 @@ def test_cloud_noise_sees_noise_not_curvature():
     # The same noise on the sphere, along its normals.
     noisy = sphere + rng.normal(0, 0.001, (len(sphere), 1)) * sphere / 0.05
     assert cloud_noise(noisy) == pytest.approx(0.001, rel=0.35)
+
+
+def test_the_damping_rules():
+    ok = np.array([True, True, True, False, False])
+    lam = np.full(5, 1e-2)
+    nu = np.array([2.0, 2.0, 2.0, 2.0, 8.0])
+    # Marquardt: x 0.3 accepted, x 10 refused; nu untouched
+    new, nu_m = F._damping(ok, lam, nu)
+    np.testing.assert_allclose(new, [3e-3, 3e-3, 3e-3, 0.1, 0.1])
+    np.testing.assert_array_equal(nu_m, nu)
+    # Nielsen: a step that did as the model said (rho = 1) divides by 3, one at half (rho = 0.5)
+    # keeps lambda, one that barely helped (rho -> 0) doubles it; refusals multiply by nu, which
+    # doubles, and an accepted step resets nu to 2
+    rho = np.array([1.0, 0.5, 1e-12, -1.0, -1.0])
+    new, nu_n = F._damping(ok, lam, nu, rho)
+    np.testing.assert_allclose(new, [1e-2 / 3, 1e-2, 2e-2, 2e-2, 8e-2], rtol=1e-9)
+    np.testing.assert_array_equal(nu_n, [2.0, 2.0, 2.0, 4.0, 16.0])
+    # bounded
+    assert F._damping(np.array([False]), np.array([5e8]), np.array([4.0]), np.array([0.0]))[0] \
+        == 1e9
+
+
+def test_the_final_check_hands_the_fit_its_damping(reach_set):
+    from fgs.config import load_config
+    from fgs.plan.checks import FinalCheck
+
+    for value in ("marquardt", "nielsen"):
+        cfg = load_config(overrides=[f"plan.fit_damping={value}"])
+        check = FinalCheck.from_config(reach_set, HAND, np.zeros((0, 3)), cfg.plan, cfg.quality)
+        assert check.fit_kw["damping"] == value

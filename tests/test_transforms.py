@@ -102,13 +102,19 @@ def test_best_rotation_quaternions_recovers_a_rotation_and_keeps_shapes(rng):
 
 def test_best_rotation_quaternions_falls_back_where_the_rotation_is_not_unique(rng):
     # collinear points, no normals: the rotation about their line is free (N's largest
-    # eigenvalue is double and the adjugate vanishes); and no data at all
-    a = np.outer(np.linspace(-1.0, 1.0, 5), [1.0, 2.0, 0.5])
-    r_true = tf.random_rotation(rng)
-    h = np.stack([a.T @ (a @ r_true.T), np.zeros((3, 3))])
+    # eigenvalue is double and the adjugate vanishes); nearly collinear ones, where the
+    # adjugate's direction is ill-conditioned; and no data at all. Each gets fit_rigid's answer.
+    line = np.outer(np.linspace(-1.0, 1.0, 6), [1.0, 2.0, 0.5])
+    src = np.stack([line, line + 1e-4 * rng.normal(size=line.shape),
+                    line + 1e-3 * rng.normal(size=line.shape)])
+    r_true = tf.random_rotation(rng, 3)
+    dst = src @ r_true.swapaxes(-1, -2)
+    h, _, _ = tf.rigid_correlation(src, dst)
+    h = np.concatenate([h, np.zeros((1, 3, 3))])
     q = tf.best_rotation_quaternions(h)
     assert np.isfinite(q).all() and np.allclose(np.linalg.norm(q, axis=-1), 1.0)
     r = tf.quat_to_matrix(q)
-    direction = np.array([1.0, 2.0, 0.5]) / np.linalg.norm([1.0, 2.0, 0.5])
-    assert np.allclose(r[0] @ direction, r_true @ direction, atol=1e-9)
-    assert np.isclose(_objective(r[0], h[0]), _objective(r_true, h[0]))
+    svd = tf.fit_rigid(src, dst)[..., :3, :3]
+    np.testing.assert_allclose(r[:3], svd, atol=1e-8)
+    np.testing.assert_allclose(r[1:3], r_true[1:], atol=1e-6)  # the noisy lines pin it
+    np.testing.assert_allclose(r[3], np.eye(3), atol=1e-12)  # the SVD's answer for h = 0

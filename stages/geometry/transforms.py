@@ -191,7 +191,8 @@ def best_rotation_quaternions(h: np.ndarray, iterations: int = 30) -> np.ndarray
     (so it descends to that root), then a column of the adjugate of N − λI (rank 3: every
     column is a multiple of the eigenvector; the one with the largest diagonal entry is the
     best conditioned). Every quantity is an entry-major ``(N,)`` array: elementwise numpy,
-    no per-matrix LAPACK calls."""
+    no per-matrix LAPACK calls. Where the largest eigenvalue is (nearly) repeated and the
+    rotation (nearly) not unique, the row is solved by SVD as :func:`fit_rigid` solves it."""
     h = np.asarray(h, dtype=float)
     shape = h.shape[:-2]
     s = np.moveaxis(h.reshape(-1, 9), -1, 0)  # (9, N): entry-major
@@ -231,8 +232,11 @@ def best_rotation_quaternions(h: np.ndarray, iterations: int = 30) -> np.ndarray
     q = adj[:, col, np.arange(len(lam))]  # (4, N)
     norm = np.sqrt((q * q).sum(0))
     # A repeated largest eigenvalue (collinear points, no normals: the rotation about the line
-    # is free) leaves the adjugate zero; those rows take the SVD's answer, as fit_rigid's.
-    weak = ~(norm > 1e-9 * np.maximum(lam, 1e-300) ** 3)
+    # is free) leaves the adjugate zero, and a nearly repeated one leaves it small and its
+    # direction off by ε(λ/gap)², against the SVD's ε·λ/gap: such rows (adjugate below 10⁻³λ³,
+    # i.e. a gap below ~10⁻³λ; none among the planner's pools, whose smallest is 0.014) take
+    # the SVD's answer, as fit_rigid's.
+    weak = ~(norm > 1e-3 * np.maximum(lam, 1e-300) ** 3)
     q = q / np.where(weak, 1.0, norm)
     if weak.any():
         u, _, vt = np.linalg.svd(h.reshape(-1, 3, 3)[weak])

@@ -207,7 +207,9 @@ def fit_hand(
         res = residual(geo.pts, geo.nrm, act["target"], act["target_n"], wn)
         cost_new = (res ** 2).sum((1, 2))
         ok = cost_new < act["cost"]
-        if nielsen:  # the actual decrease over the model's (of the step before clipping)
+        if nielsen:
+            # the actual decrease over the linear model's (for the step before it was clipped
+            # to the bounds, and with the palm's rotation applied exactly, not linearised)
             rho = (act["cost"] - cost_new) / np.maximum(pred, 1e-300)
         # The step stays where it lowers the cost; so do the normal equations at its state,
         # formed there only (~40 % of the steps are refused).
@@ -222,15 +224,8 @@ def fit_hand(
             act[k][acc] = new
         gain = act["cost"] - cost_new
         act["cost"] = np.where(ok, cost_new, act["cost"])
-        if nielsen:
-            # Nielsen (1999): after a step that did as the model said, less damping; after one
-            # that barely helped, more; after refusals, a factor that doubles each time.
-            fac = np.maximum(1.0 / 3.0, 1.0 - (2.0 * np.minimum(rho, 1.0) - 1.0) ** 3)
-            new_lam = np.where(ok, act["lam"] * fac, act["lam"] * act["nu"])
-            act["nu"] = np.where(ok, 2.0, act["nu"] * 2.0)
-        else:
-            new_lam = np.where(ok, act["lam"] * 0.3, act["lam"] * 10.0)
-        lam = act["lam"] = np.minimum(np.maximum(new_lam, 1e-9), 1e9)
+        lam, act["nu"] = _damping(ok, act["lam"], act["nu"], rho if nielsen else None)
+        act["lam"] = lam
         done = (act["cost"] < 1e-12) | (lam > 1e6) | (ok & (gain < min_gain * act["cost"]))
         if done.any():
             leave(done)
@@ -240,6 +235,24 @@ def fit_hand(
     rows = np.arange(b) * s_n + cost.reshape(b, s_n).argmin(1) if best else np.arange(n)
     return _result(h, x[rows], rot[rows], trans[rows], target[rows], target_n[rows],
                    cost[rows], seed[rows])
+
+
+def _damping(ok: np.ndarray, lam: np.ndarray, nu: np.ndarray,
+             rho: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(lam, nu)`` after a step, per problem (N,): ``ok`` whether it was accepted.
+
+    ``rho`` None: Marquardt's rule, λ × 0.3 after an accepted step and × 10 after a refused
+    one. Else Nielsen's (1999), with ``rho`` the actual decrease over the predicted one: after
+    an accepted step λ × max(1/3, 1 − (2ρ − 1)³) (less damping after a step that did as the
+    model said, more after one that barely helped) and ν = 2; after a refused one λ × ν and ν
+    doubles. λ stays within [10⁻⁹, 10⁹]."""
+    if rho is None:
+        new = np.where(ok, lam * 0.3, lam * 10.0)
+    else:
+        fac = np.maximum(1.0 / 3.0, 1.0 - (2.0 * np.minimum(rho, 1.0) - 1.0) ** 3)
+        new = np.where(ok, lam * fac, lam * nu)
+        nu = np.where(ok, 2.0, nu * 2.0)
+    return np.minimum(np.maximum(new, 1e-9), 1e9), nu
 
 
 def _held(h: FitHand, x: np.ndarray, a: np.ndarray, mat: np.ndarray,

@@ -87,7 +87,10 @@ def lm_step(a: np.ndarray, mat: np.ndarray, lam: np.ndarray,
     and gradient) leaves the 7 x 7 Schur complement, solved by LAPACK: the same system as the
     dense 19 x 19 solve, for a fraction of its cost. ``held (N, 19)`` bool: variables whose
     diagonal gets :data:`HELD_DIAGONAL`, so they take no step and the others take the step of
-    the system without them (:func:`fgs.hand.fit._held`)."""
+    the system without them (:func:`fgs.hand.fit._held`). ``predicted``: ``(step, pred)``,
+    ``pred (N,)`` the linear model's decrease of rᵀr along the step, −gᵀδ + λδᵀDδ (Nielsen's
+    damping compares the actual decrease with it; a held variable's extra diagonal is left
+    out, its step being ~0)."""
     n = len(a)
     # The diagonals as strided views (8 x 8: every 9th entry; the 4 x 4 blocks at columns
     # 8-11 of rows of 12: every 13th from 8), without fancy indexing's copies.

@@ -133,7 +133,8 @@ def _best_ms(call, n: int) -> float:
 def fit_rows(cfg: PipelineConfig, spaces, hand, reach_set, index, quick: bool) -> list[dict]:
     """The kinematic fit alone: time per hypothesis (fastest of FIT_REPEATS calls) on the first
     batch the planner handed it (20 runs' first round candidates on the bunny, or the first
-    space), and on the hypotheses the runs' rounds ended with (a smaller batch), and its
+    space), on the hypotheses the runs' rounds ended with (a smaller batch) and, unless quick,
+    on the first batch of the Fig. 6 protocol (``eval.runs`` runs in lockstep); and its
     errors."""
     # bunny r1 first, else the first space whose runs hand the fit something (a space without
     # force closure runs no rounds)
@@ -172,12 +173,13 @@ def fit_rows(cfg: PipelineConfig, spaces, hand, reach_set, index, quick: bool) -
         calls = []
         plan_space(cfg, tree, points, normals, hand, reach_set, index, "multilevel",
                    cfg.eval.runs, calls=calls, max_rounds=1)
-        big_c, big_n = calls[0]
-        ms_big = _best_ms(lambda: check.fit(big_c, big_n, best=False), len(big_c))
-        rows.append({"name": f"fit: time per hypothesis ({cfg.plan.fit_seeds} seeds, the Fig. 6 "
-                             f"protocol's first batch: {cfg.eval.runs} runs, {len(big_c)} "
-                             f"hypotheses, {name})",
-                     "value": round(ms_big, 3), "unit": "ms"})
+        if calls:
+            big_c, big_n = calls[0]
+            ms_big = _best_ms(lambda: check.fit(big_c, big_n, best=False), len(big_c))
+            rows.append({"name": f"fit: time per hypothesis ({cfg.plan.fit_seeds} seeds, the "
+                                 f"Fig. 6 protocol's first batch: {cfg.eval.runs} runs, "
+                                 f"{len(big_c)} hypotheses, {name})",
+                         "value": round(ms_big, 3), "unit": "ms"})
     if passed.any():
         rows += [
             {"name": f"fit: median worst-finger position error of passing hypotheses ({name})",
