@@ -166,13 +166,19 @@ def fit_rigid(
     """
     h, cs, cd = rigid_correlation(src_points, dst_points, src_normals, dst_normals,
                                   normal_weight)
+    r = _kabsch_rotation(h)
+    t = cd[..., 0, :] - np.einsum("...ij,...j->...i", r, cs[..., 0, :])
+    return make_transform(r, t)
+
+
+def _kabsch_rotation(h: np.ndarray) -> np.ndarray:
+    """``(..., 3, 3)`` the proper rotations maximising ``Σ bᵢ · R aᵢ`` for correlations
+    ``h = Σ aᵢ bᵢᵀ (..., 3, 3)``, by SVD (the reflection excluded: det = +1)."""
     u, _, vt = np.linalg.svd(h)
     d = np.sign(np.linalg.det(np.swapaxes(vt, -1, -2) @ np.swapaxes(u, -1, -2)))
     diag = np.ones(h.shape[:-2] + (3,))
     diag[..., 2] = d
-    r = np.swapaxes(vt, -1, -2) @ (diag[..., :, None] * np.swapaxes(u, -1, -2))
-    t = cd[..., 0, :] - np.einsum("...ij,...j->...i", r, cs[..., 0, :])
-    return make_transform(r, t)
+    return np.swapaxes(vt, -1, -2) @ (diag[..., :, None] * np.swapaxes(u, -1, -2))
 
 
 def _det3(a, b, c, d, e, f, g, h, i):
@@ -234,16 +240,12 @@ def best_rotation_quaternions(h: np.ndarray, iterations: int = 30) -> np.ndarray
     # A repeated largest eigenvalue (collinear points, no normals: the rotation about the line
     # is free) leaves the adjugate zero, and a nearly repeated one leaves it small and its
     # direction off by ε(λ/gap)², against the SVD's ε·λ/gap: such rows (adjugate below 10⁻³λ³,
-    # i.e. a gap below ~10⁻³λ; none among the planner's pools, whose smallest is 0.014) take
-    # the SVD's answer, as fit_rigid's.
+    # i.e. a gap below ~10⁻³λ; none among the planner's pools, whose smallest is 0.017, on the
+    # plane's first batch of 100 runs) take the SVD's answer, as fit_rigid's.
     weak = ~(norm > 1e-3 * np.maximum(lam, 1e-300) ** 3)
     q = q / np.where(weak, 1.0, norm)
     if weak.any():
-        u, _, vt = np.linalg.svd(h.reshape(-1, 3, 3)[weak])
-        v, ut = np.swapaxes(vt, -1, -2), np.swapaxes(u, -1, -2)
-        fix = np.ones((int(weak.sum()), 3))
-        fix[:, 2] = np.sign(np.linalg.det(v @ ut))
-        q[:, weak] = matrix_to_quat(v @ (fix[..., None] * ut)).T
+        q[:, weak] = matrix_to_quat(_kabsch_rotation(h.reshape(-1, 3, 3)[weak])).T
     return np.moveaxis(q, 0, -1).reshape(shape + (4,))
 
 
