@@ -221,6 +221,39 @@ def test_a_failing_round_tries_other_finger_assignments(sphere, reach_set, hand,
     assert retried.any()  # the draw had failing rounds to retry
 
 
+@pytest.mark.parametrize("mode", ["swap", "all"])
+def test_the_tally_counts_every_assignment_the_check_judged(sphere, reach_set, hand, mode):
+    from fgs.plan.checks import REASONS
+    from fgs.plan.rounds import ASSIGNMENT_STAGES, reassign
+
+    space, _ = _setup(sphere, reach_set, hand)
+    lv = space.levels[0]
+    rng = np.random.default_rng(3)
+    cands = np.stack([[rng.choice(lv.size, 3, replace=False) for _ in range(2)]
+                      for _ in range(6)])
+    ev = space.evaluate(0, cands.reshape(-1, 3))
+    check = _OrderCheck(thumb=mode == "all")
+    checked = check.batch(lv.positions[cands.reshape(-1, 3)], None, None, None, None)
+    passed = np.array([r == "" for r, _ in checked]).reshape(6, 2)
+    verdicts = []  # every verdict reassign's checks return
+    judge = check.batch
+
+    def recording(*args):
+        out = judge(*args)
+        verdicts.extend(out)
+        return out
+
+    check.batch = recording
+    tally = np.zeros((6, len(REASONS)), np.int64)
+    reassign(space, check, cands, ev, checked, passed, ASSIGNMENT_STAGES[mode], tally=tally)
+    assert tally.sum() == len(verdicts) > 0
+    for col, reason in enumerate(REASONS):
+        assert tally[:, col].sum() == sum(r == reason for r, _ in verdicts)
+    closing = (ev.q.reshape(6, 2) > 0).any(1)
+    # a run that passed, or had nothing with force closure to re-assign, was not checked again
+    assert (tally.sum(1) > 0).tolist() == (~passed.any(1) & closing).tolist()
+
+
 class _RecordingCheck(_OrderCheck):
     """Fails everything and records the contacts asked about."""
 
@@ -606,6 +639,51 @@ def test_staged_check_decides_as_checking_every_candidate(box, reach_set, hand):
         np.testing.assert_array_equal(staged[j][1].joints, every[j][1].joints)
         if not passed[b].any():  # a failing run was checked in full
             assert all(staged[b * 6 + c][0] == every[b * 6 + c][0] for c in range(6))
+    # the tally: per run, each distinct triple it had checked counted once, by its verdict
+    from fgs.plan.checks import REASONS
+
+    tally = np.zeros((6, len(REASONS)), np.int64)
+    check_staged(check, lv, cands, ev, tally)
+    for b in range(6):
+        judged = {tuple(flat[b * 6 + c]): staged[b * 6 + c][0] for c in range(6)
+                  if staged[b * 6 + c] is not None}
+        want = [sum(v == reason for v in judged.values()) for reason in REASONS]
+        assert tally[b].tolist() == want
+
+
+def test_plans_record_how_many_hypotheses_each_round_judged(box, reach_set, hand, tmp_path):
+    """Every round records its final check's verdicts over all it tried (candidates and
+    finger assignments); plans.h5 keeps them, and schema-3 files read as not recorded."""
+    import h5py
+
+    from fgs.artifacts import plans as artifact
+    from fgs.plan.checks import REASONS
+    from fgs.provenance import Provenance
+
+    cfg = dataclasses.replace(PlanConfig(runs=12, maxiter=10, max_rounds=4), assignments="all",
+                              round_candidates=2)
+    space, check = _setup(box, reach_set, hand, cfg)
+    res = plan(space, check, cfg, seed=3)
+    hyps = [h for r in res.runs for h in r.rounds]
+    assert hyps and any(h.passed for h in hyps) and any(not h.passed for h in hyps)
+    for h in hyps:
+        assert h.checked.shape == (len(REASONS),) and h.checked.sum() >= 1
+        assert h.checked[REASONS.index(h.reason)] >= 1  # the recorded verdict is among them
+        assert (h.checked[0] >= 1) == h.passed  # a failing round judged nothing passable
+    path = artifact.write(tmp_path / "plans.h5", res, Provenance(stage="plan", config={},
+                                                                   seed=3))
+    back, _ = artifact.read(path, check_fresh=False)
+    np.testing.assert_array_equal([h.checked for r in back.runs for h in r.rounds],
+                                  [h.checked for h in hyps])
+    totals = np.sum([h.checked for h in hyps], 0)
+    got = artifact.summary(path)["hypotheses_checked"]
+    assert got == {(r or "passed"): int(t) for r, t in zip(REASONS, totals, strict=True)}
+    with h5py.File(path, "r+") as f:  # a schema-3 file: not recorded
+        del f["rounds/checked"]
+        f.attrs["schema_version"] = 3
+    old, _ = artifact.read(path, check_fresh=False)
+    assert all((h.checked == -1).all() for r in old.runs for h in r.rounds)
+    assert "hypotheses_checked" not in artifact.summary(path)
 
 
 def test_closure_first_ranks_every_force_closure_grasp_above_the_rest(sphere, reach_set, hand):

@@ -302,9 +302,9 @@ def test_no_round_offers_a_triple_its_run_refused_before(cap, ball, reach_set, h
 
     staged = core.check_staged
 
-    def recording(check_, level0, cands, ev):
+    def recording(check_, level0, cands, ev, tally=None):
         log.append((cands[0].copy(), set()))
-        return staged(check_, level0, cands, ev)
+        return staged(check_, level0, cands, ev, tally)
 
     monkeypatch.setattr(core, "check_staged", recording)
     res = plan(space, Refusing(check, np.full((3, 3), np.inf)), cfg, seed=3)

@@ -50,6 +50,12 @@ finger order F1, F2, F3 (F3 the opposing thumb). R runs, N rounds in all, T trac
 ``rounds/contact_observed`` (N, 3)        bool     that gap ≤ ``plan.observed_distance``: the
                                                    contact lies on observed surface (schema 3;
                                                    False = unknown from schema 2)
+``rounds/checked``          (N, 7)        int64    the hypotheses the round's final check judged,
+                                                   by verdict (attribute ``columns``: '' = passed,
+                                                   then the reasons above and ``touch``,
+                                                   ``unseen``): every candidate and finger
+                                                   assignment tried (schema 4; −1 from schema
+                                                   2–3: not recorded)
 ``rounds/time_s``           (N,)          float64  the round's share of wall time, s
 ``trace/theta|q|r``         (T,)          float64  Θ, Q, R of the current grasp per iteration
                                                    (−inf / 0 / inf for an inadmissible grasp)
@@ -78,12 +84,14 @@ from fgs.artifacts.core import (
     write_artifact,
 )
 from fgs.errors import ArtifactError
+from fgs.plan.checks import REASONS
 from fgs.plan.core import Hypothesis, PlanResult, RunResult
 
 KIND = "plans"
-SCHEMA_VERSION = 3
-#: versions read: 2 lacks the observed-surface record (read as NaN / False)
-READ_VERSIONS = (2, 3)
+SCHEMA_VERSION = 4
+#: versions read: 2 lacks the observed-surface record (read as NaN / False), 2 and 3 the
+#: verdicts of every hypothesis checked (read as −1)
+READ_VERSIONS = (2, 3, 4)
 
 _ROUND_FLOATS = ("theta", "q", "r", "penetration", "time_s", "q_fit")
 #: per-round arrays of the fit: name -> per-round shape
@@ -139,6 +147,9 @@ def write(path: str | Path, result: PlanResult, provenance: Provenance) -> Path:
                     .reshape(n, 3), unit="m")
         write_array(h, "contact_observed", np.array([x.contact_observed for x in rounds],
                                                     dtype=bool).reshape(n, 3))
+        write_array(h, "checked", np.array([x.checked for x in rounds], dtype=np.int64)
+                    .reshape(n, len(REASONS)), columns=list(REASONS),
+                    doc="hypotheses judged by the round's final check, by verdict")
         t = f.create_group("trace")
         for name in _TRACE:
             write_array(t, name, np.concatenate([getattr(r, f"trace_{name}") for r in runs])
@@ -178,6 +189,24 @@ def _check_rounds(rd: dict, reasons: list, rounds_ptr: np.ndarray, trace_ptr: np
         raise ArtifactError(f"{path}: /runs/rounds_indptr ends at {rounds_ptr[-1]}, expected {n}")
 
 
+def _read_checked(h: h5py.Group, n: int, version: int, path: str) -> np.ndarray:
+    """``(n, len(REASONS))`` the rounds' verdict counts, their columns in this version's order
+    of :data:`fgs.plan.checks.REASONS` (−1 before schema 4: not recorded)."""
+    if version < 4:
+        return np.full((n, len(REASONS)), -1, np.int64)
+    ds = h["checked"]
+    columns = [c.decode() if isinstance(c, bytes) else str(c) for c in ds.attrs.get("columns", [])]
+    unknown = sorted(set(columns) - set(REASONS))
+    if unknown:
+        raise ArtifactError(f"{path}: /rounds/checked has verdict columns {unknown} this "
+                            f"version does not know (expected some of {list(REASONS)})")
+    raw = read_array(h, "checked", np.int64)
+    require(raw, f"{path}: /rounds/checked", (n, len(columns)))
+    out = np.zeros((n, len(REASONS)), np.int64)
+    out[:, [REASONS.index(c) for c in columns]] = raw
+    return out
+
+
 def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Provenance]:
     """The plan result and provenance stored in ``path`` (kind/version/freshness checked)."""
     with open_artifact(path, KIND, READ_VERSIONS, check_fresh=check_fresh) as (f, prov):
@@ -201,6 +230,7 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Pro
         else:
             rd["observed_gap"] = np.full((n_rd, 3), np.nan)
             rd["contact_observed"] = np.zeros((n_rd, 3), bool)
+        rd["checked"] = _read_checked(h, n_rd, int(f.attrs["schema_version"]), str(path))
         _check_rounds(rd, rd_reason, rounds_ptr, trace_ptr, int(f.attrs["units"]), str(path))
         tr = {name: read_array(t, name) for name in (*_TRACE, "level", "round", "contacts")}
         require(tr["contacts"], f"{path}: /trace/contacts", (None, 3, 3), finite=True)
@@ -231,6 +261,7 @@ def read(path: str | Path, *, check_fresh: bool = True) -> tuple[PlanResult, Pro
                            on_tip=rd["on_tip"][j].astype(bool),
                            observed_gap=rd["observed_gap"][j],
                            contact_observed=rd["contact_observed"][j].astype(bool),
+                           checked=rd["checked"][j],
                            **{name: rd[name][j] for name in _ROUND_FIT})
                 for j in range(rounds_ptr[i], rounds_ptr[i + 1]))
             s = slice(trace_ptr[i], trace_ptr[i + 1])
@@ -272,6 +303,12 @@ def summary(path: str | Path) -> dict:
                                ("no_force_closure", "residual", "fit", "collision", "touch",
                                 "unseen")},
         }
+        if "checked" in f["rounds"]:  # schema 4: every hypothesis the checks judged
+            ds = f["rounds/checked"]
+            totals = ds[()].sum(0) if len(ds) else np.zeros(ds.shape[1], np.int64)
+            out["hypotheses_checked"] = {
+                (c.decode() if isinstance(c, bytes) else str(c)) or "passed": int(t)
+                for c, t in zip(ds.attrs["columns"], totals, strict=True)}
     return out
 
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fgs.errors import NoResultError
-from fgs.plan.checks import FinalCheck
+from fgs.plan.checks import REASONS, FinalCheck
 from fgs.plan.config import PlanConfig
 from fgs.plan.enumerate import EnumeratedSpace, enumerated, sparse
 from fgs.plan.rounds import ASSIGNMENT_STAGES, check_staged, reassign, round_candidates, tried
@@ -50,7 +50,10 @@ class Hypothesis:
     in its distal link's frame (m, unit; NaN when unknown); on_tip (3,) bool: on the tip round;
     q_fit: Q at the posed fingers' contacts; observed_gap (3,) m: each posed finger's touching
     point to the nearest cloud point (NaN: unknown); contact_observed (3,) bool: that gap is
-    within ``plan.observed_distance`` (the contact lies on observed surface).
+    within ``plan.observed_distance`` (the contact lies on observed surface); checked
+    (len(REASONS),) int64: how many hypotheses the round's final check judged, by verdict in
+    the order of ``fgs.plan.checks.REASONS`` (every candidate and finger assignment it
+    tried, each distinct triple once; −1: not recorded).
     """
 
     units: np.ndarray
@@ -73,6 +76,7 @@ class Hypothesis:
     q_fit: float = 0.0
     observed_gap: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
     contact_observed: np.ndarray = field(default_factory=lambda: np.zeros(3, bool))
+    checked: np.ndarray = field(default_factory=lambda: np.full(len(REASONS), -1, np.int64))
 
     @property
     def passed(self) -> bool:
@@ -280,12 +284,13 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
         new_evals = sum(part[1].evaluations for part in parts)
         b_n, k = cands.shape[:2]
         flat = cands.reshape(-1, 3)
-        checked, passed = check_staged(check, level0, cands, ev)
+        tally = np.zeros((b_n, len(REASONS)), np.int64)
+        checked, passed = check_staged(check, level0, cands, ev, tally)
         first_cands, first_q = cands, ev.q.reshape(b_n, k)  # before other assignments
         if cfg.assignments != "search":
             cands, ev, checked, passed = reassign(space, check, cands, ev, checked, passed,
                                                   ASSIGNMENT_STAGES[cfg.assignments],
-                                                  cfg.thumb_candidates)
+                                                  cfg.thumb_candidates, tally)
             flat = cands.reshape(-1, 3)
         # The first passing candidate, in order of Θ (the level-0 result first), else that one.
         pick = np.where(passed.any(1), passed.argmax(1), 0)
@@ -310,6 +315,7 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
                 local_normals=al.local_normals, on_tip=al.on_tip, q_fit=al.q_fit,
                 observed_gap=np.asarray(al.observed_gap, float),
                 contact_observed=np.asarray(al.observed_gap) <= cfg.observed_distance,
+                checked=tally[b],
             ))
             lv_pos = [space.levels[lv].positions for lv in range(space.n_levels)]
             batch, j = of_run[i]

@@ -9,7 +9,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from fgs.plan.checks import REASONS
 from fgs.plan.space import Evaluation, SearchSpace
+
+
+def count(tally: np.ndarray | None, runs, results) -> None:
+    """Add verdicts ``results`` [(reason, alignment)] to ``tally (B, len(REASONS))`` in place,
+    each on its row of ``runs`` (an int array, one per result; ``tally`` None: nothing)."""
+    if tally is None or not len(results):
+        return
+    col = np.fromiter((REASONS.index(r) for r, _ in results), np.int64, len(results))
+    np.add.at(tally, (np.asarray(runs, np.int64), col), 1)
 
 
 def round_candidates(space: SearchSpace, batch, k: int, neighbours: bool = False,
@@ -76,12 +86,14 @@ def _moved(space: SearchSpace, grasp: np.ndarray, taken: list, n: int,
     return out
 
 
-def check_staged(check, level0, cands: np.ndarray, ev) -> tuple[list, np.ndarray]:
+def check_staged(check, level0, cands: np.ndarray, ev, tally: np.ndarray | None = None
+                  ) -> tuple[list, np.ndarray]:
     """The final check of a round's candidates ``cands (B, k, 3)``: ``(checked (B·k) of
     (reason, alignment) or None where not checked, passed (B, k) bool)``. The first half of each
     run's candidates is checked first and the rest only for the runs none of those passed; a
     candidate repeated within a run is checked once. A run takes its first passing candidate,
-    so the outcome is that of checking all of them; most runs pass on their first ones."""
+    so the outcome is that of checking all of them; most runs pass on their first ones.
+    ``tally (B, len(REASONS))``: each verdict counted on its run's row (:func:`count`)."""
     b_n, k = cands.shape[:2]
     flat = cands.reshape(-1, 3)
     checked: list = [None] * (b_n * k)
@@ -100,6 +112,7 @@ def check_staged(check, level0, cands: np.ndarray, ev) -> tuple[list, np.ndarray
                           ev.q[uniq], ev.r[uniq], ev.sample[uniq])
         for row, r in zip(uniq, res, strict=True):
             checked[row] = r
+        count(tally, np.asarray(uniq, np.int64) // k, res)
         # a repeat takes the check of the same triple in its run (this stage or the first)
         for row, key in zip(rows, keys, strict=True):
             checked[row] = checked[first[key]]
@@ -139,7 +152,8 @@ def tried(cands: np.ndarray, q: np.ndarray, stages, thumb_candidates: int | None
 
 
 def reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
-              passed: np.ndarray, stages, thumb_candidates: int | None = None):
+              passed: np.ndarray, stages, thumb_candidates: int | None = None,
+              tally: np.ndarray | None = None):
     """Other finger assignments of the round's hypotheses, for the runs none of whose ``k``
     candidates ``cands (B, k, 3)`` passed: the same contacts with the fingers exchanged, each
     with its own reach residual and fit (Q is a set function of the contacts, the same). The
@@ -147,7 +161,7 @@ def reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
     first that passes in (stage, candidate, assignment) order, recorded with its units in the
     new order; stages after the first (the thumb moved) try only the first ``thumb_candidates``
     candidates (None: all). Returns ``(cands, ev, checked, passed)`` with those candidates
-    replaced."""
+    replaced. ``tally``: as :func:`check_staged`'s, every assignment checked counted."""
     k = cands.shape[1]
     lv = space.levels[0]
     cands, passed, checked = cands.copy(), passed.copy(), list(checked)
@@ -176,6 +190,7 @@ def reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
             ev_sw = space.evaluate(0, flat[rows])  # indexed like rows
             checked_sw = check.batch(lv.positions[flat[rows]], lv.normals[flat[rows]],
                                      ev_sw.q, ev_sw.r, ev_sw.sample)
+            count(tally, retry[rows // (n_c * p_n)], checked_sw)
             ok = np.zeros(len(flat), bool)
             ok[rows] = [reason == "" for reason, _ in checked_sw]
             slot = np.full(len(flat), -1)
