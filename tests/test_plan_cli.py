@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import trimesh
@@ -42,11 +44,16 @@ def files(tmp_path_factory):
     return d, hier, reach, upstream
 
 
-def test_plan_writes_an_artifact_that_reads_back(files, tmp_path):
+def test_plan_writes_an_artifact_that_reads_back(files, tmp_path, capsys):
     _, hier, reach, _ = files
     out = tmp_path / "plans.h5"
     assert main(["plan", str(hier), str(reach), "-o", str(out), "--runs", "3", *TINY]) == 0
     result, prov = plans_art.read(out)
+    # the summary names every hypothesis the checks judged, as plans.h5 sums them
+    judged = plans_art.summary(out)["hypotheses_checked"]
+    line = next(x for x in capsys.readouterr().out.splitlines() if "hypotheses judged" in x)
+    assert re.search(r"hypotheses judged\W+(\d+) \(", line).group(1) == str(sum(judged.values()))
+    assert all(f"{k} {v}" in line for k, v in judged.items() if v)
     assert prov.stage == "plan" and prov.object["name"] == "box"
     assert {ref.role for ref in prov.inputs} == {"hierarchy", "reach"}
     assert set(prov.config) == {"plan", "quality"} and prov.config["plan"]["maxiter"] == 15

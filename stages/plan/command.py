@@ -33,6 +33,7 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
             log_plan(rec, result, points)
     echo_kv([
         ("written", str(output)),
+        *_judged(result),
         ("method", result.method),
         ("units", result.units if result.searched == UNITS
          else f"{result.units} (with the reserve: no grasp of the units alone passes)"),
@@ -42,3 +43,19 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
         ("rounds (mean, successful runs)", f"{result.rounds_mean:.2f}"),
         ("time per round", f"{result.time_per_round_s:.3f} s"),
     ])
+
+
+def _judged(result) -> list[tuple[str, str]]:
+    """``[("hypotheses judged", "N (passed a, fit b, ...)")]``: every hypothesis the rounds'
+    final checks judged, by verdict (none when no round recorded them)."""
+    import numpy as np
+
+    from fgs.plan.checks import REASONS
+
+    rows = [h.checked for r in result.runs for h in r.rounds if (h.checked >= 0).all()]
+    if not rows:
+        return []
+    total = np.sum(rows, 0)
+    parts = ", ".join(f"{r or 'passed'} {int(n)}" for r, n in zip(REASONS, total, strict=True)
+                      if n)
+    return [("hypotheses judged", f"{int(total.sum())} ({parts})")]
