@@ -183,10 +183,9 @@ class _OrderCheck:
         return [("" if o else "fit", None) for o in ok]
 
 
-@pytest.mark.parametrize("mode", ["swap", "all"])
-def test_a_failing_round_tries_other_finger_assignments(sphere, reach_set, hand, mode):
-    from fgs.plan.rounds import ASSIGNMENT_STAGES, reassign
-
+def _failing_rounds(sphere, reach_set, hand, mode):
+    """Six runs' rounds of two random candidates each, judged by an :class:`_OrderCheck`:
+    ``(space, level 0, cands (6, 2, 3), their Evaluation, the check, its verdicts, passed)``."""
     space, _ = _setup(sphere, reach_set, hand)
     lv = space.levels[0]
     rng = np.random.default_rng(3)
@@ -196,6 +195,14 @@ def test_a_failing_round_tries_other_finger_assignments(sphere, reach_set, hand,
     check = _OrderCheck(thumb=mode == "all")
     checked = check.batch(lv.positions[cands.reshape(-1, 3)], None, None, None, None)
     passed = np.array([r == "" for r, _ in checked]).reshape(6, 2)
+    return space, lv, cands, ev, check, checked, passed
+
+
+@pytest.mark.parametrize("mode", ["swap", "all"])
+def test_a_failing_round_tries_other_finger_assignments(sphere, reach_set, hand, mode):
+    from fgs.plan.rounds import ASSIGNMENT_STAGES, reassign
+
+    space, lv, cands, ev, check, checked, passed = _failing_rounds(sphere, reach_set, hand, mode)
     got, ev2, checked2, passed2 = reassign(space, check, cands, ev, checked, passed,
                                            ASSIGNMENT_STAGES[mode])
     for b in range(6):
@@ -226,15 +233,7 @@ def test_the_tally_counts_every_assignment_the_check_judged(sphere, reach_set, h
     from fgs.plan.checks import REASONS
     from fgs.plan.rounds import ASSIGNMENT_STAGES, reassign
 
-    space, _ = _setup(sphere, reach_set, hand)
-    lv = space.levels[0]
-    rng = np.random.default_rng(3)
-    cands = np.stack([[rng.choice(lv.size, 3, replace=False) for _ in range(2)]
-                      for _ in range(6)])
-    ev = space.evaluate(0, cands.reshape(-1, 3))
-    check = _OrderCheck(thumb=mode == "all")
-    checked = check.batch(lv.positions[cands.reshape(-1, 3)], None, None, None, None)
-    passed = np.array([r == "" for r, _ in checked]).reshape(6, 2)
+    space, lv, cands, ev, check, checked, passed = _failing_rounds(sphere, reach_set, hand, mode)
     verdicts = []  # every verdict reassign's checks return
     judge = check.batch
 
