@@ -233,24 +233,55 @@ def test_the_tally_counts_every_assignment_the_check_judged(sphere, reach_set, h
     from fgs.plan.checks import REASONS
     from fgs.plan.rounds import ASSIGNMENT_STAGES, reassign
 
-    space, lv, cands, ev, check, checked, passed = _failing_rounds(sphere, reach_set, hand, mode)
-    verdicts = []  # every verdict reassign's checks return
-    judge = check.batch
+    space, _ = _setup(sphere, reach_set, hand)
+    lv = space.levels[0]
+    # every run on units of its own, so a triple names its run; two runs whose result has force
+    # closure offer it twice (as a run with fewer grasps does), so their assignments repeat
+    triples = np.random.default_rng(3).permutation(lv.size)[:lv.size // 3 * 3].reshape(-1, 3)
+    closes = space.evaluate(0, triples).q > 0
+    assert closes.sum() >= 6 and len(triples) >= 12
+    # each run's result closes, its second candidate is drawn from the rest
+    cands = np.stack([triples[closes][:6], triples[~closes][:6] if (~closes).sum() >= 6
+                      else triples[closes][6:12]], 1)
+    cands[[1, 4], 1] = cands[[1, 4], 0]
+    owner = np.full(lv.size, -1)
+    for b in range(6):
+        owner[cands[b].ravel()] = b
 
-    def recording(*args):
-        out = judge(*args)
-        verdicts.extend(out)
-        return out
+    class Judge:
+        """Run 0 passes where F1's x exceeds F2's; everything else fails, as a fit in the odd
+        runs and a collision in the even ones. Records (run, triple, verdict) of every ask."""
 
-    check.batch = recording
+        asked: list = []
+
+        def batch(self, contacts, *_):
+            ids = [tuple(int(np.flatnonzero((lv.positions == p).all(1))[0]) for p in c)
+                   for c in contacts]
+            out = [("" if owner[t[0]] == 0 and c[0, 0] > c[1, 0] else
+                    "fit" if owner[t[0]] % 2 else "collision", None)
+                   for t, c in zip(ids, np.asarray(contacts), strict=True)]
+            self.asked += [(int(owner[t[0]]), t, r) for t, (r, _) in zip(ids, out, strict=True)]
+            return out
+
+    check = Judge()
+    ev = space.evaluate(0, cands.reshape(-1, 3))
+    checked = check.batch(lv.positions[cands.reshape(-1, 3)])
+    passed = np.array([r == "" for r, _ in checked]).reshape(6, 2)
+    check.asked = []
     tally = np.zeros((6, len(REASONS)), np.int64)
     reassign(space, check, cands, ev, checked, passed, ASSIGNMENT_STAGES[mode], tally=tally)
-    assert tally.sum() == len(verdicts) > 0
-    for col, reason in enumerate(REASONS):
-        assert tally[:, col].sum() == sum(r == reason for r, _ in verdicts)
+    before = {(b, tuple(c)) for b in range(6) for c in cands[b].tolist()}
+    want = np.zeros_like(tally)
+    for b, t, r in dict.fromkeys(check.asked):  # each (run, triple) once, not judged before
+        if (b, t) not in before:
+            want[b, REASONS.index(r)] += 1
+    np.testing.assert_array_equal(tally, want)
     closing = (ev.q.reshape(6, 2) > 0).any(1)
     # a run that passed, or had nothing with force closure to re-assign, was not checked again
     assert (tally.sum(1) > 0).tolist() == (~passed.any(1) & closing).tolist()
+    # the repeating runs were asked the same assignments twice and counted them once
+    assert len(check.asked) > want.sum() > 0
+    assert len({x[2] for x in check.asked}) >= 2  # more than one column was filled
 
 
 class _RecordingCheck(_OrderCheck):
@@ -638,16 +669,21 @@ def test_staged_check_decides_as_checking_every_candidate(box, reach_set, hand):
         np.testing.assert_array_equal(staged[j][1].joints, every[j][1].joints)
         if not passed[b].any():  # a failing run was checked in full
             assert all(staged[b * 6 + c][0] == every[b * 6 + c][0] for c in range(6))
-    # the tally: per run, each distinct triple it had checked counted once, by its verdict
+    # the tally: per run, each distinct triple it had checked counted once, by its verdict;
+    # in every run the second half repeats a candidate of the first
     from fgs.plan.checks import REASONS
 
+    cands[:, 4] = cands[:, 1]
+    ev = space.evaluate(0, cands.reshape(-1, 3))
     tally = np.zeros((6, len(REASONS)), np.int64)
-    check_staged(check, lv, cands, ev, tally)
+    staged, _ = check_staged(check, lv, cands, ev, tally)
+    flat = cands.reshape(-1, 3)
     for b in range(6):
         judged = {tuple(flat[b * 6 + c]): staged[b * 6 + c][0] for c in range(6)
                   if staged[b * 6 + c] is not None}
         want = [sum(v == reason for v in judged.values()) for reason in REASONS]
         assert tally[b].tolist() == want
+    assert any(staged[b * 6 + 4] is not None for b in range(6))  # a repeat was reached
 
 
 def test_plans_record_how_many_hypotheses_each_round_judged(box, reach_set, hand, tmp_path):
@@ -677,6 +713,32 @@ def test_plans_record_how_many_hypotheses_each_round_judged(box, reach_set, hand
     totals = np.sum([h.checked for h in hyps], 0)
     got = artifact.summary(path)["hypotheses_checked"]
     assert got == {(r or "passed"): int(t) for r, t in zip(REASONS, totals, strict=True)}
+    # a damaged record is refused in one line
+    import shutil
+
+    from fgs.errors import ArtifactError
+
+    def damaged(edit, match):
+        bad = tmp_path / f"bad-{match[:8]}.h5"
+        shutil.copy(path, bad)
+        with h5py.File(bad, "r+") as f:
+            edit(f["rounds/checked"])
+        with pytest.raises(ArtifactError, match=match):
+            artifact.read(bad, check_fresh=False)
+
+    def twice(ds):
+        ds.attrs["columns"] = ["", "fit", *REASONS[2:]]  # 'fit' twice, no no_force_closure
+
+    def negative(ds):
+        ds[0, 3] = -5
+
+    def mixed(ds):
+        ds[0, 0] = -1
+
+    damaged(twice, "each of")
+    damaged(negative, "counts")
+    damaged(mixed, "mixes")
+    damaged(lambda ds: ds.attrs.__delitem__("columns"), "no attribute 'columns'")
     with h5py.File(path, "r+") as f:  # a schema-3 file: not recorded
         del f["rounds/checked"]
         f.attrs["schema_version"] = 3

@@ -327,6 +327,8 @@ def test_no_round_offers_a_triple_its_run_refused_before(cap, ball, reach_set, h
                     assert t not in refused, (run.run, r, j, t)
                 offered += bool(refused)
             drew += bool(d)
+            # the round's record counts each triple its checks saw once (drawn or climbed)
+            assert run.rounds[r].checked.sum() == len(seen), (run.run, r)
             if not d and any(drawn):
                 before_drawing |= seen & pool
             refused |= seen

@@ -190,19 +190,28 @@ def _check_rounds(rd: dict, reasons: list, rounds_ptr: np.ndarray, trace_ptr: np
 
 
 def _read_checked(h: h5py.Group, n: int, version: int, path: str) -> np.ndarray:
-    """``(n, len(REASONS))`` the rounds' verdict counts, their columns in this version's order
-    of :data:`fgs.plan.checks.REASONS` (−1 before schema 4: not recorded)."""
+    """``(n, len(REASONS))`` the rounds' verdict counts, their columns in the order of
+    :data:`fgs.plan.checks.REASONS` (−1 before schema 4, and in a round that did not record
+    them: not recorded)."""
     if version < 4:
         return np.full((n, len(REASONS)), -1, np.int64)
-    ds = h["checked"]
-    columns = [c.decode() if isinstance(c, bytes) else str(c) for c in ds.attrs.get("columns", [])]
-    unknown = sorted(set(columns) - set(REASONS))
-    if unknown:
-        raise ArtifactError(f"{path}: /rounds/checked has verdict columns {unknown} this "
-                            f"version does not know (expected some of {list(REASONS)})")
-    raw = read_array(h, "checked", np.int64)
-    require(raw, f"{path}: /rounds/checked", (n, len(columns)))
-    out = np.zeros((n, len(REASONS)), np.int64)
+    where = f"{path}: /rounds/checked"
+    raw = read_array(h, "checked")
+    if "columns" not in h["checked"].attrs:
+        raise ArtifactError(f"{where} has no attribute 'columns' (its verdicts' names)")
+    columns = [c.decode() if isinstance(c, bytes) else str(c)
+               for c in np.atleast_1d(h["checked"].attrs["columns"])]
+    if sorted(columns) != sorted(REASONS):
+        raise ArtifactError(f"{where} has verdict columns {columns}, expected each of "
+                            f"{list(REASONS)} once")
+    require(raw, where, (n, len(columns)))
+    if raw.dtype.kind not in "iu" or (raw.size and raw.min() < -1):
+        raise ArtifactError(f"{where} holds {raw.dtype} values down to "
+                            f"{raw.min() if raw.size else 0}, expected counts ≥ 0 (−1: not "
+                            "recorded)")
+    if ((raw < 0).any(1) & (raw >= 0).any(1)).any():
+        raise ArtifactError(f"{where} mixes counts and −1 within a round")
+    out = np.empty((n, len(REASONS)), np.int64)
     out[:, [REASONS.index(c) for c in columns]] = raw
     return out
 
@@ -305,7 +314,10 @@ def summary(path: str | Path) -> dict:
         }
         if "checked" in f["rounds"]:  # schema 4: every hypothesis the checks judged
             ds = f["rounds/checked"]
-            totals = ds[()].sum(0) if len(ds) else np.zeros(ds.shape[1], np.int64)
+            rows = ds[()]
+            # rounds that recorded their verdicts (a hand-built result may hold −1 rows)
+            totals = rows[(rows >= 0).all(1)].sum(0) if len(rows) else np.zeros(ds.shape[1],
+                                                                                 np.int64)
             out["hypotheses_checked"] = {
                 (c.decode() if isinstance(c, bytes) else str(c)) or "passed": int(t)
                 for c, t in zip(ds.attrs["columns"], totals, strict=True)}

@@ -53,7 +53,7 @@ class Hypothesis:
     within ``plan.observed_distance`` (the contact lies on observed surface); checked
     (len(REASONS),) int64: how many hypotheses the round's final check judged, by verdict in
     the order of ``fgs.plan.checks.REASONS`` (every candidate and finger assignment it
-    tried, each distinct triple once; −1: not recorded).
+    tried, each distinct triple of the run once; −1: not recorded).
     """
 
     units: np.ndarray
@@ -315,7 +315,7 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
                 local_normals=al.local_normals, on_tip=al.on_tip, q_fit=al.q_fit,
                 observed_gap=np.asarray(al.observed_gap, float),
                 contact_observed=np.asarray(al.observed_gap) <= cfg.observed_distance,
-                checked=tally[b],
+                checked=tally[b].copy(),
             ))
             lv_pos = [space.levels[lv].positions for lv in range(space.n_levels)]
             batch, j = of_run[i]

@@ -15,7 +15,8 @@ from fgs.plan.space import Evaluation, SearchSpace
 
 def count(tally: np.ndarray | None, runs, results) -> None:
     """Add verdicts ``results`` [(reason, alignment)] to ``tally (B, len(REASONS))`` in place,
-    each on its row of ``runs`` (an int array, one per result; ``tally`` None: nothing)."""
+    each on its row of ``runs`` (an int array, one per result; ``tally`` None: nothing). The
+    callers pass each (run, triple) of a round once."""
     if tally is None or not len(results):
         return
     col = np.fromiter((REASONS.index(r) for r, _ in results), np.int64, len(results))
@@ -121,6 +122,18 @@ def check_staged(check, level0, cands: np.ndarray, ev, tally: np.ndarray | None 
     return checked, passed.reshape(b_n, k)
 
 
+def _unseen(judged: set, runs: np.ndarray, triples: np.ndarray) -> list[int]:
+    """The rows of ``(runs (n,), triples (n, 3))`` whose (run, triple) is not in ``judged``,
+    each pair once; they are added to it."""
+    out = []
+    for i, (run, triple) in enumerate(zip(runs.tolist(), triples.tolist(), strict=True)):
+        key = (run, *triple)
+        if key not in judged:
+            judged.add(key)
+            out.append(i)
+    return out
+
+
 #: the finger assignments a failing round tries, in stages (each only for the runs still
 #: failing): F1 and F2 exchanged (the thumb keeps its contact), then the thumb on either other
 #: contact
@@ -161,9 +174,15 @@ def reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
     first that passes in (stage, candidate, assignment) order, recorded with its units in the
     new order; stages after the first (the thumb moved) try only the first ``thumb_candidates``
     candidates (None: all). Returns ``(cands, ev, checked, passed)`` with those candidates
-    replaced. ``tally``: as :func:`check_staged`'s, every assignment checked counted."""
+    replaced. ``tally``: as :func:`check_staged`'s, each assignment judged counted, a (run,
+    triple) the round had already judged (in ``checked``, or by an earlier assignment) not
+    again."""
     k = cands.shape[1]
     lv = space.levels[0]
+    # the (run, triple) pairs the round has judged: a repeat is counted once (an assignment
+    # can repeat a candidate, or another candidate's assignment)
+    judged = {(row // k, *cands.reshape(-1, 3)[row].tolist()) for row, c in enumerate(checked)
+              if c is not None} if tally is not None else set()
     cands, passed, checked = cands.copy(), passed.copy(), list(checked)
     cols = {name: getattr(ev, name).copy() for name in ("theta", "q", "r", "sample")}
     half = (k + 1) // 2
@@ -190,7 +209,9 @@ def reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
             ev_sw = space.evaluate(0, flat[rows])  # indexed like rows
             checked_sw = check.batch(lv.positions[flat[rows]], lv.normals[flat[rows]],
                                      ev_sw.q, ev_sw.r, ev_sw.sample)
-            count(tally, retry[rows // (n_c * p_n)], checked_sw)
+            if tally is not None:
+                new = _unseen(judged, retry[rows // (n_c * p_n)], flat[rows])
+                count(tally, retry[rows // (n_c * p_n)][new], [checked_sw[i] for i in new])
             ok = np.zeros(len(flat), bool)
             ok[rows] = [reason == "" for reason, _ in checked_sw]
             slot = np.full(len(flat), -1)
