@@ -189,6 +189,12 @@ def _check_rounds(rd: dict, reasons: list, rounds_ptr: np.ndarray, trace_ptr: np
         raise ArtifactError(f"{path}: /runs/rounds_indptr ends at {rounds_ptr[-1]}, expected {n}")
 
 
+def _columns(ds: h5py.Dataset) -> list[str]:
+    """The verdict names of ``rounds/checked`` (its attribute ``columns``), as str."""
+    return [c.decode() if isinstance(c, bytes) else str(c)
+            for c in np.atleast_1d(ds.attrs["columns"])]
+
+
 def _read_checked(h: h5py.Group, n: int, version: int, path: str) -> np.ndarray:
     """``(n, len(REASONS))`` the rounds' verdict counts, their columns in the order of
     :data:`fgs.plan.checks.REASONS` (−1 before schema 4, and in a round that did not record
@@ -199,8 +205,7 @@ def _read_checked(h: h5py.Group, n: int, version: int, path: str) -> np.ndarray:
     raw = read_array(h, "checked")
     if "columns" not in h["checked"].attrs:
         raise ArtifactError(f"{where} has no attribute 'columns' (its verdicts' names)")
-    columns = [c.decode() if isinstance(c, bytes) else str(c)
-               for c in np.atleast_1d(h["checked"].attrs["columns"])]
+    columns = _columns(h["checked"])
     if sorted(columns) != sorted(REASONS):
         raise ArtifactError(f"{where} has verdict columns {columns}, expected each of "
                             f"{list(REASONS)} once")
@@ -318,9 +323,8 @@ def summary(path: str | Path) -> dict:
             # rounds that recorded their verdicts (a hand-built result may hold −1 rows)
             totals = rows[(rows >= 0).all(1)].sum(0) if len(rows) else np.zeros(ds.shape[1],
                                                                                  np.int64)
-            out["hypotheses_checked"] = {
-                (c.decode() if isinstance(c, bytes) else str(c)) or "passed": int(t)
-                for c, t in zip(ds.attrs["columns"], totals, strict=True)}
+            out["hypotheses_checked"] = {c or "passed": int(t)
+                                         for c, t in zip(_columns(ds), totals, strict=True)}
     return out
 
 

@@ -45,17 +45,12 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
     ])
 
 
+
 def _judged(result) -> list[tuple[str, str]]:
-    """``[("hypotheses judged", "N (passed a, fit b, ...)")]``: every hypothesis the rounds'
-    final checks judged, by verdict (none when no round recorded them)."""
-    import numpy as np
-
-    from fgs.plan.checks import REASONS
-
-    rows = [h.checked for r in result.runs for h in r.rounds if (h.checked >= 0).all()]
-    if not rows:
+    """``[("hypotheses judged", "N (passed a, fit b, ...)")]`` from ``result.verdicts`` (none
+    when no round recorded them)."""
+    v = result.verdicts
+    if not v:
         return []
-    total = np.sum(rows, 0)
-    parts = ", ".join(f"{r or 'passed'} {int(n)}" for r, n in zip(REASONS, total, strict=True)
-                      if n)
-    return [("hypotheses judged", f"{int(total.sum())} ({parts})")]
+    parts = ", ".join(f"{name} {n}" for name, n in v.items() if n)
+    return [("hypotheses judged", f"{sum(v.values())} ({parts})")]

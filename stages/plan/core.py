@@ -138,6 +138,17 @@ class PlanResult:
         n = sum(len(r.rounds) for r in self.runs)
         return sum(r.time_s for r in self.runs) / n if n else float("nan")
 
+    @property
+    def verdicts(self) -> dict[str, int]:
+        """Every hypothesis the rounds' final checks judged, by verdict (``passed``, then the
+        reasons of :data:`fgs.plan.checks.REASONS`), over the rounds that recorded them (empty
+        when none did)."""
+        rows = [h.checked for r in self.runs for h in r.rounds if (h.checked >= 0).all()]
+        if not rows:
+            return {}
+        return {reason or "passed": int(n)
+                for reason, n in zip(REASONS, np.sum(rows, 0), strict=True)}
+
 
 def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig,
                cloud: np.ndarray | None = None, scan: bool = False) -> SearchSpace:

@@ -56,7 +56,7 @@ class FitCheck:
         pool = min(self.fit_pool * k, rs.n_samples)
         near = self.index.nearest(contacts, normals_out, pool)  # (B, pool), nearest first
         # The pool's approach directions from the rigid fits' rotations (by quaternion: a
-        # batched SVD of every pool member cost ~8 % of the fit), the palm poses then fitted
+        # batched SVD of every pool member cost ~7 % of the fit), the palm poses then fitted
         # for the chosen seeds only (the same poses as fitting the whole pool).
         h, _, _ = rigid_correlation(rs.pad_centres[near], contacts[:, None],
                                     rs.pad_normals[near], -normals_out[:, None])

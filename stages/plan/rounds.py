@@ -210,8 +210,9 @@ def reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
             checked_sw = check.batch(lv.positions[flat[rows]], lv.normals[flat[rows]],
                                      ev_sw.q, ev_sw.r, ev_sw.sample)
             if tally is not None:
-                new = _unseen(judged, retry[rows // (n_c * p_n)], flat[rows])
-                count(tally, retry[rows // (n_c * p_n)][new], [checked_sw[i] for i in new])
+                runs = retry[rows // (n_c * p_n)]  # each checked row's run
+                new = _unseen(judged, runs, flat[rows])
+                count(tally, runs[new], [checked_sw[i] for i in new])
             ok = np.zeros(len(flat), bool)
             ok[rows] = [reason == "" for reason, _ in checked_sw]
             slot = np.full(len(flat), -1)
