@@ -593,12 +593,13 @@ def test_round_candidates_start_with_the_paper_hypothesis(box, reach_set, hand):
 
 
 def test_round_neighbours_fill_the_free_places_with_one_contact_moved(box, reach_set, hand):
-    from fgs.plan.rounds import round_candidates
+    from fgs.plan.rounds import NEIGHBOUR_PLACES, round_candidates
 
     space, _, batch = _one_round(box, reach_set, hand, 3)
     k = 24
     plain, _ = round_candidates(space, batch, k)
     cands, ev = round_candidates(space, batch, k, neighbours=True)
+    short, _ = round_candidates(space, batch, NEIGHBOUR_PLACES, neighbours=True)
     lv = space.levels[0]
     lvl0 = np.asarray(batch.trace_level) == 0
     filled = 0
@@ -610,6 +611,9 @@ def test_round_neighbours_fill_the_free_places_with_one_contact_moved(box, reach
         assert rows[:n_own] == [tuple(g) for g in plain[b][:n_own]]
         new = [g for g in rows[n_own:] if g not in visited]
         assert len(set(new)) == len(new)  # no grasp twice
+        # neighbours fill the first places only: a longer list starts as the short one
+        assert all(j < NEIGHBOUR_PLACES for j, g in enumerate(rows) if g not in visited)
+        assert rows[:NEIGHBOUR_PLACES] == [tuple(g) for g in short[b]]
         theta = ev.theta.reshape(3, k)[b]
         q = ev.q.reshape(3, k)[b]
         for j, g in enumerate(rows[n_own:], start=n_own):
@@ -650,25 +654,45 @@ def test_round_candidates_pass_over_the_triples_a_run_refused(box, reach_set, ha
         assert free[:len(kept)] == kept[:len(free)]
 
 
-def test_staged_check_decides_as_checking_every_candidate(box, reach_set, hand):
-    from fgs.plan.rounds import check_staged, round_candidates
+def test_check_stages_start_small_and_double():
+    from fgs.plan.rounds import stages
+
+    assert stages(8) == [(0, 4), (4, 8)]  # the two halves of the default round
+    assert stages(16) == [(0, 4), (4, 8), (8, 16)]
+    assert stages(6) == [(0, 3), (3, 6)] and stages(4) == [(0, 2), (2, 4)]
+    assert stages(1) == [(0, 1)] and stages(10) == [(0, 4), (4, 8), (8, 10)]
+    assert stages(16, last=1) == [(0, 1)] and stages(16, last=6) == [(0, 4), (4, 6)]
+    for k in range(1, 40):  # consecutive, covering every candidate once
+        got = stages(k)
+        assert got[0][0] == 0 and got[-1][1] == k
+        assert all(a[1] == b[0] and a[0] < a[1] for a, b in zip(got, got[1:] + [(k, k + 1)]))
+
+
+@pytest.mark.parametrize("k", [6, 12])
+def test_staged_check_decides_as_checking_every_candidate(box, reach_set, hand, k):
+    from fgs.plan.rounds import check_staged, round_candidates, stages
 
     space, check, batch = _one_round(box, reach_set, hand, 6, seed0=10)
-    cands, ev = round_candidates(space, batch, 6, neighbours=True)
+    cands, ev = round_candidates(space, batch, k, neighbours=True)
     lv = space.levels[0]
     flat = cands.reshape(-1, 3)
     every = check.batch(lv.positions[flat], lv.normals[flat], ev.q, ev.r, ev.sample)
-    every_passed = np.array([r == "" for r, _ in every]).reshape(6, 6)
+    every_passed = np.array([r == "" for r, _ in every]).reshape(6, k)
     staged, passed = check_staged(check, lv, cands, ev)
     # the same first passing candidate per run (or none), with the same check of it
     assert every_passed.any() and not every_passed.all()
     for b in range(6):
         assert passed[b].any() == every_passed[b].any()
-        j = b * 6 + (int(every_passed[b].argmax()) if every_passed[b].any() else 0)
+        j = b * k + (int(every_passed[b].argmax()) if every_passed[b].any() else 0)
         assert staged[j] is not None and staged[j][0] == every[j][0]
         np.testing.assert_array_equal(staged[j][1].joints, every[j][1].joints)
         if not passed[b].any():  # a failing run was checked in full
-            assert all(staged[b * 6 + c][0] == every[b * 6 + c][0] for c in range(6))
+            assert all(staged[b * k + c][0] == every[b * k + c][0] for c in range(k))
+    # a run that passes in its first stage is checked no further; one that fails every
+    # stage before the last reaches it (twelve: a third stage, 8-12)
+    reached = [staged[b * k + k - 1] is not None for b in range(6)]
+    assert reached == [not every_passed[b, :stages(k)[-1][0]].any() for b in range(6)]
+    assert any(reached) and not all(reached)
     # the tally: per run, each distinct triple it had checked counted once, by its verdict;
     # in every run the second half repeats a candidate of the first
     from fgs.plan.checks import REASONS
@@ -679,11 +703,11 @@ def test_staged_check_decides_as_checking_every_candidate(box, reach_set, hand):
     staged, _ = check_staged(check, lv, cands, ev, tally)
     flat = cands.reshape(-1, 3)
     for b in range(6):
-        judged = {tuple(flat[b * 6 + c]): staged[b * 6 + c][0] for c in range(6)
-                  if staged[b * 6 + c] is not None}
+        judged = {tuple(flat[b * k + c]): staged[b * k + c][0] for c in range(k)
+                  if staged[b * k + c] is not None}
         want = [sum(v == reason for v in judged.values()) for reason in REASONS]
         assert tally[b].tolist() == want
-    assert any(staged[b * 6 + 4] is not None for b in range(6))  # a repeat was reached
+    assert any(staged[b * k + 4] is not None for b in range(6))  # a repeat was reached
 
 
 def test_plans_record_how_many_hypotheses_each_round_judged(box, reach_set, hand, tmp_path):

@@ -23,6 +23,11 @@ def count(tally: np.ndarray | None, runs, results) -> None:
     np.add.at(tally, (np.asarray(runs, np.int64), col), 1)
 
 
+#: the places of a round's candidate list that neighbours of its result may fill (the first
+#: two check stages of eight, :func:`stages`)
+NEIGHBOUR_PLACES = 8
+
+
 def round_candidates(space: SearchSpace, batch, k: int, neighbours: bool = False,
                      refused: list | None = None):
     """The hypotheses a round offers the final check: ``(units (B, k, 3) int64, their
@@ -30,9 +35,11 @@ def round_candidates(space: SearchSpace, batch, k: int, neighbours: bool = False
     hypothesis); with ``k`` > 1 the next are the best other distinct grasps the level-0 climb
     visited (by Θ, force closure first); with ``neighbours`` the places still free go to the
     result with one contact moved to a neighbouring unit (force closure only, by Θ); a run with
-    fewer repeats its result. ``refused``: per run None or a set of ordered triples (tuples of
-    ints) its earlier rounds refused, which places 1 ... k − 1 pass over (candidate 0 stays the
-    round's result)."""
+    fewer repeats its result. Neighbours fill only the first :data:`NEIGHBOUR_PLACES` places:
+    the climb's own grasps are evaluated already, a neighbour's Θ is computed for the list, and
+    most runs never reach the later places. ``refused``: per run None or a set of ordered
+    triples (tuples of ints) its earlier rounds refused, which places 1 ... k − 1 pass over
+    (candidate 0 stays the round's result)."""
     final = batch.units
     b_n = len(final)
     out = np.repeat(final[:, None], k, axis=1)
@@ -51,8 +58,9 @@ def round_candidates(space: SearchSpace, batch, k: int, neighbours: bool = False
                 others = [g for g, t in zip(uniq[order], theta[order], strict=True)
                           if np.isfinite(t) and not np.array_equal(g, final[b])
                           and tuple(g.tolist()) not in skip][: k - 1]
-            if neighbours and len(others) < k - 1:
-                others += _moved(space, final[b], others, k - 1 - len(others), skip)
+            free = min(k, NEIGHBOUR_PLACES) - 1 - len(others)
+            if neighbours and free > 0:
+                others += _moved(space, final[b], others, free, skip)
             for j, g in enumerate(others):
                 out[b, j + 1] = g
     return out, space.evaluate(0, out.reshape(-1, 3))
@@ -87,23 +95,43 @@ def _moved(space: SearchSpace, grasp: np.ndarray, taken: list, n: int,
     return out
 
 
+#: the candidates of a round's first check stage (:func:`stages`)
+FIRST_STAGE = 4
+
+
+def stages(k: int, last: int | None = None) -> list[tuple[int, int]]:
+    """``[(lo, hi)]``: the stages in which a round's ``k`` candidates are checked, each for the
+    runs the earlier ones left failing: the first ``min(4, ⌈k/2⌉)``, then stages that double
+    (eight: 0–4, 4–8; sixteen: 0–4, 4–8, 8–16; four: 0–2, 2–4). A run that passes early pays
+    for few fits, a run that keeps failing reaches the later candidates in few batches.
+    ``last``: only the first ``last`` candidates (the thumb-moved assignments)."""
+    stop = k if last is None else min(k, last)
+    size = max(1, min(FIRST_STAGE, (k + 1) // 2))
+    out, lo = [], 0
+    while lo < stop:
+        hi = min(stop, lo + size if lo == 0 else 2 * lo)
+        out.append((lo, hi))
+        lo = hi
+    return out
+
+
 def check_staged(check, level0, cands: np.ndarray, ev, tally: np.ndarray | None = None
                   ) -> tuple[list, np.ndarray]:
     """The final check of a round's candidates ``cands (B, k, 3)``: ``(checked (B·k) of
-    (reason, alignment) or None where not checked, passed (B, k) bool)``. The first half of each
-    run's candidates is checked first and the rest only for the runs none of those passed; a
-    candidate repeated within a run is checked once. A run takes its first passing candidate,
-    so the outcome is that of checking all of them; most runs pass on their first ones.
+    (reason, alignment) or None where not checked, passed (B, k) bool)``. The candidates are
+    checked in the stages of :func:`stages` (eight: the first four, then the other four), each
+    only for the runs none of the earlier ones passed; a candidate repeated within a run is
+    checked once. A run takes its first passing candidate, so the outcome is that of checking
+    all of them; most runs pass on their first ones.
     ``tally (B, len(REASONS))``: each verdict counted on its run's row (:func:`count`)."""
     b_n, k = cands.shape[:2]
     flat = cands.reshape(-1, 3)
     checked: list = [None] * (b_n * k)
     passed = np.zeros(b_n * k, bool)
     todo = np.arange(b_n)
-    half = (k + 1) // 2
     first: dict[tuple, int] = {}  # (run, triple) -> the row that was checked
-    for lo, hi in ((0, half), (half, k)):
-        if hi <= lo or not todo.size:
+    for lo, hi in stages(k):
+        if not todo.size:
             continue
         rows = (todo[:, None] * k + np.arange(lo, hi)[None]).ravel().tolist()
         keys = [(row // k, *flat[row].tolist()) for row in rows]
@@ -165,7 +193,7 @@ def tried(cands: np.ndarray, q: np.ndarray, stages, thumb_candidates: int | None
 
 
 def reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
-              passed: np.ndarray, stages, thumb_candidates: int | None = None,
+              passed: np.ndarray, assignment_stages, thumb_candidates: int | None = None,
               tally: np.ndarray | None = None):
     """Other finger assignments of the round's hypotheses, for the runs none of whose ``k``
     candidates ``cands (B, k, 3)`` passed: the same contacts with the fingers exchanged, each
@@ -185,16 +213,15 @@ def reassign(space: SearchSpace, check, cands: np.ndarray, ev, checked: list,
               if c is not None} if tally is not None else set()
     cands, passed, checked = cands.copy(), passed.copy(), list(checked)
     cols = {name: getattr(ev, name).copy() for name in ("theta", "q", "r", "sample")}
-    half = (k + 1) // 2
-    for stage, perms in enumerate(stages):
+    for stage, perms in enumerate(assignment_stages):
         p_n = len(perms)
         last = _stage_candidates(stage, k, thumb_candidates)
-        # In halves of the candidates, as the search's assignment is checked: a run takes the
-        # first that passes in (candidate, assignment) order, so the second half is only
-        # needed for the runs the first leaves failing.
-        for lo, hi in ((0, min(half, last)), (half, last)):
+        # In the candidates' stages, as the search's assignment is checked: a run takes the
+        # first that passes in (candidate, assignment) order, so a later stage is only needed
+        # for the runs the earlier ones leave failing.
+        for lo, hi in stages(k, last):
             retry = np.flatnonzero(~passed.any(1))
-            if hi <= lo or not retry.size:
+            if not retry.size:
                 continue
             n_c = hi - lo
             block = cands[retry][:, lo:hi]
