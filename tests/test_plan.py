@@ -665,7 +665,7 @@ def test_check_stages_start_small_and_double():
     for k in range(1, 40):  # consecutive, covering every candidate once
         got = stages(k)
         assert got[0][0] == 0 and got[-1][1] == k
-        assert all(a[1] == b[0] and a[0] < a[1] for a, b in zip(got, got[1:] + [(k, k + 1)]))
+        assert all(a[1] == b[0] and a[0] < a[1] for a, b in zip(got, got[1:] + [(k, k + 1)], strict=True))
 
 
 @pytest.mark.parametrize("k", [6, 12])
