@@ -339,8 +339,9 @@ def test_results_do_not_depend_on_the_other_grasps(realized_box, tmp_path):
 
 def test_judge_row_counts_each_models_agreement_with_the_hold_test():
     """judge_row on stand-ins: four judged grasps, three held; the point model calls one stable
-    (a held one: agrees on 2 of 4), the line model three (all held: agrees on 4 of 4); a file
-    without the line model's Q gives NaN for it."""
+    (a held one: agrees on 2 of 4), the line model three (all held: agrees on 4 of 4); without
+    the line model's Q its verdict is the point model's where that one is stable, and NaN
+    (not recorded) where it is not."""
     from functools import partial
     from types import SimpleNamespace as NS
 
@@ -360,9 +361,12 @@ def test_judge_row_counts_each_models_agreement_with_the_hold_test():
     assert row["judged"] == 4 and row["judged_hold_pct"] == 75.0
     assert (row["point_stable_pct"], row["point_agree_pct"]) == (25.0, 50.0)
     assert (row["line_stable_pct"], row["line_agree_pct"]) == (75.0, 100.0)
-    old = NS(runs=[NS(final=final(0.01, float("nan")))])
+    implied = NS(runs=[NS(final=final(0.01, float("nan")))])
+    row = judge_row(implied, [NS(run=0, holds=True)])
+    assert row["point_agree_pct"] == 100.0 and row["line_agree_pct"] == 100.0
+    old = NS(runs=[NS(final=final(0.0, float("nan")))])
     row = judge_row(old, [NS(run=0, holds=True)])
-    assert row["point_agree_pct"] == 100.0 and np.isnan(row["line_agree_pct"])
+    assert row["point_agree_pct"] == 0.0 and np.isnan(row["line_agree_pct"])
 
 
 def test_eval_hold_judges_every_realized_grasp(realized_box, tmp_path):

@@ -509,15 +509,17 @@ def test_line_contacts_of_flush_pads_and_the_point_model(hand, urdf, spec):
     """The box case's pads lie on its faces: with contact_extent line each touches along a
     segment across the pad (its ends on the face, at most the pad's width apart; the thumb
     flush, over the whole width, the spread fingers tilted a few degrees) and Q is at
-    least the point model's; with point, Q is the point model's. The record keeps both either
-    way."""
+    least the point model's; with point, Q is the point model's, and the line model's Q, which
+    cannot change the verdict where the point model's is positive, is not computed (NaN; its
+    verdict is the point model's). Both record the segments."""
     case = synthetic.box_case(hand)
     line = _run(case, urdf, spec, RealizeConfig(contact_extent="line"))
     point = _run(case, urdf, spec, RealizeConfig(contact_extent="point"))
     assert line.stable and point.stable
-    assert line.q >= line.q_point > 0
+    assert line.q == line.q_line >= line.q_point > 0
     assert point.q == point.q_point == pytest.approx(line.q_point)
-    assert line.q == line.q_line == pytest.approx(point.q_line)
+    assert np.isnan(point.q_line) and point.stable_with("line") and point.stable_with("point")
+    assert line.stable_with("line") and line.stable_with("point")
     np.testing.assert_allclose(point.contact_ends, line.contact_ends)
     length = np.linalg.norm(line.contact_ends[:, 1] - line.contact_ends[:, 0], axis=1)
     assert (length > 0).all() and (length <= hand.pad.width + 1e-9).all()

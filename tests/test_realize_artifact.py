@@ -54,8 +54,10 @@ def test_round_trip(grasp_set, tmp_path):
                          "locked", "error_trace", "stage_joints", "stage_palm", "q_point",
                          "q_line", "contact_ends"):
                 np.testing.assert_array_equal(getattr(x, name), getattr(y, name))
-    box = grasp_set.runs[0].final  # the realized box grasp: both models' Q, the segments
-    assert box.q_line >= box.q_point == box.q > 0 and np.isfinite(box.contact_ends).all()
+    box = grasp_set.runs[0].final  # the realized box grasp: the point model's Q, the segments
+    assert box.q_point == box.q > 0 and np.isfinite(box.contact_ends).all()
+    back_box = back.runs[0].final  # the line model's Q not computed (NaN), its verdict kept
+    assert np.isnan(back_box.q_line) and back_box.stable_with("line")
     np.testing.assert_array_equal(back.stable, [True, False, False])
     np.testing.assert_array_equal(back.rounds, [1, 3, 2])
 

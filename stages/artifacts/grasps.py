@@ -36,7 +36,11 @@ unit and **outward**; NaN where a pad does not touch. String datasets are UTF-8.
 ``attempts/q_point``            (A,)           float64  Q with one point per pad, the
                                                         simulator's closest (optional; NaN)
 ``attempts/q_line``             (A,)           float64  Q with each pad's contact segment too
-                                                        (optional; NaN: not computed)
+                                                        (optional; NaN: not computed, which with
+                                                        realize.contact_extent point is where
+                                                        q_point > 0: the line model is then
+                                                        stable too, its contacts including the
+                                                        point model's)
 ``attempts/contact_ends``       (A, 3, 2, 3)   float64  m, the ends of each pad's contact
                                                         segment (optional; NaN: not computed)
 ``attempts/max_penetration``    (A,)           float64  m, deepest link penetration

@@ -123,7 +123,10 @@ class Realization:
     #: (None: the pad-centre model)
     local_points: np.ndarray | None = None
     #: Q with one point per pad (the simulator's closest point) and with each pad's contact
-    #: segment (:mod:`fgs.realize.extent`), whichever ``q`` is (NaN: not recorded)
+    #: segment (:mod:`fgs.realize.extent`), whichever ``q`` is (NaN: not recorded). The line
+    #: model's contacts include the point model's, so its Q is at least the point model's; with
+    #: ``contact_extent`` point it is computed only where the point model's Q is 0 (NaN where
+    #: that one is positive: the line model is then stable too, :meth:`stable_with`)
     q_point: float = float("nan")
     q_line: float = float("nan")
     #: (3, 2, 3) m: the ends of each pad's contact segment (NaN: not computed, or the pad does
@@ -135,6 +138,8 @@ class Realization:
         ``q_point``, ``line``: ``q_line``), as ``stable`` is with ``q``; None where that Q was
         not recorded."""
         q = {"point": self.q_point, "line": self.q_line}[model]
+        if model == "line" and np.isnan(q) and self.q_point > 0:
+            return bool(self.ok)  # the line model's contacts include the point model's
         return None if np.isnan(q) else bool(self.ok and q > 0)
 
 
@@ -221,15 +226,19 @@ def realize_hypothesis(
             if cfg.contact_normal == "simulator":
                 normals = crease_normals(normals, ev.normals)
         q_point = float(quality(contacts, normals)) if pads_on else 0.0
-        # Q of the line model too, whichever decides (the record compares the two)
+        # Q of the line model too where it may decide something (the record compares the two):
+        # it decides with contact_extent line, and it can differ in its verdict only where the
+        # point model's Q is 0, its contacts including the point model's. Elsewhere it is not
+        # computed: qhull on its up to 72 wrenches took a quarter of realize's time.
         ends, q_line = np.full((3, 2, 3), np.nan), float("nan")
         if pads_on and spec.pad_across is not None:
             pad_rows = [world.link_index(n) for n in spec.pad_links]
             ends = line_ends(world, pad_rows, spec.pad_across, spec.pad_width, contacts,
                              cfg.extent_tolerance, getattr(surface_normals, "closest", None),
                              spec.pad_origin)
-            # max: the segments' contacts include the points', and qhull may still give up
-            q_line = max(q_point, float(quality(*extent_contacts(contacts, ends, normals))))
+            if cfg.contact_extent == "line" or not q_point > 0:
+                # max: the segments' contacts include the points', and qhull may still give up
+                q_line = max(q_point, float(quality(*extent_contacts(contacts, ends, normals))))
         elif not pads_on:
             q_line = 0.0
         q_val = q_line if cfg.contact_extent == "line" and np.isfinite(q_line) else q_point
