@@ -593,7 +593,7 @@ def test_round_candidates_start_with_the_paper_hypothesis(box, reach_set, hand):
 
 
 def test_round_neighbours_fill_the_free_places_with_one_contact_moved(box, reach_set, hand):
-    from fgs.plan.rounds import NEIGHBOUR_PLACES, round_candidates
+    from fgs.plan.rounds import NEIGHBOUR_PLACES, _moved, round_candidates
 
     space, _, batch = _one_round(box, reach_set, hand, 3)
     k = 24
@@ -614,6 +614,11 @@ def test_round_neighbours_fill_the_free_places_with_one_contact_moved(box, reach
         # neighbours fill the first places only: a longer list starts as the short one
         assert all(j < NEIGHBOUR_PLACES for j, g in enumerate(rows) if g not in visited)
         assert rows[:NEIGHBOUR_PLACES] == [tuple(g) for g in short[b]]
+        # ... and fill every one of those places that the climb and the neighbours can
+        own = [np.array(g) for g in dict.fromkeys(rows[1:n_own]) if g != tuple(batch.units[b])]
+        free = max(0, NEIGHBOUR_PLACES - 1 - len(own))
+        can = len(_moved(space, batch.units[b], own, 10 ** 6))
+        assert len(new) == min(free, can)
         theta = ev.theta.reshape(3, k)[b]
         q = ev.q.reshape(3, k)[b]
         for j, g in enumerate(rows[n_own:], start=n_own):
@@ -662,6 +667,14 @@ def test_check_stages_start_small_and_double():
     assert stages(6) == [(0, 3), (3, 6)] and stages(4) == [(0, 2), (2, 4)]
     assert stages(1) == [(0, 1)] and stages(10) == [(0, 4), (4, 8), (8, 10)]
     assert stages(16, last=1) == [(0, 1)] and stages(16, last=6) == [(0, 4), (4, 6)]
+    assert stages(3) == [(0, 2), (2, 3)] and stages(5) == [(0, 3), (3, 5)]
+    assert stages(7) == [(0, 4), (4, 7)]
+    for k in range(1, 9):  # up to eight: the two halves the check used before, empty ones left out
+        half = (k + 1) // 2
+        for last in [None, *range(k + 1)]:
+            cut = k if last is None else last
+            old = [(lo, hi) for lo, hi in ((0, min(half, cut)), (half, cut)) if lo < hi]
+            assert stages(k, last) == old, (k, last)
     for k in range(1, 40):  # consecutive, covering every candidate once
         got = stages(k)
         assert got[0][0] == 0 and got[-1][1] == k

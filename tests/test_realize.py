@@ -505,6 +505,45 @@ def test_pads_are_opened_first_and_kept_only_when_that_fails(hand, urdf, spec, m
     assert len(calls) == 1 and off.reason == "forced"
 
 
+def test_the_line_models_q_is_computed_where_the_point_models_is_0(hand, urdf, spec):
+    """With contact_extent point the line model's Q is computed where the point model's Q is 0,
+    the only place its verdict can differ: a quality that calls every three-contact set 0 leaves
+    the box grasp unstable by the point model and stable by the line model, its Q recorded."""
+    case = synthetic.box_case(hand)
+    c, lam = mass_properties(case.vertices, case.faces)
+    real = quality_function(c, lam, 0.5, 8)
+    sizes = []
+
+    def quality(positions, outward):
+        sizes.append(len(positions))
+        return 0.0 if len(positions) == 3 else real(positions, outward)
+
+    with Simulator(urdf, JOINT_NAMES, case.vertices, case.faces) as sim:
+        r = realize_hypothesis(sim, spec, case.hypothesis, RealizeConfig(), quality,
+                               SurfaceNormals(case.vertices, case.faces))
+    assert r.ok and r.q == r.q_point == 0.0 and not r.stable
+    assert r.q_line > 0 and r.stable_with("line") and not r.stable_with("point")
+    assert max(sizes) > 3
+
+
+def test_the_line_models_verdict_without_its_q():
+    """Where the line model's Q was not computed (NaN) its verdict is the point model's when
+    that one is positive, for a realized (ok) grasp only; with the point model's Q at 0 and no
+    line Q it is not recorded (None)."""
+    from functools import partial
+    from types import SimpleNamespace as NS
+
+    from fgs.realize.core import Realization
+
+    def says(ok, q_point, q_line=float("nan")):
+        return partial(Realization.stable_with, NS(ok=ok, q_point=q_point, q_line=q_line))
+
+    assert says(True, 0.01)("line") is True and says(False, 0.01)("line") is False
+    assert says(True, 0.0)("line") is None and says(True, 0.0, 0.02)("line") is True
+    assert says(False, 0.0, 0.02)("line") is False and says(True, 0.01)("point") is True
+    assert says(True, float("nan"))("point") is None
+
+
 def test_line_contacts_of_flush_pads_and_the_point_model(hand, urdf, spec):
     """The box case's pads lie on its faces: with contact_extent line each touches along a
     segment across the pad (its ends on the face, at most the pad's width apart; the thumb

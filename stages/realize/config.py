@@ -57,8 +57,9 @@ class RealizeConfig:
         "point = the contact point alone (the simulator's closest point, the paper's model); "
         "line = also the ends of the segment across the pad through it that lies on the "
         "object (within extent_tolerance: the pad's surface is straight across its width, so "
-        "on a flat part or along a cylinder it touches along a line); the record keeps Q of "
-        "both either way",
+        "on a flat part or along a cylinder it touches along a line); the record keeps the "
+        "segments either way, and the line model's Q where it may decide (with point: where "
+        "the point model's Q is 0; elsewhere its verdict is the point model's)",
         choices=("point", "line"))
     extent_tolerance: float = param(
         1e-4, "the line model: a point across the pad lies on the object when it is within "

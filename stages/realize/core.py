@@ -135,8 +135,10 @@ class Realization:
 
     def stable_with(self, model: str) -> bool | None:
         """Whether the grasp is stable with Q of the contact model ``model`` (``point``:
-        ``q_point``, ``line``: ``q_line``), as ``stable`` is with ``q``; None where that Q was
-        not recorded."""
+        ``q_point``, ``line``: ``q_line``), as ``stable`` is with ``q``. The line model with
+        ``q_line`` not computed (NaN) and ``q_point`` > 0 is stable when the grasp is ``ok``
+        (its contacts include the point model's); otherwise None where that Q was not
+        recorded."""
         q = {"point": self.q_point, "line": self.q_line}[model]
         if model == "line" and np.isnan(q) and self.q_point > 0:
             return bool(self.ok)  # the line model's contacts include the point model's
