@@ -85,7 +85,7 @@ from fgs.artifacts.core import (
 )
 from fgs.errors import ArtifactError
 from fgs.plan.checks import REASONS
-from fgs.plan.core import Hypothesis, PlanResult, RunResult
+from fgs.plan.core import Hypothesis, PlanResult, RunResult, verdict_totals
 
 KIND = "plans"
 SCHEMA_VERSION = 4
@@ -319,12 +319,8 @@ def summary(path: str | Path) -> dict:
         }
         if "checked" in f["rounds"]:  # schema 4: every hypothesis the checks judged
             ds = f["rounds/checked"]
-            rows = ds[()]
             # rounds that recorded their verdicts (a hand-built result may hold −1 rows)
-            totals = rows[(rows >= 0).all(1)].sum(0) if len(rows) else np.zeros(ds.shape[1],
-                                                                                 np.int64)
-            out["hypotheses_checked"] = {c or "passed": int(t)
-                                         for c, t in zip(_columns(ds), totals, strict=True)}
+            out["hypotheses_checked"] = verdict_totals(ds[()], _columns(ds))
     return out
 
 

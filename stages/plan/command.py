@@ -45,7 +45,6 @@ def command(cfg, hierarchy: Path, reach: Path, runs: int | None, method: str | N
     ])
 
 
-
 def _judged(result) -> list[tuple[str, str]]:
     """``[("hypotheses judged", "N (passed a, fit b, ...)")]`` from ``result.verdicts`` (none
     when no round recorded them)."""

@@ -144,10 +144,15 @@ class PlanResult:
         reasons of :data:`fgs.plan.checks.REASONS`), over the rounds that recorded them (empty
         when none did)."""
         rows = [h.checked for r in self.runs for h in r.rounds if (h.checked >= 0).all()]
-        if not rows:
-            return {}
-        return {reason or "passed": int(n)
-                for reason, n in zip(REASONS, np.sum(rows, 0), strict=True)}
+        return verdict_totals(np.array(rows), REASONS) if rows else {}
+
+
+def verdict_totals(rows: np.ndarray, names) -> dict[str, int]:
+    """``{verdict: count}`` summed over the recorded rows of ``rows (n, len(names))`` (a row
+    holding −1 is not recorded and left out), ``names`` the columns' reasons ('' = passed)."""
+    rows = np.asarray(rows, np.int64).reshape(-1, len(names))
+    kept = rows[(rows >= 0).all(1)]
+    return {name or "passed": int(t) for name, t in zip(names, kept.sum(0), strict=True)}
 
 
 def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig,
@@ -374,4 +379,4 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
     return results
 
 
-__all__ = ["Hypothesis", "RunResult", "PlanResult", "make_space", "plan"]
+__all__ = ["Hypothesis", "RunResult", "PlanResult", "make_space", "plan", "verdict_totals"]
