@@ -89,14 +89,23 @@ bench: data | $(STAMP)
 
 # Every experiment of the paper (docs/CONVENTIONS.md §8), JOBS at a time, then REPORT.md with the runtime.
 # The shared upstream artifacts (reach set, hand URDF) are built once before the experiments
-# start, which reuse them. EVAL_RUNS runs per object, size and method (the paper: 100; the
-# default, 50, took 14.4 min on the shared 2-core machine; EVAL_RUNS=100 is estimated at ~30 min;
-# EVAL_RUNS= uses pipeline.yaml).
+# start, which reuse them. Each experiment runs at the count of the versioned report
+# (docs/report/REPORT.md): RUNS_<experiment> runs per object, size and method (tolerance: grasps
+# per object; partial: runs with up to PARTIAL_VIEWS views each). EVAL_RUNS=N runs every
+# experiment N times instead (EVAL_RUNS=5: a quick check of the whole chain). Measured in
+# docs/eval.md ("make reproduce").
 # Longest first, so that JOBS processes finish together.
 REPORT_DIR := $(ART)/report
-EXPERIMENTS := table ablation noisy partial tolerance curves
+EXPERIMENTS := ablation table noisy partial tolerance curves
 JOBS ?= 2
-EVAL_RUNS ?= 50
+RUNS_table ?= 100
+RUNS_noisy ?= 100
+RUNS_partial ?= 30
+RUNS_tolerance ?= 30
+RUNS_ablation ?= 30
+RUNS_curves ?= 5
+PARTIAL_VIEWS ?= 3
+EVAL_ARGS_partial = --views $(PARTIAL_VIEWS)
 reproduce: data $(ART)/hands/$(HAND)/reach.h5 $(ART)/hands/$(HAND).urdf | $(STAMP)
 	@start=$$(date +%s); \
 	$(MAKE) --no-print-directory -j$(JOBS) $(EXPERIMENTS:%=$(REPORT_DIR)/%.h5) || exit 1; \
@@ -143,19 +152,19 @@ hold-seeds: data $(ART)/hands/$(HAND)/reach.h5 | $(STAMP)
 
 # Fig. 6 at several root seeds, one table each in $(REPORT_DIR)/seed-S (docs/eval.md, "Other
 # seeds"): a seed changes the cloud's sampling, the units, the reach set (built per seed and
-# cached in that directory), the plans and the realization. Measured at EVAL_RUNS=100: ~4 min
-# per seed alone on the 2-core machine.
+# cached in that directory), the plans and the realization. RUNS_table (100) runs per row, or
+# EVAL_RUNS. Measured at 100 runs: ~4 min per seed alone on the 2-core machine.
 # `fgs eval report` then adds the tables side by side to $(REPORT_DIR)/REPORT.md ("Fig. 6 at
 # several seeds") and $(REPORT_DIR)/seeds.csv.
 SEEDS ?= 7 8 9
 seeds: data | $(STAMP)
 	@for s in $(SEEDS); do \
-	  OMP_NUM_THREADS=1 $(FGS) eval table -o $(REPORT_DIR)/seed-$$s $(if $(EVAL_RUNS),--runs $(EVAL_RUNS)) --set seed=$$s || exit 1; \
+	  OMP_NUM_THREADS=1 $(FGS) eval table -o $(REPORT_DIR)/seed-$$s --runs $(or $(EVAL_RUNS),$(RUNS_table)) --set seed=$$s || exit 1; \
 	done
 	$(FGS) eval report $(REPORT_DIR)
 
 $(REPORT_DIR)/%.h5: FORCE | $(STAMP)
-	OMP_NUM_THREADS=1 $(FGS) eval $* -o $(REPORT_DIR) $(if $(EVAL_RUNS),--runs $(EVAL_RUNS))
+	OMP_NUM_THREADS=1 $(FGS) eval $* -o $(REPORT_DIR) --runs $(or $(EVAL_RUNS),$(RUNS_$*)) $(EVAL_ARGS_$*)
 
 .PHONY: FORCE
 FORCE:
