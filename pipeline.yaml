@@ -68,7 +68,7 @@ reach:
   # tilted pad or the tip round, not the pad centres (docs/hand.md)
   contact_region: pad_and_tip
   # paper (6 numbers) or complete (12, rigid-invariant, our extension); with the fit the paper's
-  # searched better in the ablation (plane r1 53 vs 10 % stable, 30 runs; docs/fit.md)
+  # is about as stable (98 against 96 %) and faster in the ablation (docs/report/REPORT.md, "Ablation"; docs/fit.md)
   code: paper
   # tip-pinch samples fitted to generated slabs 1-12 mm thick, appended (docs/hand.md, "Thin objects")
   pinch_rounds: 3
