@@ -114,7 +114,9 @@ def all_command(runs: int | None, out_dir: Path, cfg) -> None:
 @command.command("hold")
 @click.argument("grasps", nargs=-1, type=click.Path(dir_okay=False, path_type=Path))
 @_dir_option
-@click.option("--sweep", is_flag=True, help="Also vary friction, torsional friction, finger torque, mass, the worm gear, pre-open and squeeze, one at a time (fgs.eval.hold.SWEEP).")
+@click.option("--sweep", is_flag=True,
+              help="Also vary friction, torsional friction, finger torque, mass, the worm gear, "
+                   "pre-open and squeeze, one at a time (fgs.eval.hold.SWEEP).")
 @click.option("--judge", is_flag=True,
               help="Also test every realized grasp, stable or not, and report how often Q with "
                    "point contacts and with line contacts gives the hold test's verdict.")
