@@ -97,7 +97,8 @@ plan:
   closure_probe: 4096            # triples drawn to estimate the closure share
   closure_sample: 2000000        # a sparse space's closing triples are found among this many (all, on a smaller space)
   closure_budget: 40000          # ... Q evaluated on at most this many of them that may close
-  start_samples: 1               # a round climbs from the best of this many random starts (1: the paper; docs/plan.md)
+  start_samples: 64              # a round climbs from one of this many random starts (1: the paper) ...
+  start_reach: 0.7               # ... the first the hand can take by the complete code (0: the best by Theta; docs/plan.md, "Reachable starts")
   assignments: all               # failing rounds also try F1 and F2 exchanged, and the thumb moved (docs/plan.md)
   thumb_candidates: 1            # with assignments: all, the failing round's first N candidates also try the thumb moved (docs/fit.md)
   lockstep: 100                  # runs searched together in one batch: speed only, never the results (docs/plan.md)

@@ -457,6 +457,30 @@ def test_a_round_starts_from_the_best_of_its_start_samples(sphere, reach_set, ha
     assert theta.max() >= space.evaluate(top, one.start[None]).theta[0]
 
 
+def test_a_reachable_start_is_the_first_the_hand_can_take(sphere, reach_set, hand):
+    """start_reach τ: the climb starts from the first of the S draws that is admissible with a
+    complete-code residual below τ (a uniform draw among such triples), else the first
+    admissible one; Θ does not choose."""
+    from fgs.plan.search import draw_round, run_round
+
+    space, _ = _setup(sphere, reach_set, hand)
+    top = space.start_level()
+    lv = space.levels[top]
+    many = draw_round(np.random.default_rng(5), space, "multilevel", 30, 512, start_samples=64)
+    ok = np.isfinite(space.evaluate(top, many.start).theta)
+    res = np.full(64, np.inf)
+    res[ok] = space.reach_index.complete_residual(lv.positions[many.start[ok]],
+                                                  lv.normals[many.start[ok]])
+    tau = float(np.quantile(res[ok], 0.3))
+    first = int(np.flatnonzero(ok & (res < tau))[0])
+    batch = run_round(space, "multilevel", [many], 0.01, start_reach=tau)
+    assert batch.trace_nodes[0, 0].tolist() == many.start[first].tolist()
+    nowhere = run_round(space, "multilevel", [many], 0.01, start_reach=1e-12)
+    assert nowhere.trace_nodes[0, 0].tolist() == many.start[int(np.flatnonzero(ok)[0])].tolist()
+    again = run_round(space, "multilevel", [many], 0.01, start_reach=tau)
+    np.testing.assert_array_equal(again.units, batch.units)
+
+
 def test_children_extension_takes_the_best_combination(sphere, reach_set, hand):
     from fgs.plan.search import extend_children
 

@@ -25,7 +25,7 @@ from fgs.reach.core import (
     facing_cosines,
     pair_distances,
 )
-from fgs.reach.query import ReachIndex
+from fgs.reach.query import ReachIndex, complete_residual_reference
 
 HAND = load_hand("barrett_bh8_282")
 # The pad-centre model of docs/CONVENTIONS.md §4: stored pads are then exactly the FK pad centres.
@@ -142,6 +142,28 @@ def test_query_matches_brute_force(reach_set):
     near = r < cap
     assert np.allclose(rc[near], r[near]) and np.array_equal(ic[near], idx[near])
     assert np.all(rc[~near] == cap) and np.all(ic[~near] == -1)
+
+
+def test_complete_residual_matches_reference_and_is_zero_on_a_sample(reach_set):
+    """The least complete-code distance among the nearest samples by the paper's code: the
+    kd-tree kernel against the brute-force scalar reference; a sample's own pads give 0
+    whatever rigid motion moves them, and perturbed pads more."""
+    index = ReachIndex(reach_set)
+    rng = np.random.default_rng(4)
+    sel = rng.integers(0, reach_set.n_samples, 12)
+    rot = rot_axis_angle(np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8]), 1.1)
+    pads = reach_set.pad_centres[sel] @ rot.T + np.array([0.2, -0.1, 0.05])
+    out = -(reach_set.pad_normals[sel] @ rot.T)  # object normals point out, against the pads
+    assert np.allclose(index.complete_residual(pads, out), 0, atol=1e-9)
+    moved = pads + rng.normal(0, 0.01, pads.shape)
+    tilted = out + rng.normal(0, 0.2, out.shape)
+    tilted /= np.linalg.norm(tilted, axis=-1, keepdims=True)
+    got = index.complete_residual(moved, tilted, pool=8)
+    want = [complete_residual_reference(index, moved[i], tilted[i], pool=8) for i in range(12)]
+    assert np.allclose(got, want, atol=1e-12) and np.all(got > 0)
+    # a larger pool can only find a nearer sample; the paper's R does not bound it either way
+    assert np.all(index.complete_residual(moved, tilted, pool=64) <= got + 1e-12)
+    assert index.complete_residual(np.zeros((0, 3, 3)), np.zeros((0, 3, 3))).shape == (0,)
 
 
 def test_determinism():

@@ -287,7 +287,7 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
             draws = [draw_round(rngs[i], space, method, cfg.maxiter, cfg.children_cap,
                                 cfg.start_samples)
                      for i in climbing]
-            batch = run_round(space, method, draws, cfg.temperature)
+            batch = run_round(space, method, draws, cfg.temperature, cfg.start_reach)
             parts.append((climbing, batch, *round_candidates(
                 space, batch, cfg.round_candidates, cfg.round_neighbours,
                 [refused.get(i) for i in climbing])))

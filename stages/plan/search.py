@@ -8,11 +8,13 @@ call for all of them — the only way to make a sequential chain of 400 steps ch
 
 Methods on the same budget (L = levels searched, ``maxiter`` steps per level):
 
-- ``multilevel``: random start on the top level; on each lower level the best (by Θ) of the
+- ``multilevel``: a start on the top level (random, or the first reachable of several random
+  ones: :func:`_best_start`); on each lower level the best (by Θ) of the
   children combinations of the level above's result (all of them, or ``children_cap`` sampled
   ones when the product is larger); ``maxiter`` SHC steps per level. A level's result is the
   best grasp visited on it (with small T this is the chain's final state anyway).
-- ``flat``: random start on level 0, then L · ``maxiter`` SHC steps on level 0.
+- ``flat``: a start on level 0 (chosen as on the top level), then L · ``maxiter`` SHC steps on
+  level 0.
 - ``random``: L · ``maxiter`` + 1 uniformly random unit triples, the best one kept.
 
 SHC step: one finger (uniform) moves to a neighbour of its node (uniform among siblings ∪
@@ -265,16 +267,35 @@ def extend_children(space: SearchSpace, level: int, grasps: np.ndarray, draws: n
     return allc[pick], Evaluation(ev.theta[pick], ev.q[pick], ev.r[pick], ev.sample[pick])
 
 
-def _best_start(space: SearchSpace, level: int, starts: np.ndarray) -> np.ndarray:
-    """``(B, 3)`` the best (by Θ, the first of equals) of each run's ``starts (B, S, 3)``."""
+def _best_start(space: SearchSpace, level: int, starts: np.ndarray,
+                reach_max: float = 0.0) -> np.ndarray:
+    """``(B, 3)`` each run's start among its ``starts (B, S, 3)``.
+
+    ``reach_max`` 0: the best by Θ (the first of equals). Otherwise the first admissible one
+    whose contacts the hand can take, by the complete code: its
+    :meth:`~fgs.reach.query.ReachIndex.complete_residual` below ``reach_max``; else the first
+    admissible one; else the first. The draws are uniform, so this start is a uniform draw
+    among the reachable triples: Θ still decides the climb, and the runs keep their spread.
+    """
     b, k = starts.shape[:2]
-    theta = space.evaluate(level, starts.reshape(-1, 3)).theta.reshape(b, k)
-    return starts[np.arange(b), np.argmax(theta, axis=1)]
+    flat = starts.reshape(-1, 3)
+    theta = space.evaluate(level, flat).theta
+    if reach_max <= 0:
+        return starts[np.arange(b), np.argmax(theta.reshape(b, k), axis=1)]
+    ok = np.isfinite(theta)
+    residual = np.full(len(flat), np.inf)
+    if ok.any():
+        lv = space.levels[level]
+        nodes = flat[ok]
+        residual[ok] = space.reach_index.complete_residual(lv.positions[nodes], lv.normals[nodes])
+    score = np.where(ok & (residual < reach_max), 0, np.where(ok, 1, 2)).reshape(b, k)
+    return starts[np.arange(b), np.argmin(score, axis=1)]
 
 
-def run_round(space: SearchSpace, method: str, draws: list[RoundDraws], temperature: float
-              ) -> RoundBatch:
-    """One round of ``method`` for every run in ``draws`` (one entry per run)."""
+def run_round(space: SearchSpace, method: str, draws: list[RoundDraws], temperature: float,
+              start_reach: float = 0.0) -> RoundBatch:
+    """One round of ``method`` for every run in ``draws`` (one entry per run); with several
+    starts per run, ``start_reach`` chooses among them (:func:`_best_start`)."""
     if method not in METHODS:
         raise ValueError(f"unknown search method {method!r} (expected one of {METHODS})")
     n_runs = len(draws)
@@ -282,7 +303,8 @@ def run_round(space: SearchSpace, method: str, draws: list[RoundDraws], temperat
     trace = _Trace(n_runs)
     start = np.stack([d.start for d in draws])
     if start.ndim == 3:
-        start = _best_start(space, space.start_level() if method == "multilevel" else 0, start)
+        start = _best_start(space, space.start_level() if method == "multilevel" else 0, start,
+                            start_reach)
     steps = np.stack([d.steps for d in draws])          # (B, L, maxiter, 3)
     levels = steps.shape[1]
     if method == "multilevel":

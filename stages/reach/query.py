@@ -12,8 +12,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from fgs.reach.code import code_of
+from fgs.reach.code import code_of, complete_code
 from fgs.reach.core import ReachSet
+
+#: samples, nearest by the index's code, among which :meth:`ReachIndex.complete_residual` looks
+COMPLETE_POOL = 32
 
 
 class ReachIndex:
@@ -27,6 +30,7 @@ class ReachIndex:
         self.code = getattr(reach_set, "code", "paper")
         self.workers = int(workers)
         self.tree = cKDTree(reach_set.codes, leafsize=16, balanced_tree=False, compact_nodes=True)
+        self._complete: np.ndarray | None = None  # (K, 12) the samples' complete codes, on demand
 
     def __len__(self) -> int:
         return self.reach_set.n_samples
@@ -72,6 +76,36 @@ class ReachIndex:
         _, idx = self.tree.query(self.codes(positions, normals), k=k, workers=self.workers)
         return np.asarray(idx, dtype=np.int64).reshape(-1, k)
 
+    def complete_codes(self) -> np.ndarray:
+        """``(K, 12)`` the samples' complete codes (:func:`fgs.reach.code.complete_code` of the
+        pads, whose normals are the inward ones), computed on the first call."""
+        if self._complete is None:
+            rs = self.reach_set
+            self._complete = complete_code(rs.pad_centres, rs.pad_normals, self.length_scale)
+        return self._complete
+
+    def complete_residual(self, positions: np.ndarray, normals: np.ndarray,
+                          pool: int = COMPLETE_POOL) -> np.ndarray:
+        """``(B,)`` float64: the least complete-code distance from each contact set to the
+        ``pool`` samples nearest to it by this index's code (``positions``/outward ``normals``
+        as in :meth:`query`).
+
+        The paper's 6 numbers leave out the angles between each normal and the contact
+        triangle, so its nearest sample may need quite another posture; among a few dozen
+        near ones the complete code finds the sample that fits (docs/plan.md, "Reachable
+        starts"). With ``code: complete`` it is R itself. A kd-tree on the 12 numbers would
+        answer exactly but costs ~1 ms a query (docs/fit.md); this costs one k-nearest query.
+        """
+        p = np.asarray(positions, dtype=float).reshape(-1, 3, 3)
+        n = np.asarray(normals, dtype=float).reshape(-1, 3, 3)
+        if not len(p):
+            return np.zeros(0)
+        k = max(1, min(int(pool), len(self)))
+        _, idx = self.tree.query(self.codes(p, n), k=k, workers=self.workers)
+        idx = np.asarray(idx, dtype=np.int64).reshape(len(p), k)
+        own = complete_code(p, -n, self.length_scale)
+        return np.linalg.norm(self.complete_codes()[idx] - own[:, None], axis=-1).min(1)
+
     def joints(self, index: np.ndarray) -> np.ndarray:
         """``(B, 8)`` joints (rad) of samples ``index (B,)``."""
         return self.reach_set.joints[np.asarray(index)]
@@ -81,3 +115,21 @@ class ReachIndex:
         point out of the pads (the opposite of the object's outward normals at a contact)."""
         idx = np.asarray(index)
         return self.reach_set.pad_centres[idx], self.reach_set.pad_normals[idx]
+
+
+def complete_residual_reference(index: ReachIndex, positions: np.ndarray, normals: np.ndarray,
+                                pool: int = COMPLETE_POOL) -> float:
+    """Scalar reference of :meth:`ReachIndex.complete_residual` for ONE contact set ``(3, 3)``
+    (outward normals): every sample's code distance, the ``pool`` smallest, and among those the
+    least complete-code distance, without the kd-tree (the tests compare them)."""
+    from fgs.reach.code import complete_code_reference
+
+    own = index.codes(np.asarray(positions)[None], np.asarray(normals)[None])[0]
+    dist = np.sqrt(((index.reach_set.codes - own) ** 2).sum(1))
+    near = np.argsort(dist, kind="stable")[:max(1, min(int(pool), len(index)))]
+    target = complete_code_reference(positions, -np.asarray(normals, dtype=float),
+                                     index.length_scale)
+    rs = index.reach_set
+    return min(float(np.linalg.norm(complete_code_reference(rs.pad_centres[i], rs.pad_normals[i],
+                                                            index.length_scale) - target))
+               for i in near)
