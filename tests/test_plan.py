@@ -479,6 +479,14 @@ def test_a_reachable_start_is_the_first_the_hand_can_take(sphere, reach_set, han
     assert nowhere.trace_nodes[0, 0].tolist() == many.start[int(np.flatnonzero(ok)[0])].tolist()
     again = run_round(space, "multilevel", [many], 0.01, start_reach=tau)
     np.testing.assert_array_equal(again.units, batch.units)
+    # the space remembers the residuals it was asked (the same numbers), and the choice needs
+    # no Θ of the starts it passes over: a fresh space evaluates only the chosen start on top
+    np.testing.assert_array_equal(space.complete_residual(top, many.start[ok]), res[ok])
+    fresh, _ = _setup(sphere, reach_set, hand)
+    run_round(fresh, "multilevel", [many], 0.01, start_reach=tau)
+    assert many.start[first].tolist() in [list(map(int, np.unravel_index(
+        key, (fresh.levels[top].size,) * 3))) for key in fresh._cache[top]]
+    assert len(fresh._cache[top]) < 64
 
 
 def test_children_extension_takes_the_best_combination(sphere, reach_set, hand):

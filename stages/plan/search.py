@@ -279,15 +279,15 @@ def _best_start(space: SearchSpace, level: int, starts: np.ndarray,
     """
     b, k = starts.shape[:2]
     flat = starts.reshape(-1, 3)
-    theta = space.evaluate(level, flat).theta
     if reach_max <= 0:
+        theta = space.evaluate(level, flat).theta
         return starts[np.arange(b), np.argmax(theta.reshape(b, k), axis=1)]
-    ok = np.isfinite(theta)
+    # Admissible is what a finite Θ means; Θ itself (Q above all) is not needed to choose, and
+    # computing it for every draw cost more than the rest of a one-round run's planning.
+    ok = space.admissible(level, flat)
     residual = np.full(len(flat), np.inf)
     if ok.any():
-        lv = space.levels[level]
-        nodes = flat[ok]
-        residual[ok] = space.reach_index.complete_residual(lv.positions[nodes], lv.normals[nodes])
+        residual[ok] = space.complete_residual(level, flat[ok])
     score = np.where(ok & (residual < reach_max), 0, np.where(ok, 1, 2)).reshape(b, k)
     return starts[np.arange(b), np.argmin(score, axis=1)]
 

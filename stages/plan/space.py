@@ -104,6 +104,7 @@ class SearchSpace:
         self._cache: list[dict[int, tuple]] = [{} for _ in self.levels]
         self.cache_hits = 0
         self._closure: dict[int, tuple[bool, int]] = {}  # closure_exists per chunk size
+        self._residual: list[dict[int, float]] = [{} for _ in self.levels]  # complete_residual
 
     @property
     def n_levels(self) -> int:
@@ -152,6 +153,26 @@ class SearchSpace:
                 cache.update(zip(keys[miss].tolist(), map(tuple, vals.tolist()), strict=True))
         return Evaluation(theta=out[:, 0].copy(), q=out[:, 1].copy(), r=out[:, 2].copy(),
                           sample=out[:, 3].astype(np.int64))
+
+    def complete_residual(self, level: int, grasps: np.ndarray) -> np.ndarray:
+        """``(B,)`` the reach index's :meth:`~fgs.reach.query.ReachIndex.complete_residual` of
+        admissible grasps ``(B, 3)`` on ``level`` (the caller checks admissibility), remembered
+        like Θ: a round's reachable start asks it of up to ``plan.start_samples`` top-level
+        triples, and the top level has a few thousand, which the runs and rounds share. No Q is
+        computed, so it costs one k-nearest query per new triple."""
+        g = np.asarray(grasps, dtype=np.int64).reshape(-1, 3)
+        n = self.levels[level].size
+        keys = ((g[:, 0] * n + g[:, 1]) * n + g[:, 2]).tolist()
+        cache = self._residual[level]
+        out = np.array([cache.get(k, np.nan) for k in keys], dtype=float)
+        miss = np.flatnonzero(np.isnan(out))
+        if miss.size:
+            lv = self.levels[level]
+            fresh = self.reach_index.complete_residual(lv.positions[g[miss]], lv.normals[g[miss]])
+            out[miss] = fresh
+            if len(cache) < self.CACHE_MAX:
+                cache.update(zip([keys[i] for i in miss], fresh.tolist(), strict=True))
+        return out
 
     #: Level-0 spaces up to this many units are searched exhaustively for a force-closure
     #: triple before any round (:meth:`closure_exists`).
