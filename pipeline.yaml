@@ -68,7 +68,7 @@ reach:
   # tilted pad or the tip round, not the pad centres (docs/hand.md)
   contact_region: pad_and_tip
   # paper (6 numbers) or complete (12, rigid-invariant, our extension); with the fit the paper's
-  # is about as stable (98 against 96 %) and faster in the ablation (docs/report/REPORT.md, "Ablation"; docs/fit.md)
+  # is as stable (99 against 99 %) in fewer rounds (2.06 against 2.68) in the ablation (docs/report/REPORT.md, "Ablation"; docs/fit.md)
   code: paper
   # tip-pinch samples fitted to generated slabs 1-12 mm thick, appended (docs/hand.md, "Thin objects")
   pinch_rounds: 3
