@@ -16,7 +16,7 @@ generator. The best grasps come first, runs still differ, and no round is lost t
 found nothing. The draws of a round do not depend on the other runs of its lockstep batch.
 
 Off by default (``enumerate_max: 0``): on the spoon it takes 1.00 round at seeds 7–9 instead of
-3–16, but the runs gather on the few best grasps by Θ, and those held worse in the dynamic test
+3–15, but the runs gather on the few best grasps by Θ, and those held worse in the dynamic test
 than the climb's wider spread (docs/plan.md, "Small spaces").
 
 The same draw serves a space whose triples seldom close (:func:`sparse`, on by default,

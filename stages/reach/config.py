@@ -30,9 +30,10 @@ class ReachConfig:
     contact_region: str = param(
         "pad_and_tip", "where a finger touches: the pad centre (CONVENTIONS.md §4), anywhere along the pad "
         "face, or along the face and round the tip", choices=("pad_centre", "pad", "pad_and_tip"))
-    # paper by default: with the kinematic fit as the final check the paper's code searched
-    # better than the complete one (ablation, 30 runs, r1, stable %: bunny 93 vs 90, plane 53 vs
-    # 10, waschmittel 97 vs 97); the complete code stays an option (docs/hand.md).
+    # paper by default: with the kinematic fit as the final check the two codes are as stable,
+    # and the paper's takes fewer rounds (the report's ablation, 30 runs, r1, mean over the three
+    # objects: 99 % either way, 2.06 against 2.68 rounds); the complete code stays an option
+    # (docs/hand.md). Its residual does choose the search's starts (plan.start_reach).
     code: str = param(
         "paper", "the contact code the manifold indexes: paper (6 numbers: pair distances and "
         "normal differences) or complete (12: the distances and each normal in the contact "
