@@ -283,7 +283,7 @@ def _best_start(space: SearchSpace, level: int, starts: np.ndarray,
         theta = space.evaluate(level, flat).theta
         return starts[np.arange(b), np.argmax(theta.reshape(b, k), axis=1)]
     # Admissible is what a finite Θ means; Θ itself (Q above all) is not needed to choose, and
-    # computing it for every draw cost more than the rest of a one-round run's planning.
+    # computing it for every draw raised the planner's median time per round 0.060 -> 0.074 s.
     ok = space.admissible(level, flat)
     residual = np.full(len(flat), np.inf)
     if ok.any():

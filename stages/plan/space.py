@@ -132,11 +132,15 @@ class SearchSpace:
     #: Cached evaluations are dropped beyond this many (memory bound).
     CACHE_MAX = 2_000_000
 
+    def _keys(self, level: int, g: np.ndarray) -> np.ndarray:
+        """``(B,)`` int64 cache keys of ordered node triples ``g (B, 3)`` on ``level``."""
+        n = self.levels[level].size
+        return (g[:, 0] * n + g[:, 1]) * n + g[:, 2]
+
     def evaluate(self, level: int, grasps: np.ndarray) -> Evaluation:
         """Θ = Q − β R of grasps ``(B, 3)`` node ids on ``level``; inadmissible ones get −inf."""
         g = np.asarray(grasps, dtype=np.int64).reshape(-1, 3)
-        n = self.levels[level].size
-        keys = (g[:, 0] * n + g[:, 1]) * n + g[:, 2]
+        keys = self._keys(level, g)
         cache = self._cache[level]
         found = [cache.get(key) for key in keys.tolist()]
         miss = np.array([f is None for f in found], dtype=bool)
@@ -161,8 +165,7 @@ class SearchSpace:
         triples, and the top level has a few thousand, which the runs and rounds share. No Q is
         computed, so it costs one k-nearest query per new triple."""
         g = np.asarray(grasps, dtype=np.int64).reshape(-1, 3)
-        n = self.levels[level].size
-        keys = ((g[:, 0] * n + g[:, 1]) * n + g[:, 2]).tolist()
+        keys = self._keys(level, g).tolist()
         cache = self._residual[level]
         out = np.array([cache.get(k, np.nan) for k in keys], dtype=float)
         miss = np.flatnonzero(np.isnan(out))
