@@ -175,6 +175,37 @@ def test_fit_recovers_known_postures_from_perturbed_seeds(hold, damping):
         np.testing.assert_allclose(p, fit.points[:, f], atol=1e-12)
 
 
+@pytest.mark.parametrize("hold, damping", [("none", "marquardt"), ("joints", "marquardt"),
+                                           ("all", "marquardt"), ("none", "nielsen")])
+def test_the_compiled_engine_fits_as_the_numpy_engine(hold, damping):
+    # Seeds far enough off (0.3 rad, 3 cm) that the fits take many steps, refused ones among
+    # them, and stop by every rule; a prune with a penalty ranks some seeds last.
+    rng = np.random.default_rng(5)
+    b, s = 30, 6
+    h, x, _, contacts, m = _touching(rng, b)
+    seeds_p = np.stack([np.stack([make_transform(M.rotvec(rng.normal(0, 0.3, (1, 3)))[0],
+                                                 rng.normal(0, 0.03, 3)) for _ in range(s)])
+                        for _ in range(b)])
+    seeds_q = h.joints(x)[:, None] + rng.normal(0, 0.3, (b, s, 8))
+
+    def penalty(palm, joints):
+        return (palm[:, 2, 3] > 0.01).astype(float)
+
+    fits = {e: F.fit_hand(HAND, contacts, m, seeds_p, seeds_q, normal_weight=WN,
+                          standoff=STANDOFF, hold=hold, damping=damping, keep=2,
+                          prune_penalty=penalty, best=False, engine=e)
+            for e in ("numpy", "compiled")}
+    a, c = fits["numpy"], fits["compiled"]
+    assert a.cost.max() > 1e-4 > 1e-12 > a.cost.min()  # the batch spans converged and not
+    # the same fits to round-off: the engines sum in different orders, nothing else differs
+    np.testing.assert_allclose(c.cost, a.cost, rtol=1e-5, atol=1e-15)
+    np.testing.assert_allclose(c.joints, a.joints, atol=1e-6)
+    np.testing.assert_allclose(c.palm2obj, a.palm2obj, atol=1e-7)
+    np.testing.assert_allclose(c.surface, a.surface, atol=1e-8)
+    np.testing.assert_array_equal(c.on_tip, a.on_tip)
+    assert reachable_by_drive(HAND, c.joints, tol=1e-7).all()
+
+
 def test_fit_is_equivariant_under_a_rigid_motion_of_the_object():
     rng = np.random.default_rng(4)
     b, s = 10, 2
@@ -191,12 +222,14 @@ def test_fit_is_equivariant_under_a_rigid_motion_of_the_object():
     np.testing.assert_allclose(moved.normal_error, a.normal_error, atol=1e-5)
 
 
-def test_an_unknown_damping_is_refused():
+@pytest.mark.parametrize("option, value", [("damping", "newton"), ("engine", "fortran"),
+                                           ("hold", "some")])
+def test_an_unknown_solver_option_is_refused(option, value):
     rng = np.random.default_rng(4)
     _, x, _, contacts, m = _touching(rng, 2)
-    with pytest.raises(ValueError, match="damping"):
+    with pytest.raises(ValueError, match=option):
         F.fit_hand(HAND, contacts, m, np.repeat(np.eye(4)[None, None], 2, 0),
-                   np.zeros((2, 1, 8)), damping="newton")
+                   np.zeros((2, 1, 8)), **{option: value})
 
 
 def test_unreachable_contacts_give_large_errors_not_a_crash():
@@ -352,7 +385,7 @@ def test_the_damping_rules():
         == 1e9
 
 
-def test_the_final_check_hands_the_fit_its_damping(reach_set):
+def test_the_final_check_hands_the_fit_its_damping_and_engine(reach_set):
     from fgs.config import load_config
     from fgs.plan.checks import FinalCheck
 
@@ -360,3 +393,7 @@ def test_the_final_check_hands_the_fit_its_damping(reach_set):
         cfg = load_config(overrides=[f"plan.fit_damping={value}"])
         check = FinalCheck.from_config(reach_set, HAND, np.zeros((0, 3)), cfg.plan, cfg.quality)
         assert check.fit_kw["damping"] == value
+    for value in ("compiled", "numpy"):
+        cfg = load_config(overrides=[f"plan.fit_engine={value}"])
+        check = FinalCheck.from_config(reach_set, HAND, np.zeros((0, 3)), cfg.plan, cfg.quality)
+        assert check.fit_kw["engine"] == value

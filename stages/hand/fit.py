@@ -21,7 +21,9 @@ penetrating), and ``normal_weight`` × (finger normal + object normal), which is
 the two to first order (``normal_weight`` m per rad: 10° ↔ 1 mm at the default).
 
 Solver: projected Levenberg–Marquardt with the analytic Jacobian (revolute joints: ``a × (p −
-o)``), every problem of the batch stepped at once; the step is accepted where it lowers the
+o)``), every problem of the batch stepped at once (``engine="numpy"``; the default,
+``compiled``, runs the same iterations one problem at a time in :mod:`fgs.hand.fit_kernel`,
+the same fits to round-off); the step is accepted where it lowers the
 problem's cost; the damping λ follows Marquardt's rule, or Nielsen's (``damping``). A
 problem stops once an accepted step gains less than ``min_gain`` of its cost or its damping
 grows past 10⁶ (stalled). ``hold`` (an option, off by default: docs/fit.md,
@@ -124,6 +126,7 @@ def fit_hand(
     hold: str = "none",
     min_gain: float = 1e-6,
     damping: str = "marquardt",
+    engine: str = "compiled",
 ) -> FitResult:
     """Fit the hand to B contact sets from S seeds each; the best seed's fit is returned (with
     ``best=False`` every seed's, hypothesis-major: row ``b * S + s``).
@@ -140,6 +143,9 @@ def fit_hand(
     damping       : marquardt (λ x 0.3 after an accepted step, x 10 after a refused one) or
                     nielsen (by the ratio of the actual to the predicted decrease; about 0.9 of
                     the steps are accepted against 0.6: docs/fit.md, "Nielsen's damping")
+    engine        : compiled (the iterations one problem at a time, :mod:`fgs.hand.fit_kernel`)
+                    or numpy (every problem of the batch stepped at once): the same fit to
+                    round-off (docs/fit.md, "The compiled engine")
     keep          : after a quarter of the iterations only the ``keep`` best seeds of each
                     hypothesis are iterated further: lowest cost, after those that
                     ``prune_penalty(palm2obj (n,4,4), joints (n,8)) -> (n,)`` (≥ 0; > 0: worse,
@@ -148,6 +154,10 @@ def fit_hand(
     """
     if damping not in ("marquardt", "nielsen"):
         raise ValueError(f"damping must be marquardt or nielsen, not {damping!r}")
+    if engine not in ("compiled", "numpy"):
+        raise ValueError(f"engine must be compiled or numpy, not {engine!r}")
+    if hold not in ("none", "joints", "all"):
+        raise ValueError(f"hold must be none, joints or all, not {hold!r}")
     nielsen = damping == "nielsen"
     h = FitHand(hand, across_max)
     wn = normal_weight
@@ -163,6 +173,14 @@ def fit_hand(
     surf = np.full((n, 3), hand.pad.centre_u) if seed_surface is None else \
         np.asarray(seed_surface, float).reshape(n, 3)
     x = state_from_joints(h, np.asarray(seed_joints, float).reshape(n, 8), surf)
+    prune = max(1, iterations // 4) if keep < s_n else -1
+    if engine == "compiled":
+        cost = _compiled(h, x, rot, trans, target, target_n, pivot, b, s_n, keep, prune,
+                         iterations, prune_penalty, wn, min_gain, nielsen, hold)
+        seed = np.tile(np.arange(s_n), b)
+        rows = np.arange(b) * s_n + cost.reshape(b, s_n).argmin(1) if best else np.arange(n)
+        return _result(h, x[rows], rot[rows], trans[rows], target[rows], target_n[rows],
+                       cost[rows], seed[rows])
     geo = geometry(h, x, rot, trans)
     res = residual(geo.pts, geo.nrm, target, target_n, wn)
     cost = (res ** 2).sum((1, 2))
@@ -177,7 +195,6 @@ def fit_hand(
         i = act["idx"][mask]
         x[i], rot[i], trans[i], cost[i] = (act[k][mask] for k in ("x", "rot", "trans", "cost"))
 
-    prune = max(1, iterations // 4) if keep < s_n else -1
     for it in range(iterations):
         if it == prune:
             # By now the seeds' costs tell the basins apart: only the best ``keep`` seeds of
@@ -235,6 +252,39 @@ def fit_hand(
     rows = np.arange(b) * s_n + cost.reshape(b, s_n).argmin(1) if best else np.arange(n)
     return _result(h, x[rows], rot[rows], trans[rows], target[rows], target_n[rows],
                    cost[rows], seed[rows])
+
+
+def _compiled(h, x, rot, trans, target, target_n, pivot, b, s_n, keep, prune, iterations,
+              prune_penalty, wn, min_gain, nielsen, hold) -> np.ndarray:
+    """The compiled engine's iterations (:func:`fgs.hand.fit_kernel.iterate`) on the states
+    ``x, rot, trans`` (updated in place), with the prune between its two calls as the numpy
+    engine does it. Returns the costs (N,)."""
+    from fgs.hand.fit_kernel import constants, iterate
+
+    n = len(x)
+    const = constants(h)
+    active = np.ones(n, bool)
+    cost = np.empty(n)
+    lam, nu = np.full(n, 1e-3), np.full(n, 2.0)
+    target, target_n, pivot = (np.ascontiguousarray(a) for a in (target, target_n, pivot))
+    mode = ("none", "joints", "all").index(hold)
+
+    def run(lo, hi, which):
+        iterate(lo, hi, which, x, rot, trans, cost, lam, nu, target, target_n, pivot, *const,
+                float(wn), float(min_gain), bool(nielsen), mode)
+
+    if prune < 0:
+        run(0, iterations, active)
+        return cost
+    run(0, prune, active)
+    score = cost.reshape(b, s_n) if prune_penalty is None else _prune_scores(
+        cost.reshape(b, s_n), keep,
+        lambda i: prune_penalty(_palm(rot[i], trans[i]), h.joints(x[i])))
+    rank = np.argsort(np.argsort(score, axis=1), axis=1).reshape(-1)
+    active &= rank < keep
+    # the pruned problems keep their partial fits; the kernel recomputes the cost of the rest
+    run(prune, iterations, active)
+    return cost
 
 
 def _damping(ok: np.ndarray, lam: np.ndarray, nu: np.ndarray,

@@ -116,7 +116,7 @@ class FinalCheck(FitCheck):
                  pad_penetration: float = 0.0005, links: str = "all", fit_seeds: int = 16,
                  fit_iterations: int = 40, fit_keep: int = 3, fit_pool: int = 4,
                  fit_hold: str = "none", fit_min_gain: float = 1e-6,
-                 fit_damping: str = "marquardt",
+                 fit_damping: str = "marquardt", fit_engine: str = "compiled",
                  fit_normal_weight: float = 0.001 / np.radians(10),
                  fit_standoff: float = 0.0005, fit_across_max: float = 0.00575,
                  fit_position_max: float = 0.002, fit_normal_max: float = np.radians(20.0),
@@ -142,7 +142,7 @@ class FinalCheck(FitCheck):
         self.fit_kw = dict(normal_weight=fit_normal_weight, standoff=fit_standoff,
                            across_max=fit_across_max, iterations=fit_iterations, keep=fit_keep,
                            hold=str(fit_hold), min_gain=float(fit_min_gain),
-                           damping=str(fit_damping))
+                           damping=str(fit_damping), engine=str(fit_engine))
         self.fit_seeds, self.fit_pool = int(fit_seeds), int(fit_pool)
         self.position_max, self.normal_max = float(fit_position_max), float(fit_normal_max)
         self.mu, self.k = float(friction), int(cone_edges)
@@ -211,7 +211,7 @@ class FinalCheck(FitCheck):
                    links=cfg.collision_links, fit_seeds=cfg.fit_seeds,
                    fit_iterations=cfg.fit_iterations, fit_keep=cfg.fit_keep,
                    fit_pool=cfg.fit_pool, fit_hold=cfg.fit_hold, fit_min_gain=cfg.fit_min_gain,
-                   fit_damping=cfg.fit_damping,
+                   fit_damping=cfg.fit_damping, fit_engine=cfg.fit_engine,
                    fit_normal_weight=cfg.fit_normal_weight,
                    fit_standoff=cfg.fit_standoff, fit_across_max=cfg.fit_across_max,
                    fit_position_max=cfg.fit_position_max,

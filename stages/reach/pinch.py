@@ -84,9 +84,10 @@ def _fit_round(hand: HandModel, rs: ReachSet, cfg: ReachConfig, rng: np.random.G
     palm = fit_rigid(rs.pad_centres[near], c[:, None], rs.pad_normals[near], -m[:, None])
     surf = surface_of(hand, rs.local_points[near])
     # The solver's options are pinned: the reach set must not change with fit_hand's defaults
-    # (with the active set the spoon's pinch samples differ and it realizes 94 % against 98).
+    # (with the active set the spoon's pinch samples differ and it realizes 94 % against 98),
+    # nor with its engine (the compiled one's last bits differ, and a few samples with them).
     f = fit_hand(hand, c, m, palm, rs.joints[near], surf, iterations=PINCH_ITERATIONS, keep=3,
-                 hold="none", min_gain=1e-6, damping="marquardt")
+                 hold="none", min_gain=1e-6, damping="marquardt", engine="numpy")
     good = (f.position_error.max(1) < PINCH_POSITION_MAX) \
         & (f.normal_error.max(1) < np.radians(PINCH_NORMAL_MAX_DEG))
     j, lp, ln = f.joints[good], f.local_points[good], f.local_normals[good]
