@@ -206,6 +206,20 @@ def test_the_compiled_engine_fits_as_the_numpy_engine(hold, damping):
     assert reachable_by_drive(HAND, c.joints, tol=1e-7).all()
 
 
+def test_warming_the_kernel_compiles_what_the_fit_calls():
+    from fgs.hand import fit_kernel
+
+    fit_kernel.warm()
+    assert fit_kernel.warm() == 0.0  # once per process
+    rng = np.random.default_rng(6)
+    h, x, _, contacts, m = _touching(rng, 3)
+    seeds_q = h.joints(x)[:, None] + rng.normal(0, 0.05, (3, 2, 8))
+    F.fit_hand(HAND, contacts, m, np.repeat(np.repeat(np.eye(4)[None, None], 3, 0), 2, 1),
+               seeds_q, keep=1, prune_penalty=lambda p, j: np.zeros(len(p)))
+    # the same argument types: no second specialisation compiled inside a timed round
+    assert len(fit_kernel.iterate.signatures) == 1
+
+
 def test_fit_is_equivariant_under_a_rigid_motion_of_the_object():
     rng = np.random.default_rng(4)
     b, s = 10, 2

@@ -21,12 +21,18 @@ columns of :mod:`fgs.hand.fit_model`; the palm's 6 are always 0), ``rot[i] (3, 3
 
 from __future__ import annotations
 
+import logging
+import time
+
 import numpy as np
 from numba import njit
 
 from fgs.hand.fit_model import FitHand
 
+log = logging.getLogger(__name__)
+
 _HELD = 1e8  # = fgs.hand.fit_solve.HELD_DIAGONAL
+_warm = False
 
 
 def constants(h: FitHand) -> tuple:
@@ -42,7 +48,31 @@ def constants(h: FitHand) -> tuple:
             np.asarray(h.hi[h.dist], float))
 
 
-@njit(cache=True)
+def warm() -> float:
+    """Compile the kernel, or load it from numba's cache, by iterating one problem; seconds
+    taken (0 once done in this process). The first call in a fresh clone compiles for ~12 s,
+    later processes load it in ~0.5 s: :class:`fgs.plan.checks.FinalCheck` calls this when it
+    is built, so that the one-time cost is not charged to the first round a run times."""
+    global _warm
+    if _warm:
+        return 0.0
+    t0 = time.perf_counter()
+    z3, eye = np.zeros((1, 3)), np.eye(3)[None].copy()
+    origins = np.zeros((3, 3, 3, 4))
+    origins[..., :3] = np.eye(3)
+    axes = np.zeros((3, 3, 3))
+    axes[..., 2] = 1.0
+    iterate(0, 1, np.ones(1, np.bool_), np.zeros((1, 19)), eye, np.zeros((1, 3)), np.zeros(1),
+            np.full(1, 1e-3), np.full(1, 2.0), np.zeros((1, 3, 3)), np.zeros((1, 3, 3)), z3,
+            origins, axes, np.ones(3), np.eye(3), np.array([0.048, 0.0095, 1 / 3]),
+            np.full(19, -1.0), np.full(19, 1.0), np.ones(3), 0.0057, 1e-6, False, 0)
+    _warm = True
+    took = time.perf_counter() - t0
+    log.info("the fit's compiled kernel ready in %.2f s", took)
+    return took
+
+
+@njit(cache=True, error_model="numpy")
 def _rodrigues(axis, q, out):
     """``out (3, 3)`` the rotation by ``q`` about the unit ``axis (3,)``."""
     s, c = np.sin(q), np.cos(q)
@@ -59,7 +89,7 @@ def _rodrigues(axis, q, out):
     out[2, 1] = s * x + t * y * z
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _model(x, rot, trans, target, target_n, pivot, origins, axes, has_spread, face, scal, wn,
            jt, res, work):
     """The residual ``res (18,)`` and the Jacobian's nonzero entries ``jt (3, 11, 6)`` (per
@@ -159,7 +189,7 @@ def _model(x, rot, trans, target, target_n, pivot, origins, axes, has_spread, fa
     return cost
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _normal(jt, res, hmat, g):
     """``hmat (19, 19)`` = JᵀJ and ``g (19,)`` = Jᵀr from the blocks of :func:`_model`."""
     for i in range(19):
@@ -183,7 +213,7 @@ def _normal(jt, res, hmat, g):
             hmat[j, i] = hmat[i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _step(hmat, g, lam, held, step, lm):
     """The damped Gauss–Newton step −(JᵀJ + λ(D + 10⁻⁹) + 10⁸·held)⁻¹ Jᵀr into ``step`` by a
     dense Cholesky factorisation; D is JᵀJ's diagonal with the rotation's and the translation's
@@ -233,7 +263,7 @@ def _step(hmat, g, lam, held, step, lm):
     return pred
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def iterate(it_lo, it_hi, active, x, rot, trans, cost, lam, nu, target, target_n, pivot,
             origins, axes, has_spread, face, scal, x_lo, x_hi, dist_hi, wn, min_gain,
             nielsen, hold):

@@ -144,6 +144,10 @@ class FinalCheck(FitCheck):
                            hold=str(fit_hold), min_gain=float(fit_min_gain),
                            damping=str(fit_damping), engine=str(fit_engine))
         self.fit_seeds, self.fit_pool = int(fit_seeds), int(fit_pool)
+        if mode == "fit" and self.fit_kw["engine"] == "compiled":
+            from fgs.hand.fit_kernel import warm
+
+            warm()  # the one-time compile (or cache load) outside any run's time
         self.position_max, self.normal_max = float(fit_position_max), float(fit_normal_max)
         self.mu, self.k = float(friction), int(cone_edges)
         pads = set(hand.pad_links)
