@@ -206,6 +206,19 @@ def test_the_compiled_engine_fits_as_the_numpy_engine(hold, damping):
     assert reachable_by_drive(HAND, c.joints, tol=1e-7).all()
 
 
+@pytest.mark.parametrize("iterations", [0, 1, 3, 5])
+def test_the_engines_agree_on_short_fits(iterations):
+    # no prune within one iteration, the prune at the first of 5; 0 iterations: the seeds
+    rng = np.random.default_rng(7)
+    h, x, _, contacts, m = _touching(rng, 6)
+    seeds_q = h.joints(x)[:, None] + rng.normal(0, 0.2, (6, 4, 8))
+    seeds_p = np.repeat(np.repeat(np.eye(4)[None, None], 6, 0), 4, 1)
+    fits = [F.fit_hand(HAND, contacts, m, seeds_p, seeds_q, iterations=iterations, keep=2,
+                       best=False, engine=e) for e in ("numpy", "compiled")]
+    np.testing.assert_allclose(fits[1].cost, fits[0].cost, rtol=1e-8, atol=1e-15)
+    np.testing.assert_allclose(fits[1].joints, fits[0].joints, atol=1e-9)
+
+
 def test_warming_the_kernel_compiles_what_the_fit_calls():
     from fgs.hand import fit_kernel
 

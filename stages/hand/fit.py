@@ -22,8 +22,9 @@ the two to first order (``normal_weight`` m per rad: 10° ↔ 1 mm at the defaul
 
 Solver: projected Levenberg–Marquardt with the analytic Jacobian (revolute joints: ``a × (p −
 o)``), every problem of the batch stepped at once (``engine="numpy"``; the default,
-``compiled``, runs the same iterations one problem at a time in :mod:`fgs.hand.fit_kernel`,
-the same fits to round-off); the step is accepted where it lowers the
+``compiled``, runs the same iterations one problem at a time in :mod:`fgs.hand.fit_kernel`:
+the same fits to round-off, which flips a few accept decisions late in a fit); the step is
+accepted where it lowers the
 problem's cost; the damping λ follows Marquardt's rule, or Nielsen's (``damping``). A
 problem stops once an accepted step gains less than ``min_gain`` of its cost or its damping
 grows past 10⁶ (stalled). ``hold`` (an option, off by default: docs/fit.md,
@@ -145,7 +146,8 @@ def fit_hand(
                     the steps are accepted against 0.6: docs/fit.md, "Nielsen's damping")
     engine        : compiled (the iterations one problem at a time, :mod:`fgs.hand.fit_kernel`)
                     or numpy (every problem of the batch stepped at once): the same fit to
-                    round-off (docs/fit.md, "The compiled engine")
+                    round-off, which flips a few late accept decisions (docs/fit.md, "The
+                    compiled engine")
     keep          : after a quarter of the iterations only the ``keep`` best seeds of each
                     hypothesis are iterated further: lowest cost, after those that
                     ``prune_penalty(palm2obj (n,4,4), joints (n,8)) -> (n,)`` (≥ 0; > 0: worse,
@@ -273,10 +275,12 @@ def _compiled(h, x, rot, trans, target, target_n, pivot, b, s_n, keep, prune, it
         iterate(lo, hi, which, x, rot, trans, cost, lam, nu, target, target_n, pivot, *const,
                 float(wn), float(min_gain), bool(nielsen), mode)
 
-    if prune < 0:
+    if prune < 0 or prune >= iterations:  # as the numpy loop: no prune within the iterations
         run(0, iterations, active)
         return cost
     run(0, prune, active)
+    if not active.any():
+        return cost
     score = cost.reshape(b, s_n) if prune_penalty is None else _prune_scores(
         cost.reshape(b, s_n), keep,
         lambda i: prune_penalty(_palm(rot[i], trans[i]), h.joints(x[i])))

@@ -268,8 +268,10 @@ def iterate(it_lo, it_hi, active, x, rot, trans, cost, lam, nu, target, target_n
             origins, axes, has_spread, face, scal, x_lo, x_hi, dist_hi, wn, min_gain,
             nielsen, hold):
     """Run iterations ``it_lo ... it_hi − 1`` of every problem with ``active`` set, updating
-    its state in place; a problem that stops (its cost below 10⁻¹², its damping past 10⁶, or an
-    accepted step gaining less than ``min_gain`` of its cost) gets ``active`` False.
+    its state in place (only their count matters; the cost and the normal equations are
+    recomputed from the state on entry, so a second call goes on where the first stopped);
+    a problem that stops (its cost below 10⁻¹², its damping past 10⁶, or an accepted step
+    gaining less than ``min_gain`` of its cost) gets ``active`` False.
     ``hold``: 0 none, 1 joints, 2 all (:func:`fgs.hand.fit._held`)."""
     ratio = scal[2]
     jt = np.empty((3, 11, 6))
