@@ -122,7 +122,7 @@ plan:
   fit_hold: none                 # none | joints | all: an active set at the bounds (all: fits converge, realize worse; docs/fit.md, "The active set")
   fit_min_gain: 0.000001         # a seed stops when a step gains less than this share of its cost
   fit_damping: marquardt         # marquardt | nielsen: how the damping follows a step (nielsen converges further, realizes worse; docs/fit.md)
-  fit_engine: compiled           # compiled (numba) | numpy: the same fits to round-off, ~2x faster (docs/fit.md, "The compiled engine")
+  fit_engine: compiled           # compiled (numba) | numpy: the same fits to round-off, 1.8x faster per hypothesis (docs/fit.md, "The compiled engine")
   fit_normal_weight: 0.0057      # m per rad: 10 deg of normal error ~ 1 mm
   fit_standoff: 0.0005
   fit_across_max: 0.00575

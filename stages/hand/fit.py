@@ -176,13 +176,29 @@ def fit_hand(
         np.asarray(seed_surface, float).reshape(n, 3)
     x = state_from_joints(h, np.asarray(seed_joints, float).reshape(n, 8), surf)
     prune = max(1, iterations // 4) if keep < s_n else -1
-    if engine == "compiled":
-        cost = _compiled(h, x, rot, trans, target, target_n, pivot, b, s_n, keep, prune,
-                         iterations, prune_penalty, wn, min_gain, nielsen, hold)
-        seed = np.tile(np.arange(s_n), b)
-        rows = np.arange(b) * s_n + cost.reshape(b, s_n).argmin(1) if best else np.arange(n)
-        return _result(h, x[rows], rot[rows], trans[rows], target[rows], target_n[rows],
-                       cost[rows], seed[rows])
+    iterate = _compiled if engine == "compiled" else _numpy
+    cost = iterate(h, x, rot, trans, target, target_n, pivot, b, s_n, keep, prune, iterations,
+                   prune_penalty, wn, min_gain, nielsen, hold)
+    seed = np.tile(np.arange(s_n), b)
+    rows = np.arange(b) * s_n + cost.reshape(b, s_n).argmin(1) if best else np.arange(n)
+    return _result(h, x[rows], rot[rows], trans[rows], target[rows], target_n[rows],
+                   cost[rows], seed[rows])
+
+
+def _kept(h, cost, x, rot, trans, b, s_n, keep, prune_penalty) -> np.ndarray:
+    """(N,) bool: the ``keep`` best seeds of each hypothesis at the prune, by cost after those
+    that ``prune_penalty`` ranks last (:func:`_prune_scores`), from the states of all N."""
+    score = cost.reshape(b, s_n) if prune_penalty is None else _prune_scores(
+        cost.reshape(b, s_n), keep,
+        lambda i: prune_penalty(_palm(rot[i], trans[i]), h.joints(x[i])))
+    return np.argsort(np.argsort(score, axis=1), axis=1).reshape(-1) < keep
+
+
+def _numpy(h, x, rot, trans, target, target_n, pivot, b, s_n, keep, prune, iterations,
+           prune_penalty, wn, min_gain, nielsen, hold) -> np.ndarray:
+    """The numpy engine's iterations, every problem of the batch stepped at once, on the
+    states ``x, rot, trans`` (updated in place). Returns the costs (N,)."""
+    n = len(x)
     geo = geometry(h, x, rot, trans)
     res = residual(geo.pts, geo.nrm, target, target_n, wn)
     cost = (res ** 2).sum((1, 2))
@@ -202,11 +218,7 @@ def fit_hand(
             # By now the seeds' costs tell the basins apart: only the best ``keep`` seeds of
             # each hypothesis go on (the others keep their partial fits, ranked below).
             leave(slice(None))
-            score = cost.reshape(b, s_n) if prune_penalty is None else _prune_scores(
-                cost.reshape(b, s_n), keep,
-                lambda i: prune_penalty(_palm(rot[i], trans[i]), h.joints(x[i])))
-            rank = np.argsort(np.argsort(score, axis=1), axis=1).reshape(-1)
-            going = rank[act["idx"]] < keep
+            going = _kept(h, cost, x, rot, trans, b, s_n, keep, prune_penalty)[act["idx"]]
             act = {k: v[going] for k, v in act.items()}
         if act["idx"].size == 0:
             break
@@ -250,10 +262,7 @@ def fit_hand(
             leave(done)
             act = {k: v[~done] for k, v in act.items()}
     leave(slice(None))
-    seed = np.tile(np.arange(s_n), b)
-    rows = np.arange(b) * s_n + cost.reshape(b, s_n).argmin(1) if best else np.arange(n)
-    return _result(h, x[rows], rot[rows], trans[rows], target[rows], target_n[rows],
-                   cost[rows], seed[rows])
+    return cost
 
 
 def _compiled(h, x, rot, trans, target, target_n, pivot, b, s_n, keep, prune, iterations,
@@ -281,11 +290,7 @@ def _compiled(h, x, rot, trans, target, target_n, pivot, b, s_n, keep, prune, it
     run(0, prune, active)
     if not active.any():
         return cost
-    score = cost.reshape(b, s_n) if prune_penalty is None else _prune_scores(
-        cost.reshape(b, s_n), keep,
-        lambda i: prune_penalty(_palm(rot[i], trans[i]), h.joints(x[i])))
-    rank = np.argsort(np.argsort(score, axis=1), axis=1).reshape(-1)
-    active &= rank < keep
+    active &= _kept(h, cost, x, rot, trans, b, s_n, keep, prune_penalty)
     # the pruned problems keep their partial fits; the kernel recomputes the cost of the rest
     run(prune, iterations, active)
     return cost

@@ -50,8 +50,8 @@ def constants(h: FitHand) -> tuple:
 
 def warm() -> float:
     """Compile the kernel, or load it from numba's cache, by iterating one problem; seconds
-    taken (0 once done in this process). The first call in a fresh clone compiles for ~12 s,
-    later processes load it in ~0.5 s: :class:`fgs.plan.checks.FinalCheck` calls this when it
+    taken (0 once done in this process). The first call in a fresh clone compiles for 10–12 s,
+    a later process loads it in under a second: :class:`fgs.plan.checks.FinalCheck` calls this when it
     is built, so that the one-time cost is not charged to the first round a run times."""
     global _warm
     if _warm:
