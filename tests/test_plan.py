@@ -943,6 +943,26 @@ def test_check_c_finds_deep_postures_as_the_exact_clearance_does(reach_set, hand
     np.testing.assert_array_equal(link >= 0, exact >= 0)
 
 
+def test_normal_margin_narrows_the_cones_of_check_a(reach_set, hand, box):
+    """plan.normal_margin_deg: fit mode's check (a) needs Q > 0 at the fitted contacts with the
+    cones narrowed by the margin. A margin of the cone's whole half-angle leaves frictionless
+    contacts, which three never hold in force closure; 0 is the check without it."""
+    tree, pts = box
+    normals = _box_normals(pts)
+    cfg = PlanConfig(runs=4, maxiter=100, normal_margin_deg=0.0)
+    space = make_space(tree, ReachIndex(reach_set), cfg, QualityConfig())
+    base = FinalCheck.from_config(reach_set, hand, pts, cfg, QualityConfig(), normals=normals)
+    assert base.normal_margin == 0.0 and base.mu_margin == pytest.approx(0.5)
+    h = next(run.chosen for run in plan(space, base, cfg, seed=5).runs if run.success)
+    args = (h.contacts[None], h.contact_normals[None], np.array([h.q]), np.array([h.r]),
+            np.array([h.sample]))
+    assert base.batch(*args)[0][0] == ""
+    whole = dataclasses.replace(cfg, normal_margin_deg=float(np.degrees(np.arctan(0.5))) + 1.0)
+    chk = FinalCheck.from_config(reach_set, hand, pts, whole, QualityConfig(), normals=normals)
+    assert chk.mu_margin == 0.0
+    assert chk.batch(*args)[0][0] == "no_force_closure"
+
+
 def test_q_min_is_a_margin_of_force_closure_at_the_fitted_posture(reach_set, hand, box):
     """plan.q_min: a hypothesis whose Q at the fitted contacts lies below the margin fails (a)
     as no_force_closure, however the rest of the check goes; at the margin it passes."""

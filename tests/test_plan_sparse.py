@@ -240,7 +240,9 @@ class _OnlyOne:
 def test_a_drawing_run_does_not_draw_a_triple_its_rounds_refused(cap, reach_set, hand):
     from fgs.plan.rounds import ASSIGNMENT_STAGES, tried
 
-    cfg = dataclasses.replace(CFG, max_rounds=12, runs=4)
+    # without the normal margin: the cap's few closing triples are near the edge of closure,
+    # and the test needs one the real check passes
+    cfg = dataclasses.replace(CFG, max_rounds=12, runs=4, normal_margin_deg=0.0)
     space, check = _setup(cap, reach_set, hand, cfg)
     lv = space.levels[0]
     pool = EnumeratedSpace.of(space)

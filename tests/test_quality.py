@@ -13,6 +13,7 @@ from fgs.quality.core import (
     cone_wrenches,
     epsilon,
     epsilon_reference,
+    narrowed_friction,
     tangent_basis,
 )
 
@@ -190,3 +191,35 @@ def test_first_closure_takes_a_margin():
     assert first_closure(quality, triples, q_min=0.002)[0]
     assert not first_closure(quality, triples, q_min=0.0021)[0]
     assert not first_closure(quality, triples[[0]], q_min=0.0)[0]
+
+
+def test_narrowed_friction_keeps_closure_whatever_the_normals_within_the_margin():
+    """narrowed_friction: a grasp in force closure with the narrowed cones stays so with the
+    full cones about any normals within the margin (k = 48, so that the cone's polygon is its
+    circle to 0.06 degrees); and the margin is not vacuous, some grasps closing with the full
+    cones fail with the narrowed ones."""
+    mu, k, margin = 0.5, 48, np.radians(10.0)
+    mu_n = narrowed_friction(mu, margin)
+    assert mu_n == pytest.approx(np.tan(np.arctan(mu) - margin))
+    assert narrowed_friction(mu, 0.0) == pytest.approx(mu)
+    assert narrowed_friction(mu, np.arctan(mu)) == 0.0 == narrowed_friction(mu, 1.0)
+    rng = np.random.default_rng(11)
+    closed = lost = 0
+    for _ in range(60):
+        p = rng.normal(size=(3, 3))
+        p /= np.linalg.norm(p, axis=1, keepdims=True)
+        nin = -p + 0.1 * rng.normal(size=p.shape)
+        nin /= np.linalg.norm(nin, axis=1, keepdims=True)
+        narrow = epsilon(cone_wrenches(p, nin, np.zeros(3), 1.0, mu_n, k)[None])[0]
+        full = epsilon(cone_wrenches(p, nin, np.zeros(3), 1.0, mu, k)[None])[0]
+        lost += int(full > 0 and not narrow > 0)
+        if not narrow > 0:
+            continue
+        closed += 1
+        for _ in range(4):
+            axis = np.cross(nin, rng.normal(size=(3, 3)))
+            axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+            turn = rng.uniform(0.0, margin - np.radians(0.1), (3, 1))
+            tilted = nin * np.cos(turn) + np.cross(axis, nin) * np.sin(turn)
+            assert epsilon(cone_wrenches(p, tilted, np.zeros(3), 1.0, mu, k)[None])[0] > 0
+    assert closed >= 10 and lost >= 1

@@ -4,7 +4,8 @@
 (:func:`fgs.hand.fit.fit_hand`) puts on the contacts — realization step 1 done exactly:
 
 - (a) ``no_force_closure``: Q > 0 of the search's contacts, then Q > 0 and Q ≥ ``q_min`` of
-  the points where the fitted fingers touch (with the object's normals there);
+  the points where the fitted fingers touch (with the object's normals there), and Q > 0 there
+  with the friction cones narrowed by ``normal_margin`` (every normal may be off by that much);
 - (b) ``fit``: every finger's surface point within ``fit_position_max`` of its contact and its
   surface normal within ``fit_normal_max_deg`` of the inward object normal;
 - (c) ``collision``: the fitted posture against the **whole** cloud (:class:`CloudClearance`):
@@ -42,7 +43,7 @@ from fgs.geometry.transforms import fit_rigid
 from fgs.hand.fit import surface_of
 from fgs.plan.collision import CloudClearance
 from fgs.plan.fit_check import FitCheck
-from fgs.quality.core import cone_wrenches, epsilon
+from fgs.quality.core import cone_wrenches, epsilon, narrowed_friction
 
 REASONS = ("", "no_force_closure", "residual", "fit", "collision", "touch", "unseen")
 
@@ -107,6 +108,7 @@ class FinalCheck(FitCheck):
     the remaining keywords: the ``plan`` config fields of the same names (docs/plan.md); the
     collision and touch tolerances widen by twice the cloud's noise (:func:`cloud_noise`)
     q_min     : the margin of checks (a) and (d) at the fitted posture (0: Q > 0 alone)
+    normal_margin : rad, fit mode's check (a) also with every cone narrowed by this (0: off)
     one_sided : the cloud is one view's, its normals facing the camera: the touch check counts
     points that face away from a finger (None: when ``unseen`` holds one view)
     """
@@ -122,6 +124,7 @@ class FinalCheck(FitCheck):
                  fit_position_max: float = 0.002, fit_normal_max: float = np.radians(20.0),
                  touch_normal_max: float = np.radians(60.0), touch_distance: float = 0.001,
                  touch_quality: bool = True, q_min: float = 0.0,
+                 normal_margin: float = 0.0,
                  friction: float = 0.5,
                  cone_edges: int = 8, index=None, normals: np.ndarray | None = None,
                  unseen=None, unseen_links: str = "non_fingertip",
@@ -190,6 +193,8 @@ class FinalCheck(FitCheck):
         self.touch_distance = float(touch_distance) + slack
         self.touch_quality = bool(touch_quality)
         self.q_min = float(q_min)
+        self.normal_margin = float(normal_margin)
+        self.mu_margin = narrowed_friction(self.mu, self.normal_margin)
         if index is None and mode == "fit":
             from fgs.reach.query import ReachIndex
 
@@ -222,17 +227,20 @@ class FinalCheck(FitCheck):
                    fit_normal_max=np.radians(cfg.fit_normal_max_deg),
                    touch_normal_max=np.radians(cfg.touch_normal_max_deg),
                    touch_distance=cfg.touch_distance, touch_quality=cfg.touch_quality,
-                   q_min=cfg.q_min, index=index,
+                   q_min=cfg.q_min, normal_margin=np.radians(cfg.normal_margin_deg),
+                   index=index,
                    normals=normals, unseen=unseen if cfg.unseen_space else None,
                    unseen_links=cfg.unseen_links, one_sided=one_sided,
                    clearance_surface=cfg.clearance_surface, **qkw)
 
     # --- the pieces -------------------------------------------------------------------------
-    def quality(self, points: np.ndarray, normals_out: np.ndarray) -> np.ndarray:
-        """(B,) ε of contact sets ``points, normals_out (B, 3, 3)`` with this object's c and λ."""
+    def quality(self, points: np.ndarray, normals_out: np.ndarray,
+                mu: float | None = None) -> np.ndarray:
+        """(B,) ε of contact sets ``points, normals_out (B, 3, 3)`` with this object's c and λ
+        (friction ``mu``, None: the configured one)."""
         b = len(points)
         w = cone_wrenches(np.reshape(points, (-1, 3)), -np.reshape(normals_out, (-1, 3)),
-                          self.centroid, self.radius, self.mu, self.k)
+                          self.centroid, self.radius, self.mu if mu is None else mu, self.k)
         return epsilon(w.reshape(b, 3, self.k, 6))
 
     def _link2obj(self, palm2obj: np.ndarray, joints: np.ndarray) -> np.ndarray:

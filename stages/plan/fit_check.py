@@ -124,7 +124,12 @@ class FitCheck:
         f = fits.take(pick)
         q_fit = self.quality(f.points - self.fit_kw["standoff"] * m, m)
         reason = np.full(b, "", dtype=object)
-        reason[~(q > 0) | ~closes(q_fit, self.q_min)] = "no_force_closure"
+        weak = ~(q > 0) | ~closes(q_fit, self.q_min)
+        if self.normal_margin > 0 and self.mu_margin > 0:
+            weak |= ~(self.quality(f.points - self.fit_kw["standoff"] * m, m, self.mu_margin) > 0)
+        elif self.normal_margin > 0:  # no friction left: three contacts never close
+            weak[:] = True
+        reason[weak] = "no_force_closure"
         reason[(reason == "") & ~feas.any(1)] = "fit"
         reason[(reason == "") & (link[pick] >= 0)] = "collision"
         reason[(reason == "") & elsewhere[pick]] = "touch"

@@ -150,6 +150,15 @@ def epsilon(wrenches: np.ndarray, chunk: int = CHUNK, signed: bool = False) -> n
 ENUMERATE_CONTACTS = 64
 
 
+def narrowed_friction(mu: float, margin: float) -> float:
+    """The friction coefficient whose cone, about a normal n, lies inside the cone of ``mu``
+    about every normal within ``margin`` (rad) of n: tan(atan μ − margin), 0 once the margin
+    reaches the cone's half-angle. Q > 0 with it is force closure whatever normals within the
+    margin the contacts turn out to have (exactly for circular cones; the linearised cones of
+    ``k`` edges differ from theirs by the factor cos(π/k) on μ)."""
+    return float(np.tan(max(np.arctan(float(mu)) - float(margin), 0.0)))
+
+
 def closes(eps: np.ndarray, q_min: float = 0.0) -> np.ndarray:
     """(n,) bool: ε ``eps (n,)`` in force closure with the margin ``q_min``: ε > 0 and
     ε ≥ ``q_min`` (0: force closure alone)."""
@@ -283,4 +292,5 @@ class GraspQuality:
 
 __all__ = ["tangent_basis", "cone_wrenches", "epsilon", "epsilon_reference", "GraspQuality",
            "cap_radius", "cap_radius_reference", "may_close", "closes", "first_closure",
+           "narrowed_friction",
            "unordered_triples", "ENUMERATE_CONTACTS"]
