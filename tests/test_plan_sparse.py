@@ -136,6 +136,28 @@ def test_a_dense_space_climbs_as_without_the_rule(ball, reach_set, hand):
         np.testing.assert_array_equal(x.trace_theta, y.trace_theta)
 
 
+def test_a_sparse_space_is_checked_without_the_normal_margin(cap, reach_set, hand):
+    """On a sparse space the final check drops plan.normal_margin_deg: the plan is the one
+    with the margin 0, while the margin would have turned away a grasp it chose."""
+    cfg = dataclasses.replace(CFG, runs=3, normal_margin_deg=10.0)
+    space, check = _setup(cap, reach_set, hand, cfg)
+    assert sparse(space, cfg, 3, "multilevel") and check.normal_margin > 0
+    bare = check.without_margin()
+    assert bare.normal_margin == 0.0 and bare.mu_margin == check.mu and bare is not check
+    assert bare.without_margin() is bare and check.normal_margin > 0  # the original is kept
+    a = plan(space, check, cfg, seed=3)
+    space0, check0 = _setup(cap, reach_set, hand, dataclasses.replace(cfg, normal_margin_deg=0.0))
+    b = plan(space0, check0, dataclasses.replace(cfg, normal_margin_deg=0.0), seed=3)
+    turned = 0
+    for x, y in zip(a.runs, b.runs, strict=True):
+        assert [(h.units.tolist(), h.reason) for h in x.rounds] == \
+            [(h.units.tolist(), h.reason) for h in y.rounds]
+        if x.success:
+            h = x.chosen
+            turned += check(h.contacts, h.contact_normals, h.q, h.r, h.sample)[0] != ""
+    assert any(run.success for run in a.runs) and turned > 0
+
+
 def test_a_budget_bounds_the_triples_whose_q_is_evaluated(cap, reach_set, hand):
     space, _ = _setup(cap, reach_set, hand, CFG)
     whole = EnumeratedSpace.of(space)
@@ -229,6 +251,10 @@ class _OnlyOne:
 
     def __getattr__(self, name):
         return getattr(self.check, name)
+
+    def without_margin(self):
+        # the check a sparse space gets (fgs.plan.core), wrapped the same way
+        return type(self)(self.check.without_margin(), self.only)
 
     def batch(self, contacts, normals_out, q, r, sample):
         out = self.check.batch(contacts, normals_out, q, r, sample)

@@ -35,6 +35,7 @@ Fit mode's own methods (the fit, its seeds, the seeds' tests in rank order) are
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -232,6 +233,17 @@ class FinalCheck(FitCheck):
                    normals=normals, unseen=unseen if cfg.unseen_space else None,
                    unseen_links=cfg.unseen_links, one_sided=one_sided,
                    clearance_surface=cfg.clearance_surface, **qkw)
+
+    def without_margin(self) -> FinalCheck:
+        """This check with ``normal_margin`` 0 (itself when it has none): what a sparse space
+        gets (:func:`fgs.plan.core.plan`). A shallow copy with a memo of its own; the cloud's
+        trees, the reach index and the hand are shared."""
+        if self.normal_margin <= 0:
+            return self
+        other = copy.copy(self)
+        other.normal_margin, other.mu_margin = 0.0, self.mu
+        other._memo, other.memo_hits = {}, 0
+        return other
 
     # --- the pieces -------------------------------------------------------------------------
     def quality(self, points: np.ndarray, normals_out: np.ndarray,

@@ -247,6 +247,12 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
     # (fgs.plan.enumerate)
     small, enum, pool = enumerated(space, cfg.enumerate_max, method), None, None
     few = bool(active) and not small and sparse(space, cfg, seed, method)
+    if few and getattr(check, "normal_margin", 0.0) > 0:
+        # Where closure is that rare its triples lie near its edge (a single view's silhouette
+        # contacts): the normal margin would turn away every one of them, and the bunny's one
+        # view realized its grasps stable without it (docs/fit.md, "A margin in the normals").
+        log.info("sparse space: check (a) without the normal margin")
+        check = check.without_margin()
     streak = dict.fromkeys(run_ids, 0)  # rounds in a row ended without force closure
     # per run, the ordered triples its failing rounds checked: the check is a function of the
     # ordered triple, so a round that came back to one would fail it again (the plane's one
