@@ -122,11 +122,12 @@ class FitCheck:
         rank = np.where(free, 0.0, np.where(feas, 1.0, 2.0)) * 1e6 + key
         pick = np.arange(b) * s_n + rank.argmin(1)
         f = fits.take(pick)
-        q_fit = self.quality(f.points - self.fit_kw["standoff"] * m, m)
+        touching = f.points - self.fit_kw["standoff"] * m
+        q_fit = self.quality(touching, m)
         reason = np.full(b, "", dtype=object)
         weak = ~(q > 0) | ~closes(q_fit, self.q_min)
         if self.normal_margin > 0 and self.mu_margin > 0:
-            weak |= ~(self.quality(f.points - self.fit_kw["standoff"] * m, m, self.mu_margin) > 0)
+            weak |= ~(self.quality(touching, m, self.mu_margin) > 0)
         elif self.normal_margin > 0:  # no friction left: three contacts never close
             weak[:] = True
         reason[weak] = "no_force_closure"
