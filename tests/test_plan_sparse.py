@@ -256,6 +256,9 @@ class _OnlyOne:
         # the check a sparse space gets (fgs.plan.core), wrapped the same way
         return type(self)(self.check.without_margin(), self.only)
 
+    def with_margin(self, margin):
+        return type(self)(self.check.with_margin(margin), self.only)
+
     def batch(self, contacts, normals_out, q, r, sample):
         out = self.check.batch(contacts, normals_out, q, r, sample)
         hit = np.abs(np.asarray(contacts) - self.only).max((1, 2)) < 1e-12

@@ -75,6 +75,28 @@ class Alignment:
     observed_gap: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
 
 
+def normal_turn(positions: np.ndarray, normals: np.ndarray, tree, cloud_normals: np.ndarray,
+                radius: float) -> np.ndarray:
+    """``(u,)`` rad: for each unit (``positions, normals (u, 3)``, m, outward, object frame) the
+    largest angle between its normal and the normals ``cloud_normals (n, 3)`` of the cloud
+    points within ``radius`` (m) of it (``tree``: a cKDTree of those points), leaving out those
+    facing away (dot ≤ 0: a thin part's far side); 0 without any. How far a contact's normal can
+    turn when the finger lands up to ``radius`` from it."""
+    pos = np.asarray(positions, float).reshape(-1, 3)
+    nrm = np.asarray(normals, float).reshape(-1, 3)
+    out = np.zeros(len(pos))
+    if tree is None or not len(pos):
+        return out
+    near = tree.query_ball_point(pos, float(radius))
+    for i, idx in enumerate(near):
+        if idx:
+            c = np.asarray(cloud_normals)[idx] @ nrm[i]
+            c = c[c > 0]
+            if c.size:
+                out[i] = float(np.arccos(min(1.0, c.min())))
+    return out
+
+
 def cloud_noise(points: np.ndarray, k: int = 24, samples: int = 1000) -> float:
     """m: the cloud's noise, the median over up to ``samples`` points (a regular stride) of the
     RMS residual of their ``k`` nearest neighbours about a least-squares quadric (in the
@@ -234,16 +256,22 @@ class FinalCheck(FitCheck):
                    unseen_links=cfg.unseen_links, one_sided=one_sided,
                    clearance_surface=cfg.clearance_surface, **qkw)
 
-    def without_margin(self) -> FinalCheck:
-        """This check with ``normal_margin`` 0 (itself when it has none): what a sparse space
-        gets (:func:`fgs.plan.core.plan`). A shallow copy with a memo of its own; the cloud's
-        trees, the reach index and the hand are shared."""
-        if self.normal_margin <= 0:
+    def with_margin(self, margin: float) -> FinalCheck:
+        """This check with ``normal_margin`` = ``margin`` (rad; itself when it has that one). A
+        shallow copy with a memo of its own; the cloud's trees, the reach index and the hand are
+        shared."""
+        if float(margin) == self.normal_margin:
             return self
         other = copy.copy(self)
-        other.normal_margin, other.mu_margin = 0.0, self.mu
+        other.normal_margin = float(margin)
+        other.mu_margin = narrowed_friction(self.mu, other.normal_margin)
         other._memo, other.memo_hits = {}, 0
         return other
+
+    def without_margin(self) -> FinalCheck:
+        """This check with ``normal_margin`` 0: what a sparse space gets
+        (:func:`fgs.plan.core.plan`)."""
+        return self.with_margin(0.0)
 
     # --- the pieces -------------------------------------------------------------------------
     def quality(self, points: np.ndarray, normals_out: np.ndarray,
@@ -408,4 +436,4 @@ class FinalCheck(FitCheck):
                           np.array([q]), np.array([r]), np.array([sample]))[0]
 
 
-__all__ = ["FinalCheck", "Alignment", "REASONS"]
+__all__ = ["FinalCheck", "Alignment", "REASONS", "cloud_noise", "normal_turn"]

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fgs.errors import NoResultError
-from fgs.plan.checks import REASONS, FinalCheck
+from fgs.plan.checks import REASONS, FinalCheck, normal_turn
 from fgs.plan.config import PlanConfig
 from fgs.plan.enumerate import EnumeratedSpace, enumerated, sparse
 from fgs.plan.rounds import ASSIGNMENT_STAGES, check_staged, reassign, round_candidates, tried
@@ -221,6 +221,20 @@ def _rows(source: EnumeratedSpace, triples) -> set:
     return set(rows[rows >= 0].tolist())
 
 
+def _space_margin(space: SearchSpace, check: FinalCheck, radius: float) -> FinalCheck:
+    """``check`` with its normal margin lowered to the median over the space's level-0 units of
+    :func:`fgs.plan.checks.normal_turn` within ``radius`` (unchanged without cloud normals)."""
+    cl = check.clearance
+    if cl.normals is None or cl.tree is None:
+        return check
+    lv = space.levels[0]
+    turn = float(np.median(normal_turn(lv.positions, lv.normals, cl.tree, cl.normals, radius)))
+    margin = min(check.normal_margin, turn)
+    log.info("%d level-0 units: their normals turn a median %.1f deg within %.1f mm, check (a)'s "
+             "margin %.1f deg", lv.size, np.degrees(turn), radius * 1e3, np.degrees(margin))
+    return check.with_margin(margin)
+
+
 def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: int,
                 run_ids: list[int], method: str,
                 progress: Callable[[int], None] | None) -> list[RunResult]:
@@ -253,6 +267,8 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
         # view realized its grasps stable without it (docs/fit.md, "A margin in the normals").
         log.info("sparse space: check (a) without the normal margin")
         check = check.without_margin()
+    elif cfg.normal_margin_radius > 0 and getattr(check, "normal_margin", 0.0) > 0:
+        check = _space_margin(space, check, cfg.normal_margin_radius)
     streak = dict.fromkeys(run_ids, 0)  # rounds in a row ended without force closure
     # per run, the ordered triples its failing rounds checked: the check is a function of the
     # ordered triple, so a round that came back to one would fail it again (the plane's one
