@@ -112,7 +112,7 @@ plan:
   touch_quality: true            # ... and Q > 0 at the cloud points where the pads will touch (docs/fit.md)
   q_min: 0.001                   # ... and Q >= this at the fitted contacts and those points, not only > 0 (docs/plan.md, "A margin of force closure")
   normal_margin_deg: 10.0        # ... and Q > 0 at the fitted contacts with every normal off by up to this (docs/fit.md, "A margin in the normals")
-  normal_margin_radius: 0.0      # > 0 (m): each space's margin from its cloud's normal turn within this distance of the units, at most the above (docs/fit.md)
+  normal_margin_radius: 0.004    # each space's margin: its cloud's normal turn within this (m) of the units, at most the above; 0 = the above everywhere (docs/fit.md)
   unseen_space: true             # scans: links but the distal ones stay out of the space behind the observed surface
   unseen_links: non_fingertip    # non_fingertip | palm | none (docs/fit.md, "The hand in unseen space")
   unseen_margin: 0.005           # m behind the measured depth of a pixel before a point counts as unseen

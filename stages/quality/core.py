@@ -156,6 +156,8 @@ def narrowed_friction(mu: float, margin: float) -> float:
     reaches the cone's half-angle. Q > 0 with it is force closure whatever normals within the
     margin the contacts turn out to have (exactly for circular cones; the linearised cones of
     ``k`` edges differ from theirs by the factor cos(π/k) on μ)."""
+    if float(margin) <= 0:
+        return float(mu)  # exactly: tan(atan(mu)) need not round back to mu
     return float(np.tan(max(np.arctan(float(mu)) - float(margin), 0.0)))
 
 
