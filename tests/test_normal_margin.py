@@ -30,6 +30,31 @@ def _turn_of(cloud, cloud_normals, units, unit_normals, radius):
     return normal_turn(units, unit_normals, cKDTree(cloud), cloud_normals, radius)
 
 
+def _turn_reference(cloud, cloud_normals, units, unit_normals, radius):
+    """normal_turn one unit and one cloud point at a time."""
+    out = []
+    for p, n in zip(units, unit_normals, strict=True):
+        near = np.linalg.norm(cloud - p, axis=1) <= radius
+        c = cloud_normals[near] @ n
+        c = c[c > 0]
+        out.append(float(np.arccos(min(1.0, c.min()))) if c.size else 0.0)
+    return np.array(out)
+
+
+def test_normal_turn_equals_its_scalar_reference():
+    rng = np.random.default_rng(4)
+    cloud = rng.uniform(-0.02, 0.02, (3000, 3))
+    normals = rng.normal(size=(3000, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    units = np.vstack([rng.uniform(-0.02, 0.02, (40, 3)), [[1.0, 1.0, 1.0]]])  # one far away
+    unit_normals = rng.normal(size=(41, 3))
+    unit_normals /= np.linalg.norm(unit_normals, axis=1, keepdims=True)
+    got = _turn_of(cloud, normals, units, unit_normals, 0.004)
+    np.testing.assert_allclose(got, _turn_reference(cloud, normals, units, unit_normals, 0.004),
+                               atol=1e-12)
+    assert got[-1] == 0.0 and (got[:-1] > 0).all()
+
+
 def test_a_plane_does_not_turn():
     g = np.stack(np.meshgrid(np.arange(-20, 21), np.arange(-20, 21)), -1).reshape(-1, 2) * 1e-3
     cloud = np.column_stack([g, np.zeros(len(g))])

@@ -84,17 +84,16 @@ def normal_turn(positions: np.ndarray, normals: np.ndarray, tree, cloud_normals:
     turn when the finger lands up to ``radius`` from it."""
     pos = np.asarray(positions, float).reshape(-1, 3)
     nrm = np.asarray(normals, float).reshape(-1, 3)
-    out = np.zeros(len(pos))
     if tree is None or not len(pos):
-        return out
+        return np.zeros(len(pos))
     near = tree.query_ball_point(pos, float(radius))
-    for i, idx in enumerate(near):
-        if idx:
-            c = np.asarray(cloud_normals)[idx] @ nrm[i]
-            c = c[c > 0]
-            if c.size:
-                out[i] = float(np.arccos(min(1.0, c.min())))
-    return out
+    owner = np.repeat(np.arange(len(pos)), [len(i) for i in near])
+    idx = np.fromiter((j for i in near for j in i), np.int64, len(owner))
+    c = np.einsum("ij,ij->i", np.asarray(cloud_normals, float)[idx], nrm[owner])
+    front = c > 0
+    least = np.ones(len(pos))  # cos 0: no front-facing neighbour
+    np.minimum.at(least, owner[front], c[front])
+    return np.arccos(np.minimum(least, 1.0))
 
 
 def cloud_noise(points: np.ndarray, k: int = 24, samples: int = 1000) -> float:

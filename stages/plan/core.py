@@ -221,11 +221,20 @@ def _rows(source: EnumeratedSpace, triples) -> set:
     return set(rows[rows >= 0].tolist())
 
 
-def _space_margin(space: SearchSpace, check: FinalCheck, radius: float) -> FinalCheck:
-    """``check`` with its normal margin lowered to the median over the space's level-0 units of
-    :func:`fgs.plan.checks.normal_turn` within ``radius`` (unchanged without cloud normals)."""
+def _space_margin(space: SearchSpace, check: FinalCheck, radius: float,
+                  sparse_space: bool) -> FinalCheck:
+    """``check`` with the normal margin this space gets: none on a sparse space (its closing
+    triples lie near the edge of closure: a single view's silhouette contacts, which the bunny's
+    one view realized stable without it; docs/fit.md, "A margin in the normals"), else with
+    ``radius`` > 0 at most the median over its level-0 units of
+    :func:`fgs.plan.checks.normal_turn` (unchanged without cloud normals)."""
+    if getattr(check, "normal_margin", 0.0) <= 0:
+        return check
+    if sparse_space:
+        log.info("sparse space: check (a) without the normal margin")
+        return check.without_margin()
     cl = check.clearance
-    if cl.normals is None or cl.tree is None:
+    if radius <= 0 or cl.normals is None or cl.tree is None:
         return check
     lv = space.levels[0]
     turn = float(np.median(normal_turn(lv.positions, lv.normals, cl.tree, cl.normals, radius)))
@@ -261,14 +270,7 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
     # (fgs.plan.enumerate)
     small, enum, pool = enumerated(space, cfg.enumerate_max, method), None, None
     few = bool(active) and not small and sparse(space, cfg, seed, method)
-    if few and getattr(check, "normal_margin", 0.0) > 0:
-        # Where closure is that rare its triples lie near its edge (a single view's silhouette
-        # contacts): the normal margin would turn away every one of them, and the bunny's one
-        # view realized its grasps stable without it (docs/fit.md, "A margin in the normals").
-        log.info("sparse space: check (a) without the normal margin")
-        check = check.without_margin()
-    elif cfg.normal_margin_radius > 0 and getattr(check, "normal_margin", 0.0) > 0:
-        check = _space_margin(space, check, cfg.normal_margin_radius)
+    check = _space_margin(space, check, cfg.normal_margin_radius, few)
     streak = dict.fromkeys(run_ids, 0)  # rounds in a row ended without force closure
     # per run, the ordered triples its failing rounds checked: the check is a function of the
     # ordered triple, so a round that came back to one would fail it again (the plane's one
