@@ -668,6 +668,92 @@ def test_round_neighbours_fill_the_free_places_with_one_contact_moved(box, reach
     assert filled > 0
 
 
+def _moves_reference(space, grasp, moves: int) -> set:
+    """Scalar reference of ``fgs.plan.rounds._moves``: every grasp that puts exactly
+    ``moves`` of the contacts of ``grasp`` on neighbouring units (loops over fingers and
+    neighbours)."""
+    lv = space.levels[0]
+    nb = [lv.neighbours[lv.neighbours_indptr[u]:lv.neighbours_indptr[u + 1]].tolist()
+          for u in grasp]
+    out = set()
+    for i in range(3):
+        for a in nb[i]:
+            g = list(grasp)
+            g[i] = a
+            if moves == 1:
+                out.add(tuple(g))
+                continue
+            for j in range(i + 1, 3):
+                for b in nb[j]:
+                    h = list(g)
+                    h[j] = b
+                    out.add(tuple(h))
+    return out
+
+
+def test_moves_match_their_scalar_reference(box, reach_set, hand):
+    from fgs.plan.rounds import TWO_MOVES_MAX, _moves
+
+    space, _, batch = _one_round(box, reach_set, hand, 3)
+    for grasp in batch.units:
+        g = [int(x) for x in grasp]
+        for moves in (1, 2):
+            got = {tuple(int(x) for x in row) for row in _moves(space, grasp, moves)}
+            ref = _moves_reference(space, g, moves)
+            if moves == 2 and len(ref) > TWO_MOVES_MAX:
+                assert len(got) == TWO_MOVES_MAX and got <= ref
+            else:
+                assert got == ref
+            # a neighbour is never the node itself, so every move changes that many contacts
+            assert all(sum(a != b for a, b in zip(r, g, strict=True)) == moves for r in got)
+
+
+def test_neighbours_move_two_contacts_once_one_contact_moves_run_out(box, reach_set, hand):
+    from fgs.plan.rounds import NEIGHBOUR_PLACES, _moved, round_candidates
+
+    space, _, batch = _one_round(box, reach_set, hand, 3)
+    n_two = 0
+    for grasp in batch.units:
+        g = tuple(int(x) for x in grasp)
+        one = [tuple(int(x) for x in m) for m in _moved(space, grasp, [], 10 ** 6)]
+        both = [tuple(int(x) for x in m) for m in _moved(space, grasp, [], 10 ** 6, contacts=2)]
+        # every one-contact move first, as before; then the two-contact ones
+        assert both[:len(one)] == one
+        rest = both[len(one):]
+        assert all(sum(a != c for a, c in zip(m, g, strict=True)) == 2 for m in rest)
+        ev = space.evaluate(0, np.array(rest, np.int64).reshape(-1, 3))
+        assert (ev.q > 0).all() and np.isfinite(ev.theta).all()
+        assert list(ev.theta) == sorted(ev.theta, reverse=True)
+        # ... all of those with force closure (the box's neighbourhoods are below the cap)
+        ref = np.array(sorted(_moves_reference(space, list(g), 2)), np.int64)
+        rev = space.evaluate(0, ref)
+        closing = {tuple(r) for r in ref[(rev.q > 0) & np.isfinite(rev.theta)].tolist()}
+        assert set(rest) == closing
+        n_two += len(rest)
+        # n caps the list, taken and skip are passed over
+        assert [tuple(int(x) for x in m) for m in _moved(space, grasp, [], 3, contacts=2)] \
+            == both[:3]
+        if rest:
+            skip = {rest[0]}
+            again = [tuple(int(x) for x in m)
+                     for m in _moved(space, grasp, [], 10 ** 6, skip, contacts=2)]
+            assert again == [m for m in both if m != rest[0]]
+    assert n_two > 0
+    # in a round, two-contact moves only take places the one-contact ones leave free
+    k = NEIGHBOUR_PLACES
+    plain, _ = round_candidates(space, batch, k, neighbours=True)
+    two, ev = round_candidates(space, batch, k, neighbours=True, contacts=2)
+    for b in range(3):
+        result = tuple(int(x) for x in batch.units[b])
+        rows_one = [tuple(int(x) for x in g) for g in plain[b]]
+        rows = [tuple(int(x) for x in g) for g in two[b]]
+        filled = [g for g in rows_one[1:] if g != result]
+        assert rows[1:1 + len(filled)] == filled
+        # the places after the result hold grasps with force closure, or repeat the result
+        q = ev.q.reshape(3, k)[b]
+        assert all(q[j] > 0 for j, g in enumerate(rows) if j > 0 and g != result)
+
+
 def test_round_candidates_pass_over_the_triples_a_run_refused(box, reach_set, hand):
     from fgs.plan.rounds import round_candidates
 

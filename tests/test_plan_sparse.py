@@ -305,7 +305,10 @@ def test_a_drawing_run_does_not_draw_a_triple_its_rounds_refused(cap, reach_set,
 
 
 @pytest.mark.parametrize("shape,sparse_closure,why", [
-    ("cap", 0.0, "fit"),  # climbing rounds only
+    # climbing rounds only, on a space where they end in force closure: the places after the
+    # result hold only closing grasps (fgs.plan.rounds.round_candidates), and the cap's climbs
+    # seldom visit one
+    ("ball", 0.0, "fit"),
     ("cap", CFG.sparse_closure, "fit"),  # climbs that end without force closure, then draws
     # a dense ball taken as sparse, every refusal read as "no force closure": its climbs refuse
     # closing triples, then the runs draw, and must pass over those too
@@ -365,5 +368,5 @@ def test_no_round_offers_a_triple_its_run_refused_before(cap, ball, reach_set, h
             refused |= seen
     assert at == len(log) and offered > 0
     assert (drew > 0) == (sparse_closure > 0)
-    if shape == "ball":
+    if shape == "ball" and sparse_closure > 0:
         assert before_drawing  # the draws had climbing rounds' refusals to pass over

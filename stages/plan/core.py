@@ -314,7 +314,7 @@ def _plan_group(space: SearchSpace, check: FinalCheck, cfg: PlanConfig, seed: in
             batch = run_round(space, method, draws, cfg.temperature, cfg.start_reach)
             parts.append((climbing, batch, *round_candidates(
                 space, batch, cfg.round_candidates, cfg.round_neighbours,
-                [refused.get(i) for i in climbing])))
+                [refused.get(i) for i in climbing], cfg.neighbour_contacts)))
         active = [i for part in parts for i in part[0]]  # in the order of their candidates
         of_run = {i: (part[1], b) for part in parts for b, i in enumerate(part[0])}
         cands = np.concatenate([part[2] for part in parts])  # (B, k, 3)

@@ -1,5 +1,6 @@
 """A round's hypotheses for the final check (docs/plan.md): the candidates a round offers
-(its level-0 result, the other grasps its climb visited, its result with one contact moved), the
+(its level-0 result, the other grasps with force closure its climb visited, its result with one
+or two contacts moved), the
 check of them in halves, and the other finger assignments a failing round tries on the same
 contacts (docs/fit.md, "Other finger assignments"). Vectorised over the runs of a lockstep
 batch; :mod:`fgs.plan.core` runs the rounds.
@@ -29,17 +30,18 @@ NEIGHBOUR_PLACES = 8
 
 
 def round_candidates(space: SearchSpace, batch, k: int, neighbours: bool = False,
-                     refused: list | None = None):
+                     refused: list | None = None, contacts: int = 1):
     """The hypotheses a round offers the final check: ``(units (B, k, 3) int64, their
     Evaluation over the B·k rows)``. Candidate 0 is the round's level-0 result (the paper's
-    hypothesis); with ``k`` > 1 the next are the best other distinct grasps the level-0 climb
-    visited (by Θ, force closure first); with ``neighbours`` the places still free go to the
-    result with one contact moved to a neighbouring unit (force closure only, by Θ); a run with
-    fewer repeats its result. Neighbours fill only the first :data:`NEIGHBOUR_PLACES` places:
-    the climb's own grasps are evaluated already, a neighbour's Θ is computed for the list, and
-    most runs never reach the later places. ``refused``: per run None or a set of ordered
-    triples (tuples of ints) its earlier rounds refused, which places 1 ... k − 1 pass over
-    (candidate 0 stays the round's result)."""
+    hypothesis); with ``k`` > 1 the next are the best other distinct grasps with force closure
+    the level-0 climb visited (by Θ; one without closure fails check (a) whatever the hand
+    does); with ``neighbours`` the places still free go to the result with one contact moved to
+    a neighbouring unit, then, with ``contacts`` 2, two of them (force closure only, by Θ:
+    :func:`_moved`); a run with fewer repeats its result. Neighbours fill only the first
+    :data:`NEIGHBOUR_PLACES` places: the climb's own grasps are evaluated already, a
+    neighbour's Θ is computed for the list, and most runs never reach the later places.
+    ``refused``: per run None or a set of ordered triples (tuples of ints) its earlier rounds
+    refused, which places 1 ... k − 1 pass over (candidate 0 stays the round's result)."""
     final = batch.units
     b_n = len(final)
     out = np.repeat(final[:, None], k, axis=1)
@@ -53,43 +55,75 @@ def round_candidates(space: SearchSpace, batch, k: int, neighbours: bool = False
                 uniq, first = np.unique(nodes, axis=0, return_index=True)
                 theta = batch.trace_theta[b][lvl0][first]
                 q = batch.trace_q[b][lvl0][first]
-                order = np.lexsort((-theta, ~(q > 0)))
-                # admissible grasps (finite Θ) other than the round's result, best first
+                closing = q > 0
+                order = np.flatnonzero(closing)[np.argsort(-theta[closing], kind="stable")]
+                # admissible grasps with force closure other than the round's result, best first
                 others = [g for g, t in zip(uniq[order], theta[order], strict=True)
                           if np.isfinite(t) and not np.array_equal(g, final[b])
                           and tuple(g.tolist()) not in skip][: k - 1]
             free = min(k, NEIGHBOUR_PLACES) - 1 - len(others)
             if neighbours and free > 0:
-                others += _moved(space, final[b], others, free, skip)
+                others += _moved(space, final[b], others, free, skip, contacts)
             for j, g in enumerate(others):
                 out[b, j + 1] = g
     return out, space.evaluate(0, out.reshape(-1, 3))
 
 
 def _moved(space: SearchSpace, grasp: np.ndarray, taken: list, n: int,
-           skip: set = frozenset()) -> list[np.ndarray]:
+           skip: set = frozenset(), contacts: int = 1) -> list[np.ndarray]:
     """Up to ``n`` grasps that move one contact of ``grasp`` (3,) to a neighbouring level-0
-    unit, with force closure and not in ``taken``, best Θ first. The climb stops on a local
-    optimum of Θ; a fit that fails there often fails for one contact just out of reach."""
-    lv = space.levels[0]
-    parts = []
-    for i in range(3):
-        nb = lv.neighbours[lv.neighbours_indptr[grasp[i]]:lv.neighbours_indptr[grasp[i] + 1]]
-        g = np.repeat(np.asarray(grasp, np.int64)[None], len(nb), axis=0)
-        g[:, i] = nb
-        parts.append(g)
-    moved_arr = np.unique(np.concatenate(parts), axis=0)
-    if not len(moved_arr):
-        return []
-    ev = space.evaluate(0, moved_arr)
-    keep = (ev.q > 0) & np.isfinite(ev.theta)
+    unit, with force closure and not in ``taken``, best Θ first; with ``contacts`` 2, then
+    those that move two contacts at once (best Θ first, after every one-contact move). The
+    climb stops on a local optimum of Θ; a fit that fails there often fails for one contact
+    just out of reach, and a climb that stops without force closure is often two contacts from
+    it: no single move closes, or the climb would have taken it (docs/plan.md, "Two contacts
+    moved")."""
     seen = {tuple(int(x) for x in g) for g in taken} | {tuple(int(x) for x in grasp)} | skip
+    out: list[np.ndarray] = []
+    for moves in range(1, min(int(contacts), 2) + 1):
+        if len(out) < n:
+            out += _best_closing(space, _moves(space, grasp, moves), seen, n - len(out))
+    return out
+
+
+#: at most this many two-contact moves of one grasp are evaluated (an even stride through
+#: them): the spoon's 29 units give 2 352, a level-0 cell group of ~80 units ~19 000
+TWO_MOVES_MAX = 4096
+
+
+def _moves(space: SearchSpace, grasp: np.ndarray, moves: int) -> np.ndarray:
+    """``(M, 3)`` the distinct grasps that put ``moves`` (1 or 2) of the contacts of ``grasp``
+    on neighbouring level-0 units of theirs, each of the others kept."""
+    lv = space.levels[0]
+    g0 = np.asarray(grasp, np.int64)
+    nb = [lv.neighbours[lv.neighbours_indptr[u]:lv.neighbours_indptr[u + 1]] for u in g0]
+    parts = []
+    for fingers in ([(0,), (1,), (2,)] if moves == 1 else [(0, 1), (0, 2), (1, 2)]):
+        mesh = np.meshgrid(*(nb[i] for i in fingers), indexing="ij")
+        g = np.repeat(g0[None], mesh[0].size, axis=0)
+        for i, m in zip(fingers, mesh, strict=True):
+            g[:, i] = m.ravel()
+        parts.append(g)
+    out = np.unique(np.concatenate(parts), axis=0)
+    if moves == 2 and len(out) > TWO_MOVES_MAX:
+        out = out[np.linspace(0, len(out) - 1, TWO_MOVES_MAX).astype(np.int64)]
+    return out
+
+
+def _best_closing(space: SearchSpace, grasps: np.ndarray, seen: set, n: int
+                  ) -> list[np.ndarray]:
+    """Up to ``n`` of ``grasps (M, 3)`` with force closure and a finite Θ, not in ``seen``
+    (ordered triples, updated), best Θ first."""
+    if not len(grasps):
+        return []
+    ev = space.evaluate(0, grasps)
+    keep = (ev.q > 0) & np.isfinite(ev.theta)
     out = []
     for j in np.flatnonzero(keep)[np.argsort(-ev.theta[keep], kind="stable")]:
-        key = tuple(int(x) for x in moved_arr[j])
+        key = tuple(int(x) for x in grasps[j])
         if key not in seen:
             seen.add(key)
-            out.append(moved_arr[j])
+            out.append(grasps[j])
             if len(out) == n:
                 break
     return out
