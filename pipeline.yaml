@@ -91,7 +91,7 @@ plan:
   residual_max: 0.15             # final check (b) with final_check: code only
   round_candidates: 8            # hypotheses per round for the final check, in stages of 4 and 4 for the runs still failing (1: the paper; 16 adds a stage of 8: docs/fit.md)
   round_neighbours: true         # ... the places among the first eight the climb leaves free: its result with one contact moved to a neighbouring unit (docs/fit.md)
-  neighbour_contacts: 2          # ... then, for places still free, with two contacts moved: a climb stuck without force closure (docs/plan.md, "Two contacts moved")
+  neighbour_contacts: 1          # 2: ... then, for places still free, with two contacts moved (fewer rounds on the spoon, but worse holds; docs/plan.md, "Two contacts moved")
   enumerate_max: 0               # > 0: a round on a space of at most this many ordered unit triples (40000: 35 units) draws its hypotheses from all of them, by Theta; 0 = climb (the paper; docs/plan.md, "Small spaces")
   sparse_closure: 0.01           # a space whose triples close in fewer than this share: a run whose climbs end without closure sparse_rounds times in a row draws from the closing ones (docs/plan.md, "Sparse closure")
   sparse_rounds: 3

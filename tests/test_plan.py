@@ -754,6 +754,30 @@ def test_neighbours_move_two_contacts_once_one_contact_moves_run_out(box, reach_
         assert all(q[j] > 0 for j, g in enumerate(rows) if j > 0 and g != result)
 
 
+def test_plan_passes_neighbour_contacts_to_its_rounds(box, reach_set, hand, monkeypatch):
+    import fgs.plan.core as core
+
+    seen: list[int] = []
+    real = core.round_candidates
+
+    def spy(*args):
+        seen.append(args[5])
+        return real(*args)
+
+    monkeypatch.setattr(core, "round_candidates", spy)
+    for contacts in (1, 2):
+        cfg = dataclasses.replace(FAST, runs=3, max_rounds=2, neighbour_contacts=contacts)
+        space, check = _setup(box, reach_set, hand, cfg)
+        first = plan(space, check, cfg, seed=5)
+        again = plan(space, check, cfg, seed=5)  # deterministic with the option too
+        assert [len(r.rounds) for r in first.runs] == [len(r.rounds) for r in again.runs]
+        for a, b in zip(first.runs, again.runs, strict=True):
+            for ha, hb in zip(a.rounds, b.rounds, strict=True):
+                np.testing.assert_array_equal(ha.units, hb.units)
+        assert seen and set(seen) == {contacts}
+        seen.clear()
+
+
 def test_round_candidates_pass_over_the_triples_a_run_refused(box, reach_set, hand):
     from fgs.plan.rounds import round_candidates
 
