@@ -54,12 +54,10 @@ def round_candidates(space: SearchSpace, batch, k: int, neighbours: bool = False
             if len(nodes):
                 uniq, first = np.unique(nodes, axis=0, return_index=True)
                 theta = batch.trace_theta[b][lvl0][first]
-                q = batch.trace_q[b][lvl0][first]
-                closing = q > 0
+                closing = batch.trace_q[b][lvl0][first] > 0  # Q > 0 only where admissible
                 order = np.flatnonzero(closing)[np.argsort(-theta[closing], kind="stable")]
-                # admissible grasps with force closure other than the round's result, best first
-                others = [g for g, t in zip(uniq[order], theta[order], strict=True)
-                          if np.isfinite(t) and not np.array_equal(g, final[b])
+                # grasps with force closure other than the round's result, best first
+                others = [g for g in uniq[order] if not np.array_equal(g, final[b])
                           and tuple(g.tolist()) not in skip][: k - 1]
             free = min(k, NEIGHBOUR_PLACES) - 1 - len(others)
             if neighbours and free > 0:
@@ -80,14 +78,14 @@ def _moved(space: SearchSpace, grasp: np.ndarray, taken: list, n: int,
     moved")."""
     seen = {tuple(int(x) for x in g) for g in taken} | {tuple(int(x) for x in grasp)} | skip
     out: list[np.ndarray] = []
-    for moves in range(1, min(int(contacts), 2) + 1):
+    for moves in range(1, int(contacts) + 1):
         if len(out) < n:
             out += _best_closing(space, _moves(space, grasp, moves), seen, n - len(out))
     return out
 
 
 #: at most this many two-contact moves of one grasp are evaluated (an even stride through
-#: them): the spoon's 29 units give 2 352, a level-0 cell group of ~80 units ~19 000
+#: them): 3·m² for m neighbours per contact, 2 352 on the spoon's 29 units (m = 28)
 TWO_MOVES_MAX = 4096
 
 
