@@ -15,7 +15,7 @@ from fgs.eval.outcome import RunOutcome, Space
 from fgs.eval.plots import PLOTS
 from fgs.eval.report import build_report
 from fgs.eval.results import make_table, table_rows, write_csv
-from fgs.eval.sections import md_table
+from fgs.eval.sections import _rounds_note, md_table, rounds_se
 
 
 def sphere_cloud(n: int = 3000, radius: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
@@ -170,6 +170,22 @@ def test_report_on_a_missing_experiment_says_so(results):
     prov = Provenance(stage="eval", seed=7)
     text = build_report(None, {"table": (results["table"], prov)}, {}, {})
     assert "Not run: tolerance, noisy, partial, curves, ablation, hold." in text
+
+
+def test_rounds_carry_their_standard_error_and_the_note_names_rows_beyond_two():
+    # std 3 over 100 runs that planned of 100: 0.3; 50 of 100 planned: 3 / sqrt(50).
+    row = {"object": "plane", "size": "r1", "runs": 100, "planned_pct": 100.0,
+           "rounds_mean": 4.0, "rounds_std": 3.0, "paper_rounds": 3.0}
+    assert rounds_se(row) == pytest.approx(0.3)
+    assert rounds_se({**row, "planned_pct": 50.0}) == pytest.approx(3.0 / np.sqrt(50.0))
+    assert np.isnan(rounds_se({**row, "runs": 1}))
+    assert np.isnan(rounds_se({**row, "planned_pct": np.nan}))
+    near = {**row, "object": "cup", "rounds_mean": 3.5}        # 0.5 above: within 2 × 0.3
+    below = {**row, "object": "box", "rounds_mean": 2.0}
+    note = _rounds_note([row, near, below])
+    assert "more than two: plane (r1: 4.00 ± 0.30 vs 3.00)" in note
+    assert "above it within two: 1 row " in note and "cup" not in note and "box" not in note
+    assert _rounds_note([below]) is None
 
 
 def test_make_table_and_md_table():

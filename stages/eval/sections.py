@@ -69,6 +69,40 @@ def _reason_notes(meta: dict) -> list[str]:
     return notes
 
 
+def rounds_se(row: dict) -> float:
+    """The standard error of a row's mean rounds: ``rounds_std`` over √(runs that planned);
+    NaN without two of them. A run's rounds are about geometric (docs/fit.md, "The rounds are
+    fresh trials"), so at 100 runs a mean of 4 rounds carries about ± 0.35."""
+    n = float(row.get("runs", 0) or 0) * float(row.get("planned_pct", np.nan)) / 100.0
+    std = float(row.get("rounds_std", np.nan))
+    return std / np.sqrt(n) if np.isfinite(n) and n >= 2 and np.isfinite(std) else float("nan")
+
+
+def _rounds_cell(row: dict) -> str:
+    se = rounds_se(row)
+    return fmt(row["rounds_mean"]) + (f" ± {se:.2f}" if np.isfinite(se) else "")
+
+
+def _rounds_note(rows: list[dict]) -> str | None:
+    """Which rows' rounds lie above the paper's by more than two standard errors."""
+    above, within = [], 0
+    for r in rows:
+        m, t, se = float(r["rounds_mean"]), float(r["paper_rounds"]), rounds_se(r)
+        if not (np.isfinite(m) and np.isfinite(t) and np.isfinite(se)):
+            continue
+        if m > t + 2 * se:
+            above.append(f"{r['object']} ({r['size']}: {m:.2f} ± {se:.2f} vs {t:.2f})")
+        elif m > t:
+            within += 1
+    if not above and not within:
+        return None
+    note = (f"Rounds are given ± one standard error of the mean. Above the paper's by more than "
+            f"two: {', '.join(above) if above else 'none'}")
+    if within:
+        note += f"; above it within two: {within} row{'s' if within > 1 else ''}"
+    return note + " (the paper's own figures carry sampling error too; it gives none)."
+
+
 def table_section(res: EvalResult) -> tuple[str, list[str]]:
     rows = table_rows(res.tables["table"])
     body = md_table(
@@ -78,7 +112,7 @@ def table_section(res: EvalResult) -> tuple[str, list[str]]:
         [[f"{r['object']} ({r['size']})", fmt(r["units"], 0), fmt(r["paper_units"], 0),
           fmt(r["stable_pct"], 0), fmt(r["paper_stable_pct"], 0),
           fmt(r.get("stable_line_pct"), 0), fmt(r.get("distinct_stable"), 0),
-          fmt(r.get("precision_pct"), 0), fmt(r["rounds_mean"]), fmt(r["paper_rounds"]),
+          fmt(r.get("precision_pct"), 0), _rounds_cell(r), fmt(r["paper_rounds"]),
           fmt(r["time_per_round_s"]), fmt(r["paper_time_per_round_s"]),
           f"{fmt(r.get('fit_position_mm'), 2)} / {fmt(r.get('fit_normal_deg'), 1)}"]
          for r in rows])
@@ -115,6 +149,9 @@ def table_section(res: EvalResult) -> tuple[str, list[str]]:
                      "that cannot put a finger on its contact, or by a colliding fitted hand "
                      "(docs/fit.md), and those thresholds are ours (the paper gives none), so the "
                      "round counts measure our final check.")
+        note = _rounds_note(rows)
+        if note:
+            notes.append(note)
     o, t = _pair([r["time_per_round_s"] for r in rows], [r["paper_time_per_round_s"] for r in rows])
     if len(o):
         ratio = float(np.median(t / np.maximum(o, 1e-9)))
