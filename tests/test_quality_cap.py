@@ -1,5 +1,6 @@
-"""The closure pre-filter (fgs.quality.core.may_close): the smallest cap of three normals
-against its definition, and never ruling out a triple with ε > 0."""
+"""The closure pre-filters (fgs.quality.core.may_close, plane_may_close): the smallest cap of
+three normals and the normals' tilt out of the contacts' plane against their definitions, and
+never ruling out a triple with ε > 0."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from fgs.quality.core import (
     cone_wrenches,
     epsilon,
     may_close,
+    plane_may_close,
 )
 
 
@@ -68,6 +70,7 @@ def test_no_triple_with_force_closure_is_ruled_out(mu):
     phi = rng.uniform(0, 2 * np.pi, 300)
     n_cap = np.stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z], 1)
     n_rand = _unit(rng.normal(size=(300, 3)))
+    beyond = 0
     for pos, nrm in ((p_box, n_box), (0.05 * n_cap, n_cap), (rng.normal(size=(300, 3)) * 0.05,
                                                               n_rand)):
         idx = _grasps(rng, 2000, pos, nrm)
@@ -77,6 +80,12 @@ def test_no_triple_with_force_closure_is_ruled_out(mu):
         maybe = may_close(-nrm[idx], mu)
         assert not (eps[~maybe] > 0).any()
         assert (~maybe).sum() > 50 and (eps > 0).any()
+        in_plane = plane_may_close(pos[idx], -nrm[idx], mu)
+        assert not (eps[~in_plane] > 0).any()
+        beyond += int((~in_plane & maybe).sum())
+    # on the box and the random cloud the plane test rules out most triples the cap test keeps
+    # (on a sphere, whose normals point from its centre, none)
+    assert beyond > 500
 
 
 def test_grasp_quality_rules_out_by_the_units_normals():
@@ -86,3 +95,50 @@ def test_grasp_quality_rules_out_by_the_units_normals():
     # two antipodal contacts and a third: may close; three on one side: cannot
     np.testing.assert_array_equal(q.may_close(np.array([[0, 1, 2], [0, 2, 3]])), [True, False])
     assert q.evaluations == 0
+
+
+def _plane_reference(points, inward, mu, steps=3600):
+    """One triple, by the definition: every cone about an inward normal (half-angle atan μ)
+    holds a direction in the points' plane, found by sweeping the plane's directions."""
+    p = np.asarray(points, float)
+    axis = np.cross(p[1] - p[0], p[2] - p[0])
+    if np.linalg.norm(axis) <= 1e-9 * np.linalg.norm(p[1] - p[0]) * np.linalg.norm(p[2] - p[0]):
+        return True
+    u = _unit(p[1] - p[0])
+    v = _unit(np.cross(_unit(axis), u))
+    t = np.linspace(0, 2 * np.pi, steps, endpoint=False)
+    d = np.cos(t)[:, None] * u + np.sin(t)[:, None] * v
+    half = np.arctan(mu)
+    return all(np.arccos(np.clip(d @ _unit(n), -1, 1)).min() <= half for n in inward)
+
+
+def test_plane_may_close_equals_its_definition_on_random_triples():
+    rng = np.random.default_rng(11)
+    pts = rng.normal(size=(300, 3, 3)) * 0.05
+    nrm = _unit(rng.normal(size=(300, 3, 3)))
+    # normals near the plane too, so both verdicts are common
+    axis = _unit(np.cross(pts[:, 1] - pts[:, 0], pts[:, 2] - pts[:, 0]))
+    nrm[::2] = _unit(nrm[::2] - 0.9 * np.einsum("bi,bki->bk", axis[::2], nrm[::2])[..., None]
+                     * axis[::2, None])
+    tilt = np.abs(np.einsum("bi,bki->bk", axis, nrm)).max(1)
+    clear = np.abs(tilt - np.sin(np.arctan(0.5))) > 1e-3  # away from the boundary's grid error
+    fast = plane_may_close(pts, nrm, 0.5)
+    ref = np.array([_plane_reference(p, n, 0.5) for p, n in zip(pts, nrm, strict=True)])
+    assert 30 < fast[clear].sum() < clear.sum() - 30
+    np.testing.assert_array_equal(fast[clear], ref[clear])
+
+
+def test_three_contacts_on_a_thin_plate_cannot_close_but_on_its_rim_may():
+    """Two pads on a 4 mm plate's top and one under it: every normal is nearly perpendicular to
+    the contacts' plane (ruled out); three on the rim of a disc, normals in its plane: kept,
+    and so are collinear contacts, which have no plane."""
+    top_bottom = np.array([[[0.0, 0, 0.002], [0.05, 0.02, 0.002], [0.02, 0.04, -0.002]]])
+    normals = np.array([[[0, 0, -1.0], [0, 0, -1], [0, 0, 1]]])
+    assert not plane_may_close(top_bottom, normals, 0.5)[0]
+    phi = np.array([0.0, 2.1, 4.2])
+    rim = np.stack([0.1 * np.cos(phi), 0.1 * np.sin(phi), np.zeros(3)], 1)[None]
+    assert plane_may_close(rim, -rim / 0.1, 0.5)[0]
+    line = np.array([[[0.0, 0, 0], [0.01, 0, 0], [0.03, 0, 0]]])
+    assert plane_may_close(line, normals, 0.5)[0]
+    q = GraspQuality(top_bottom[0], -normals[0], np.zeros(3), 0.05, mu=0.5)
+    assert not q.plane_may_close(np.array([[0, 1, 2]]))[0] and q.evaluations == 0

@@ -224,6 +224,29 @@ def may_close(inward_normals: np.ndarray, mu: float) -> np.ndarray:
     return cap_radius(n[:, 0], n[:, 1], n[:, 2]) >= limit - 1e-9
 
 
+def plane_may_close(points: np.ndarray, inward_normals: np.ndarray, mu: float) -> np.ndarray:
+    """(B,) bool: a second necessary condition of force closure for three hard contacts at
+    ``points (B, 3, 3)`` m with inward normals ``inward_normals (B, 3, 3)`` and friction ``mu``,
+    false only where ε = 0 for certain. In an equilibrium of forces at three non-collinear
+    points, the torque about the line through two of them is the third force's alone, so each
+    force lies in the points' plane. Force closure needs such an equilibrium with every contact
+    pushing, so every cone must meet that plane beyond its apex; each cone lies within the
+    circular cone of half-angle atan(μ) about its normal, so a normal more than atan(μ) out of
+    the plane rules closure out. Collinear points (no plane) are not ruled out. ~1 µs per
+    triple; on plane r1's units it keeps 19 % of random admissible triples, where
+    :func:`may_close` keeps 60 % (docs/fit.md, "Plane r1's rounds, twenty-ninth session")."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3, 3)
+    n = np.asarray(inward_normals, dtype=float).reshape(-1, 3, 3)
+    n = n / np.linalg.norm(n, axis=-1, keepdims=True)
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    axis = np.cross(e1, e2)
+    size = np.linalg.norm(axis, axis=1)
+    flat = size <= 1e-9 * np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
+    axis = axis / np.where(flat, 1.0, size)[:, None]
+    out_of_plane = np.abs(np.einsum("bi,bki->bk", axis, n))
+    return flat | (out_of_plane <= np.sin(np.arctan(mu)) + 1e-9).all(axis=1)
+
+
 def cap_radius_reference(a: np.ndarray, b: np.ndarray, c: np.ndarray,
                          grid: int = 200) -> float:
     """Scalar reference of :func:`cap_radius` for one triple, by its definition: the smallest
@@ -266,6 +289,7 @@ class GraspQuality:
     def __init__(self, positions: np.ndarray, outward_normals: np.ndarray, centroid: np.ndarray,
                  torque_scale: float, mu: float = 0.5, k: int = 8) -> None:
         self.inward = -np.asarray(outward_normals, dtype=float)
+        self.positions = np.asarray(positions, dtype=float)
         self.mu = float(mu)
         self.unit_wrenches = cone_wrenches(positions, self.inward, centroid, torque_scale, mu, k)
         # Each unit's cone as a wrench-space polygon, so a grasp only gathers three of them.
@@ -276,6 +300,12 @@ class GraspQuality:
         """(B,) bool of triples ``units (B, 3)``: :func:`may_close` of their normals (False:
         ε = 0 for certain, without evaluating it; not counted as evaluations)."""
         return may_close(self.inward[np.asarray(units, dtype=np.int64)], self.mu)
+
+    def plane_may_close(self, units: np.ndarray) -> np.ndarray:
+        """(B,) bool of triples ``units (B, 3)``: :func:`plane_may_close` of their contacts
+        (False: ε = 0 for certain, without evaluating it)."""
+        u = np.asarray(units, dtype=np.int64)
+        return plane_may_close(self.positions[u], self.inward[u], self.mu)
 
     def __call__(self, units: np.ndarray, chunk: int = CHUNK, signed: bool = False) -> np.ndarray:
         """ε of contact sets ``units : (B, n) int`` (indices into the contacts) -> (B,)
@@ -293,6 +323,6 @@ class GraspQuality:
 
 
 __all__ = ["tangent_basis", "cone_wrenches", "epsilon", "epsilon_reference", "GraspQuality",
-           "cap_radius", "cap_radius_reference", "may_close", "closes", "first_closure",
+           "cap_radius", "cap_radius_reference", "may_close", "plane_may_close", "closes", "first_closure",
            "narrowed_friction",
            "unordered_triples", "ENUMERATE_CONTACTS"]
