@@ -164,6 +164,9 @@ def test_report_puts_paper_numbers_beside_ours(results):
     assert "4× links touch: palm" in text
     for title in ("Fig. 6", "Fig. 9", "Fig. 11", "Fig. 12", "Fig. 13", "Ablation"):
         assert title in text
+    # Fig. 6's and Fig. 11's rounds carry their standard error
+    for title in ("Fig. 6", "Fig. 11"):
+        assert " ± " in text.split(f"## {title}")[1].split("\n## ")[0]
 
 
 def test_report_on_a_missing_experiment_says_so(results):

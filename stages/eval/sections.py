@@ -80,7 +80,7 @@ def rounds_se(row: dict) -> float:
 
 def _rounds_cell(row: dict) -> str:
     se = rounds_se(row)
-    return fmt(row["rounds_mean"]) + (f" ± {se:.2f}" if np.isfinite(se) else "")
+    return fmt(row.get("rounds_mean")) + (f" ± {se:.2f}" if np.isfinite(se) else "")
 
 
 def _rounds_note(rows: list[dict]) -> str | None:
@@ -212,7 +212,7 @@ def scanned_section(res: EvalResult, table_res: EvalResult | None) -> tuple[str,
                          "rounds fgs", "rounds paper", "s/round fgs", "s/round paper"],
                         [[r["object"], fmt(r["units"], 0), fmt(r.get("paper_units"), 0),
                           fmt(r.get("stable_pct"), 0), fmt(r.get("paper_stable_pct"), 0),
-                          fmt(r.get("rounds_mean")), fmt(r.get("paper_rounds")),
+                          _rounds_cell(r), fmt(r.get("paper_rounds")),
                           fmt(r.get("time_per_round_s")), fmt(r.get("paper_time_per_round_s"))]
                          for r in rows])
     elif n_views > 1:
