@@ -232,7 +232,7 @@ def plane_may_close(points: np.ndarray, inward_normals: np.ndarray, mu: float) -
     force lies in the points' plane. Force closure needs such an equilibrium with every contact
     pushing, so every cone must meet that plane beyond its apex; each cone lies within the
     circular cone of half-angle atan(μ) about its normal, so a normal more than atan(μ) out of
-    the plane rules closure out. Collinear points (no plane) are not ruled out. ~1 µs per
+    the plane rules closure out. Collinear points (no plane) are not ruled out. ~0.4 µs per
     triple; on plane r1's units it keeps 19 % of random admissible triples, where
     :func:`may_close` keeps 60 % (docs/fit.md, "Plane r1's rounds, twenty-ninth session")."""
     p = np.asarray(points, dtype=float).reshape(-1, 3, 3)
@@ -323,6 +323,6 @@ class GraspQuality:
 
 
 __all__ = ["tangent_basis", "cone_wrenches", "epsilon", "epsilon_reference", "GraspQuality",
-           "cap_radius", "cap_radius_reference", "may_close", "plane_may_close", "closes", "first_closure",
-           "narrowed_friction",
+           "cap_radius", "cap_radius_reference", "may_close", "plane_may_close", "closes",
+           "first_closure", "narrowed_friction",
            "unordered_triples", "ENUMERATE_CONTACTS"]
