@@ -85,6 +85,9 @@ plan:
   beta: 0.4
   q_signed: true
   closure_first: true            # Theta ranks every grasp without force closure below those with it (docs/plan.md)
+  deep_seed_penalty: 0.5         # Theta less this where every fit seed is already deep in the cloud (docs/plan.md, "Deep seeds in Theta")
+  deep_seed_penalty_upper: 0.03  # ... on the levels above 0
+  deep_seeds: 16                 # ... the nearest reach samples that must all be deep
   temperature: 0.01
   # final check on the kinematic fit of the hand (docs/plan.md, "final checks")
   final_check: fit

@@ -98,12 +98,13 @@ def hand_of_reach(reach_set, r_prov: Provenance, reach_path: Path):
         raise InputError(f"{reach_path}: its hand {spec!r} cannot be found") from None
 
 
-def plan_search(cfg: PipelineConfig, tree, index, points=None, scan: bool = False):
+def plan_search(cfg: PipelineConfig, tree, index, points=None, scan: bool = False, check=None):
     """The planner's search space over a hierarchy, for a ``ReachIndex``; ``points`` (n, 3) the
-    object's cloud (for ``plan.access``); ``scan``: the cloud is a depth scan."""
+    object's cloud (for ``plan.access``); ``scan``: the cloud is a depth scan; ``check``: the
+    plan's final check (its seeds' deep flag enters Θ)."""
     from fgs.plan.core import make_space
 
-    return make_space(tree, index, cfg.plan, cfg.quality, points, scan=scan)
+    return make_space(tree, index, cfg.plan, cfg.quality, points, scan=scan, check=check)
 
 
 def plan_space(cfg: PipelineConfig, tree, index, check, points=None, scan: bool = False):
@@ -112,7 +113,8 @@ def plan_space(cfg: PipelineConfig, tree, index, check, points=None, scan: bool 
     (:func:`fgs.plan.reserve.choose_space`)."""
     from fgs.plan.reserve import choose_space
 
-    return choose_space(tree, lambda t: plan_search(cfg, t, index, points, scan=scan), check)
+    return choose_space(tree, lambda t: plan_search(cfg, t, index, points, scan=scan,
+                                                    check=check), check)
 
 
 def plan_check(cfg: PipelineConfig, reach_set, hand, points, normals=None, index=None,

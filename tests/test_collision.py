@@ -122,7 +122,7 @@ def test_deep_settles_most_spheres_on_the_grid_and_asks_the_tree_in_the_band():
     cloud = rng.normal(0.0, 0.03, (20_000, 3))  # dense: spheres deep inside, outside and between
     cc = CloudClearance(HAND, cloud)
     links, depth = np.arange(HAND.n_links), np.zeros(HAND.n_links)
-    grid = cc._distance_grid()
+    grid = cc.distance_grid()
     tested = []
     bounds = grid.bounds
     grid.bounds = lambda pts: (tested.append(len(pts)), bounds(pts))[1]

@@ -64,11 +64,11 @@ def build_reach(cfg: PipelineConfig, samples: int):
 def plan_space(cfg: PipelineConfig, tree, points, normals, hand, reach_set, index, method: str,
                runs: int, calls: list | None = None, **changes):
     pc = dataclasses.replace(cfg.plan, runs=runs, **changes)
-    space = make_space(tree, index, pc, cfg.quality, points)
     # with the cloud's normals, as `fgs plan` builds it: the touch check and the surface
     # clearance of check (c) need them
     check = FinalCheck.from_config(reach_set, hand, points, pc, cfg.quality, index=index,
                                    normals=normals)
+    space = make_space(tree, index, pc, cfg.quality, points, check=check)
     if calls is not None:  # record the batches the planner hands the fit
         fit = check.fit
 

@@ -224,6 +224,7 @@ class FinalCheck(FitCheck):
         self.index = index
         self._memo: dict[bytes, tuple[str, Alignment]] = {}
         self.memo_hits = 0
+        self._seed_flags: dict[int, object] = {}  # seed_flag's, shared by with_margin's copies
 
     @classmethod
     def from_config(cls, reach_set, hand, cloud: np.ndarray, cfg, quality=None,
@@ -271,6 +272,23 @@ class FinalCheck(FitCheck):
         """This check with ``normal_margin`` 0: what a sparse space gets
         (:func:`fgs.plan.core.plan`)."""
         return self.with_margin(0.0)
+
+    def seed_flag(self, seeds: int):
+        """The :class:`fgs.plan.seed_flag.SeedFlag` of this check's fit (``seeds`` nearest
+        samples, the links other than the pads at check (c)'s depths, the cloud's distance
+        grid), built once and shared by every space planned with it; None in code mode or
+        without such links."""
+        links = self.checked[~self.pad_mask]
+        if self.mode != "fit" or not len(links) or self.clearance.tree is None:
+            return None
+        key, flags = int(seeds), self._seed_flags
+        if key not in flags:
+            from fgs.plan.seed_flag import SeedFlag
+
+            flags[key] = SeedFlag(self.reach_set, self.index, self.hand, links,
+                                  self.deep_depth[~self.pad_mask],
+                                  self.clearance.distance_grid(), key)
+        return flags[key]
 
     # --- the pieces -------------------------------------------------------------------------
     def quality(self, points: np.ndarray, normals_out: np.ndarray,

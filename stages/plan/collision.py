@@ -163,7 +163,7 @@ class CloudClearance:
         out = np.full(b, -1, np.int64)
         if self.tree is None or b == 0:
             return out
-        grid = self._distance_grid()
+        grid = self.distance_grid()
         tests = []
         for li, d in zip(links, depth, strict=True):
             for shape_link, shape, _ in self.shapes:
@@ -216,7 +216,8 @@ class CloudClearance:
             out[todo[hit]] = li
         return out
 
-    def _distance_grid(self) -> DistanceGrid:
+    def distance_grid(self) -> DistanceGrid:
+        """The cloud's :class:`DistanceGrid` (built on first use), margined for every shape's radius."""
         if self._grid is None:
             # A core sphere lies inside its shape, so the largest bounding radius bounds
             # every radius deep() asks about.

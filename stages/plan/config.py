@@ -18,6 +18,9 @@ class PlanConfig:
     # true: 30 runs per Fig. 6 row, mean stable over the paper's 9 rows 95.9 -> 97.8 %, plane r1
     # 83 -> 100 %, fewer rounds on 8 of 10 rows (docs/plan.md)
     closure_first: bool = param(True, "Theta ranks every grasp without force closure below every grasp with it (1 is subtracted from its Theta): such a grasp fails the final check for certain; not on depth scans (estimated normals); false = the paper's Theta")
+    deep_seed_penalty: float = param(0.5, "fit check: Theta of a level-0 grasp with force closure is lowered by this where each of its deep_seeds nearest reach samples (by code), rigidly aligned onto its contacts, already has a link other than the pads deep in the cloud (fgs.plan.seed_flag, on the check's distance grid): the fit starts from such samples and such a grasp almost never passes the final check (plane r1: 81 % of the failed fits, 84 % of the collisions, 3 % of the passes); 0 = off, the paper's Theta (docs/plan.md, 'Deep seeds in Theta')", ge=0, le=10)
+    deep_seed_penalty_upper: float = param(0.03, "the same on the levels above 0, at the nodes' contacts (softer: a coarse node's contacts only stand for the units below it)", ge=0, le=10)
+    deep_seeds: int = param(16, "how many nearest reach samples must all be deep for deep_seed_penalty", ge=1, le=256)
     q_signed: bool = param(True, "Theta uses the signed epsilon (negative: distance of the origin beyond the hull's most violated facet) so the climb has a slope outside force closure; false = the paper's Q = max(epsilon, 0)")
     temperature: float = param(0.01, "T of the acceptance probability 1/(1+exp((Theta-Theta')/T))", gt=0, le=1e6)
     final_check: str = param("fit", "how the final check poses the hand: fit (the kinematic fit of the hand onto the contacts, fgs.hand.fit; checks Q, the fit errors and collision of that posture) or code (the paper's: the nearest reach sample aligned rigidly; checks Q, R and collision)", choices=("fit", "code"))

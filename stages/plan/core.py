@@ -156,12 +156,15 @@ def verdict_totals(rows: np.ndarray, names) -> dict[str, int]:
 
 
 def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig,
-               cloud: np.ndarray | None = None, scan: bool = False) -> SearchSpace:
+               cloud: np.ndarray | None = None, scan: bool = False,
+               check: FinalCheck | None = None) -> SearchSpace:
     """The hierarchy prepared for the search; one-line error when it has fewer than 3 units.
 
     ``cloud`` (n, 3) m, the object's points: with ``cfg.access`` the units no fingertip can get
     to (:mod:`fgs.plan.access`) are left out of the search (None: every unit is searched).
-    ``scan``: the cloud is a depth scan (estimated normals): ``cfg.closure_first`` does not apply."""
+    ``scan``: the cloud is a depth scan (estimated normals): ``cfg.closure_first`` does not apply.
+    ``check``: the final check the plan will use; with the fit check its seeds' deep flag
+    enters Θ (``cfg.deep_seed_penalty``; None: the space has no flag)."""
     n_units = len(hierarchy.levels[0].positions) if hierarchy.levels else 0
     if n_units < 3:
         # A valid hierarchy that supports no 3-finger grasp: no result, not bad input.
@@ -184,10 +187,13 @@ def make_space(hierarchy, reach_index, cfg: PlanConfig, quality: QualityConfig,
     # a scan's normals are estimated: there a barely closing grasp is as likely not to close,
     # and ranking it above every other grasp made the noisy and one-view scans worse (docs/plan.md)
     first = cfg.closure_first and not scan
+    penalty = (cfg.deep_seed_penalty, cfg.deep_seed_penalty_upper)
+    flag = check.seed_flag(cfg.deep_seeds) if check is not None and max(penalty) > 0 else None
     return SearchSpace(hierarchy, reach_index, beta=cfg.beta, mu=quality.friction,
                        k=quality.cone_edges, min_distance=cfg.min_contact_distance,
                        signed=cfg.q_signed, blocked=blocked,
-                       closure_penalty=1.0 if first else 0.0)
+                       closure_penalty=1.0 if first else 0.0, seed_flag=flag,
+                       seed_penalty=penalty)
 
 
 def plan(
@@ -210,6 +216,10 @@ def plan(
     for lo in range(0, len(run_ids), cfg.lockstep):
         results += _plan_group(space, check, cfg, seed, run_ids[lo:lo + cfg.lockstep], method,
                                progress)
+    flag = space.seed_flag
+    if flag is not None and getattr(flag, "asked", 0):
+        log.info("deep seeds: %d of the %d closing grasps evaluated so far flagged (%.2f s)",
+                 flag.flagged, flag.asked, flag.seconds)
     return PlanResult(method=method, levels=space.start_level() + 1,
                       units=space.levels[0].size, runs=tuple(results))
 

@@ -70,13 +70,21 @@ class SearchSpace:
     closure_penalty: subtracted from Θ of a grasp without force closure (ε ≤ 0), which can
                     never pass the final check: with 1 every such grasp ranks below every grasp
                     with force closure (Θ of those lies in about [−0.5, 0.3]); 0 = the paper's Θ
+    seed_flag     : a callable ``(positions (B,3,3), normals (B,3,3) outward) -> (B,) bool``
+                    — :class:`fgs.plan.seed_flag.SeedFlag`: the contact sets whose fit seeds
+                    are all deep in the cloud (None: no flag)
+    seed_penalty  : ``(level 0, the levels above)``: subtracted from Θ of a flagged grasp with
+                    force closure
     """
 
     def __init__(self, hierarchy, reach_index, *, beta: float, mu: float, k: int,
                  min_distance: float, signed: bool = True,
-                 blocked: list[np.ndarray] | None = None, closure_penalty: float = 0.0) -> None:
+                 blocked: list[np.ndarray] | None = None, closure_penalty: float = 0.0,
+                 seed_flag=None, seed_penalty: tuple[float, float] = (0.0, 0.0)) -> None:
         self.signed = bool(signed)
         self.closure_penalty = float(closure_penalty)
+        self.seed_flag = seed_flag
+        self.seed_penalty = (float(seed_penalty[0]), float(seed_penalty[1]))
         self.centroid = np.asarray(hierarchy.centroid, dtype=float)
         self.object_radius = float(hierarchy.object_radius)
         self.reach_index = reach_index
@@ -206,17 +214,33 @@ class SearchSpace:
         q = np.zeros(n)
         r = np.full(n, np.inf)
         sample = np.full(n, -1, dtype=np.int64)
+        flagged = np.zeros(n, bool)
+        pen = self.seed_penalty[0 if level == 0 else 1]
+        flag = self.seed_flag if pen > 0 else None
         ok = self.admissible(level, g)
         if ok.any():
-            good = g[ok]
-            q[ok] = lv.quality(good, signed=self.signed)
-            res, idx = self.reach_index.query(lv.positions[good], lv.normals[good])
-            r[ok] = res
-            sample[ok] = idx
+            good = np.flatnonzero(ok)
+            q[good] = lv.quality(g[good], signed=self.signed)
+            # the flag only where the grasp closes: the others cannot pass anyway
+            close = good[q[good] > 0] if flag is not None else good[:0]
+            # A flag on this space's own index answers R there too: its k nearest samples
+            # start with R's nearest (one kd-tree query instead of two).
+            shared = close.size > 0 and getattr(flag, "index", None) is self.reach_index
+            rest = np.setdiff1d(good, close, assume_unique=True) if shared else good
+            if rest.size:
+                r[rest], sample[rest] = self.reach_index.query(lv.positions[g[rest]],
+                                                               lv.normals[g[rest]])
+            if close.size:
+                p, m = lv.positions[g[close]], lv.normals[g[close]]
+                near = None
+                if shared:
+                    dist, near = self.reach_index.nearest_k(p, m, flag.seeds)
+                    r[close], sample[close] = dist[:, 0], near[:, 0]
+                flagged[close] = flag(p, m, near=near)
             self.evaluations += len(good)
         theta = np.where(ok, q - self.beta * r - self.closure_penalty * (q <= 0), INVALID)
+        theta[flagged] -= pen
         q = np.maximum(q, 0.0)
         return Evaluation(theta=theta, q=q, r=r, sample=sample)
-
 
 __all__ = ["SearchSpace", "LevelSpace", "Evaluation", "INVALID"]

@@ -72,9 +72,16 @@ class ReachIndex:
     def nearest(self, positions: np.ndarray, normals: np.ndarray, k: int) -> np.ndarray:
         """``(B, k)`` int64: the k samples nearest (by code) to each contact set, nearest first
         (``positions``/outward ``normals`` as in :meth:`query`)."""
+        return self.nearest_k(positions, normals, k)[1]
+
+    def nearest_k(self, positions: np.ndarray, normals: np.ndarray,
+                  k: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(distance (B, k) float64, index (B, k) int64)``: the k samples nearest by code,
+        nearest first; the first column is :meth:`query`'s residual and sample."""
         k = max(1, min(int(k), len(self)))
-        _, idx = self.tree.query(self.codes(positions, normals), k=k, workers=self.workers)
-        return np.asarray(idx, dtype=np.int64).reshape(-1, k)
+        dist, idx = self.tree.query(self.codes(positions, normals), k=k, workers=self.workers)
+        return (np.asarray(dist, dtype=float).reshape(-1, k),
+                np.asarray(idx, dtype=np.int64).reshape(-1, k))
 
     def complete_codes(self) -> np.ndarray:
         """``(K, 12)`` the samples' complete codes (:func:`fgs.reach.code.complete_code` of the
