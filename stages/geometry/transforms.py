@@ -185,6 +185,28 @@ def _det3(a, b, c, d, e, f, g, h, i):
     return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
 
 
+def horn_terms(sxx, sxy, sxz, syx, syy, syz, szx, szy, szz):
+    """Horn's traceless symmetric 4 x 4 matrix N of a correlation ``h`` (its entries row by
+    row) as ``(n00, n01, n02, n03, n11, n12, n13, n22, n23, n33, c1, c0)``: its upper triangle
+    and the lower coefficients of its characteristic polynomial λ⁴ + c₂λ² + c₁λ + c₀. Plain
+    arithmetic, elementwise: numpy arrays here, scalars in the deep-seed flag's compiled loop
+    (:mod:`fgs.plan.seed_flag_kernel` compiles this very function)."""
+    n00, n11 = sxx + syy + szz, sxx - syy - szz
+    n22, n33 = -sxx + syy - szz, -sxx - syy + szz
+    n01, n02, n03 = syz - szy, szx - sxz, sxy - syx
+    n12, n13, n23 = sxy + syx, szx + sxz, syz + szy
+    # -8 det h, written out (a callee would not compile with it)
+    c1 = -8.0 * (sxx * (syy * szz - syz * szy) - sxy * (syx * szz - syz * szx)
+                 + sxz * (syx * szy - syy * szx))
+    # det N by the 2 x 2 minors of rows 0-1 and of rows 2-3 (Laplace)
+    a01, a02, a03 = n00 * n11 - n01 * n01, n00 * n12 - n02 * n01, n00 * n13 - n03 * n01
+    a12, a13, a23 = n01 * n12 - n02 * n11, n01 * n13 - n03 * n11, n02 * n13 - n03 * n12
+    b01, b02, b03 = n02 * n13 - n12 * n03, n02 * n23 - n22 * n03, n02 * n33 - n23 * n03
+    b12, b13, b23 = n12 * n23 - n22 * n13, n12 * n33 - n23 * n13, n22 * n33 - n23 * n23
+    c0 = a01 * b23 - a02 * b13 + a03 * b12 + a12 * b03 - a13 * b02 + a23 * b01
+    return n00, n01, n02, n03, n11, n12, n13, n22, n23, n33, c1, c0
+
+
 def best_rotation_quaternions(h: np.ndarray, iterations: int = 30) -> np.ndarray:
     """``(..., 4)`` unit quaternions (w, x, y, z) of the proper rotations R that maximise
     ``Σ bᵢ · R aᵢ`` for correlations ``h = Σ aᵢ bᵢᵀ (..., 3, 3)``: the rotation of
@@ -202,19 +224,8 @@ def best_rotation_quaternions(h: np.ndarray, iterations: int = 30) -> np.ndarray
     h = np.asarray(h, dtype=float)
     shape = h.shape[:-2]
     s = np.moveaxis(h.reshape(-1, 9), -1, 0)  # (9, N): entry-major
-    sxx, sxy, sxz, syx, syy, syz, szx, szy, szz = s
-    n00, n11 = sxx + syy + szz, sxx - syy - szz
-    n22, n33 = -sxx + syy - szz, -sxx - syy + szz
-    n01, n02, n03 = syz - szy, szx - sxz, sxy - syx
-    n12, n13, n23 = sxy + syx, szx + sxz, syz + szy
+    n00, n01, n02, n03, n11, n12, n13, n22, n23, n33, c1, c0 = horn_terms(*s)
     c2 = -2.0 * (s * s).sum(0)  # -tr(N²) / 2
-    c1 = -8.0 * _det3(sxx, sxy, sxz, syx, syy, syz, szx, szy, szz)
-    # det N by the 2 x 2 minors of rows 0-1 and of rows 2-3 (Laplace)
-    a01, a02, a03 = n00 * n11 - n01 * n01, n00 * n12 - n02 * n01, n00 * n13 - n03 * n01
-    a12, a13, a23 = n01 * n12 - n02 * n11, n01 * n13 - n03 * n11, n02 * n13 - n03 * n12
-    b01, b02, b03 = n02 * n13 - n12 * n03, n02 * n23 - n22 * n03, n02 * n33 - n23 * n03
-    b12, b13, b23 = n12 * n23 - n22 * n13, n12 * n33 - n23 * n13, n22 * n33 - n23 * n23
-    c0 = a01 * b23 - a02 * b13 + a03 * b12 + a12 * b03 - a13 * b02 + a23 * b01
     # sqrt(tr N²) bounds every eigenvalue; from above the largest root, Newton on a polynomial
     # with real roots descends to it monotonically
     lam = np.sqrt(-2.0 * c2)

@@ -18,15 +18,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from fgs.geometry import transforms
+
 #: the source points' weight of the normals in the rigid fit, m (fit_rigid's default)
 NORMAL_WEIGHT = 0.05
 
 _REST = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]], np.int64)
 
-
-@njit(cache=True)
-def _det3(a, b, c, d, e, f, g, h, i):
-    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+# the numpy fit's own arithmetic, compiled for scalars
+_horn = njit(cache=True)(transforms.horn_terms)
+_det3 = njit(cache=True)(transforms._det3)
 
 
 @njit(cache=True)
@@ -36,24 +37,13 @@ def _rotation(hm, r, rest):
     largest root, then a column of the adjugate (Theobald's QCP, as
     best_rotation_quaternions). False where the adjugate is too small to trust (a nearly
     repeated eigenvalue): the caller solves by SVD."""
-    sxx, sxy, sxz = hm[0, 0], hm[0, 1], hm[0, 2]
-    syx, syy, syz = hm[1, 0], hm[1, 1], hm[1, 2]
-    szx, szy, szz = hm[2, 0], hm[2, 1], hm[2, 2]
-    n00, n11 = sxx + syy + szz, sxx - syy - szz
-    n22, n33 = -sxx + syy - szz, -sxx - syy + szz
-    n01, n02, n03 = syz - szy, szx - sxz, sxy - syx
-    n12, n13, n23 = sxy + syx, szx + sxz, syz + szy
+    n00, n01, n02, n03, n11, n12, n13, n22, n23, n33, c1, c0 = _horn(
+        hm[0, 0], hm[0, 1], hm[0, 2], hm[1, 0], hm[1, 1], hm[1, 2], hm[2, 0], hm[2, 1], hm[2, 2])
     c2 = 0.0
     for i in range(3):
         for j in range(3):
             c2 += hm[i, j] * hm[i, j]
     c2 = -2.0 * c2
-    c1 = -8.0 * _det3(sxx, sxy, sxz, syx, syy, syz, szx, szy, szz)
-    a01, a02, a03 = n00 * n11 - n01 * n01, n00 * n12 - n02 * n01, n00 * n13 - n03 * n01
-    a12, a13, a23 = n01 * n12 - n02 * n11, n01 * n13 - n03 * n11, n02 * n13 - n03 * n12
-    b01, b02, b03 = n02 * n13 - n12 * n03, n02 * n23 - n22 * n03, n02 * n33 - n23 * n03
-    b12, b13, b23 = n12 * n23 - n22 * n13, n12 * n33 - n23 * n13, n22 * n33 - n23 * n23
-    c0 = a01 * b23 - a02 * b13 + a03 * b12 + a12 * b03 - a13 * b02 + a23 * b01
     lam = np.sqrt(-2.0 * c2)
     for _ in range(30):
         l2 = lam * lam
