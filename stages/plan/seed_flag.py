@@ -100,6 +100,7 @@ class SeedFlag:
         self._frames = np.zeros((0, len(self.used), 3, 4))
         self._n = 0
         self._dims = np.asarray(grid.dims, np.int64)
+        self._lo = np.asarray(grid.lo, dtype=float)
         self.calls, self.asked, self.flagged, self.seconds = 0, 0, 0, 0.0
         warm()
 
@@ -135,7 +136,7 @@ class SeedFlag:
             near = np.ascontiguousarray(near, dtype=np.int64)
             self._ensure(near)
             flag(near, c, m, self._pad_c, self._pad_n, self._frames, self._row, self.slot,
-                 self.centres, self.radii, self.grid.flat, self.grid.lo.astype(float),
+                 self.centres, self.radii, self.grid.flat, self._lo,
                  float(self.grid.h), self._dims, out)
         self.calls += 1
         self.asked += len(c)

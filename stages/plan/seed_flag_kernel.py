@@ -7,7 +7,7 @@ its rotation by Horn's quaternion as :func:`fgs.geometry.transforms.best_rotatio
 finds it, the SVD where the rotation is nearly not unique), then the core spheres of the
 links are placed and looked up in the cloud's voxel distance grid. A seed is deep as soon as
 one sphere is; a set is flagged only when every seed is, so both loops stop early. The numpy
-reference, :func:`fgs.plan.seed_flag.flag_reference`, computes the same by whole arrays; the
+reference, :meth:`fgs.plan.seed_flag.SeedFlag.reference`, computes the same by whole arrays; the
 tests hold the two to the same flags.
 
 Lengths m, object frame; the frames of the seeds' links are palm-frame ``(3, 4)`` rows.

@@ -222,11 +222,12 @@ class SearchSpace:
             good = np.flatnonzero(ok)
             q[good] = lv.quality(g[good], signed=self.signed)
             # the flag only where the grasp closes: the others cannot pass anyway
-            close = good[q[good] > 0] if flag is not None else good[:0]
+            closing = q[good] > 0 if flag is not None else np.zeros(len(good), bool)
+            close = good[closing]
             # A flag on this space's own index answers R there too: its k nearest samples
             # start with R's nearest (one kd-tree query instead of two).
             shared = close.size > 0 and getattr(flag, "index", None) is self.reach_index
-            rest = np.setdiff1d(good, close, assume_unique=True) if shared else good
+            rest = good[~closing] if shared else good
             if rest.size:
                 r[rest], sample[rest] = self.reach_index.query(lv.positions[g[rest]],
                                                                lv.normals[g[rest]])
@@ -242,5 +243,6 @@ class SearchSpace:
         theta[flagged] -= pen
         q = np.maximum(q, 0.0)
         return Evaluation(theta=theta, q=q, r=r, sample=sample)
+
 
 __all__ = ["SearchSpace", "LevelSpace", "Evaluation", "INVALID"]
